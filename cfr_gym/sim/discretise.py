@@ -1,0 +1,125 @@
+"""Exact zero-order-hold discretisation of the wheel loops, packed into simulator parameter rows.
+
+The DSP holds each motor voltage for one tick and reads the encoders once a tick, so the plant
+(driven by a held voltage) and the encoder filter (driven by a held, quantised angle) are
+discretised exactly with a zero-order hold (``scipy.signal.cont2discrete``), not by Euler.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal
+
+from cfr_gym.model.parameters import RobotParams
+from cfr_gym.sim import layout as L
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of the simulator itself (not of the robot).
+
+    Attributes:
+        dt: [s] physics tick (thesis: the DSP ran at 1 kHz).
+        wheel_dynamics: simulate the four wheel loops (``False``: each wheel turns exactly at its
+            set-point and its speed is sensed exactly, i.e. ideal kinematics).
+        encoder_quantisation: quantise wheel angles to encoder counts (``False``: an ideal encoder).
+        deflection_rate_limit: [rad/s] fastest change of the deflection ``psi`` that the
+            set-point generator commands when the curvature command jumps (assumed 1.5 rad/s:
+            bending at that rate alone takes about ``a psi' / r_w`` = 4 rad/s of wheel speed,
+            the same as driving at u_max = 0.3 m/s).
+        bend_feedback_gain: [1/s] in (u, c) mode, how fast the set-point generator corrects the
+            frame's bend towards pure bending at the commanded deflection, from the deflections
+            odometry estimates (``0`` is the thesis's open-loop (21): any error the wheel loops
+            leave in the bend then persists and the S-shape ``delta_f + delta_r`` drifts).
+            Assumed 2.0 1/s, slower than the wheel loops (settling about 0.5 s).
+        parallel_threshold: batches of at least this many robots run on all cores.
+    """
+
+    dt: float = 1e-3
+    wheel_dynamics: bool = True
+    encoder_quantisation: bool = True
+    deflection_rate_limit: float = 1.5
+    bend_feedback_gain: float = 2.0
+    parallel_threshold: int = 64
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.dt, float | int) and 0.0 < self.dt <= 0.01):
+            raise ValueError(f"SimConfig.dt must lie in (0, 0.01] s, got {self.dt!r}")
+        if not (isinstance(self.deflection_rate_limit, float | int) and self.deflection_rate_limit > 0.0):
+            raise ValueError(f"SimConfig.deflection_rate_limit must be > 0 rad/s, got {self.deflection_rate_limit!r}")
+        if not (isinstance(self.bend_feedback_gain, float | int) and 0.0 <= self.bend_feedback_gain <= 50.0):
+            raise ValueError(f"SimConfig.bend_feedback_gain must lie in [0, 50] 1/s, got {self.bend_feedback_gain!r}")
+        if not (isinstance(self.parallel_threshold, int) and self.parallel_threshold >= 1):
+            raise ValueError(f"SimConfig.parallel_threshold must be an integer >= 1, got {self.parallel_threshold!r}")
+
+
+def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:
+    """ZOH discretisation of ``Theta'' = -p Theta' + b V`` (state ``(Theta, omega)``).
+
+    Returns ``(angle_from_speed, speed_decay, angle_from_volt, speed_from_volt)``, so that per tick
+    ``Theta += angle_from_speed * omega + angle_from_volt * V`` and
+    ``omega = speed_decay * omega + speed_from_volt * V``.
+    """
+    a = np.array([[0.0, 1.0], [0.0, -pole]])
+    b = np.array([[0.0], [gain]])
+    ad, bd, *_ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method="zoh")
+    return float(ad[0, 1]), float(ad[1, 1]), float(bd[0, 0]), float(bd[1, 0])
+
+
+def speed_sensor_zoh(omega_f: float, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """ZOH discretisation of the encoder filter and derivative ``s omega_f^2 / (s + omega_f)^2``.
+
+    Returns ``(A, B, C)`` (2x2, 2, 2): ``x <- A x + B q`` with the quantised angle ``q``, and the
+    sensed speed ``C x`` (the transfer function is strictly proper, so there is no direct term).
+    """
+    a, b, c, d = signal.tf2ss([omega_f * omega_f, 0.0], [1.0, 2.0 * omega_f, omega_f * omega_f])
+    ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), dt, method="zoh")
+    if abs(float(dd[0, 0])) > 1e-12:
+        raise AssertionError("speed sensor discretisation has a direct term")
+    return ad, bd[:, 0], cd[0, :]
+
+
+@lru_cache(maxsize=256)
+def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
+    """One simulator parameter row for ``robot`` (calibrated wheel loops required)."""
+    wheels, frame = robot.wheels, robot.frame
+    if not wheels.is_calibrated:
+        raise ValueError("RobotParams.wheels is not calibrated: use calibrate_wheel_loops() or pctr_robot()")
+    assert wheels.plant_gains is not None
+    row = np.zeros(L.PARAM_SIZE)
+    row[L.LENGTH] = frame.length
+    row[L.HALF_TRACK] = frame.half_track
+    row[L.WHEEL_RADIUS] = frame.wheel_radius
+    row[L.STIFFNESS] = frame.bending_stiffness
+    row[L.PSI_MAX] = frame.psi_max
+    row[L.DEFLECTION_STOP] = frame.deflection_stop
+    row[L.QUARTER_MASS] = frame.mass / 4.0
+    row[L.TRACTION_LIMIT] = frame.traction_limit_per_wheel
+    row[L.C_MAX] = frame.c_max
+    row[L.MAX_WHEEL_SPEED] = robot.max_wheel_speed
+    row[L.MAX_SPEED] = robot.max_speed
+    row[L.ENCODER_STEP] = wheels.encoder_step
+    row[L.SUPPLY_VOLTAGE] = wheels.supply_voltage
+    row[L.PSI_RATE_LIMIT] = config.deflection_rate_limit
+    row[L.DT] = config.dt
+    row[L.BEND_GAIN] = config.bend_feedback_gain
+    fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, config.dt)
+    for w in range(4):
+        base = L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE
+        plant = plant_zoh(wheels.plant_gains[w], wheels.plant_poles[w], config.dt)
+        row[base + L.P_ANGLE_FROM_SPEED : base + L.P_SPEED_FROM_VOLT + 1] = plant
+        row[base + L.F_A00 : base + L.F_A11 + 1] = fa.ravel()
+        row[base + L.F_B0 : base + L.F_B1 + 1] = fb
+        row[base + L.F_C0 : base + L.F_C1 + 1] = fc
+        k_c = wheels.k_c_si[w]
+        row[base + L.K_PROPORTIONAL] = k_c
+        row[base + L.K_INTEGRAL] = k_c * wheels.pi_zero
+        row[base + L.ODOMETRY_SCALE] = 1.0
+    row.setflags(write=False)
+    return row

@@ -1,0 +1,413 @@
+"""Compiled 1 kHz inner loop: four wheel loops, the two-axle frame, odometry, traction.
+
+One function, :func:`_advance_robot`, advances one robot (one row of the batch arrays) by a
+number of ticks. Two drivers call it: a serial loop (small batches, no thread start-up cost) and
+a ``prange`` loop over robots (large batches). Both run the same code, so a batch of N robots
+equals N single runs bit for bit. Everything is compiled with ``cache=True``, so a new process
+loads the machine code from disk instead of recompiling.
+
+Frame kinematics (equations.md §1). Each axle is a differential drive whose midpoint moves along
+its own heading: ``u_f = r_w (w_fl + w_fr) / 2`` and ``phi_f' = r_w (w_fr - w_fl) / (2 a)``
+(the inverse of (21)), likewise the rear. With the axle midpoints at ``O +/- (d/2) t``:
+
+.. math::
+    O' = \\tfrac12 (v_{Pf} + v_{Pr}), \\quad
+    \\phi' = \\frac{n \\cdot (v_{Pf} - v_{Pr})}{d}
+           = \\frac{u_f \\sin\\delta_f - u_r \\sin\\delta_r}{d}, \\quad
+    \\delta_f' = \\phi_f' - \\phi', \\quad \\delta_r' = \\phi_r' - \\phi'
+
+and the along-chord mismatch ``t . (v_Pf - v_Pr) - d'`` is wheel slip. In pure bending
+(``delta_f = -delta_r = psi``, wheels from (21)) this is exactly ``phi' = u c`` of (14), (16).
+
+Integration: the explicit midpoint rule for the deflections, the exact arc for the pose over each tick
+(velocity constant in the chord frame while the chord turns at a constant rate), and sines and
+cosines advanced by small-angle rotations, so the loop calls no transcendental function per tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from cfr_gym.sim import layout as L
+
+FloatArray = NDArray[np.float64]
+
+
+@nb.njit(inline="always", cache=True)
+def _small_sincos(h: float) -> tuple[float, float]:
+    """sin and cos of a small angle (|h| <= 0.02 rad, one tick's turn) by Taylor series.
+
+    Truncation error below 5e-17 for |h| <= 0.02; one tick turns a wheel axle by at most about
+    0.006 rad at full wheel speed.
+    """
+    h2 = h * h
+    return h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * 0.05)), 1.0 - h2 * 0.5 * (
+        1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 / 30.0)
+    )
+
+
+@nb.njit(inline="always", cache=True)
+def _sinc(x: float) -> float:
+    """sin(x)/x for |x| <= 1 by its Taylor series to x^16 (error below 3e-17).
+
+    Estrin's scheme (pairs of terms evaluated independently) keeps the dependency chain short:
+    this sits on the critical path of every tick.
+    """
+    z = x * x
+    z2 = z * z
+    z4 = z2 * z2
+    low = (1.0 - z * (1.0 / 6.0)) + z2 * (1.0 / 120.0 - z * (1.0 / 5040.0))
+    high = (1.0 / 362880.0 - z * (1.0 / 39916800.0)) + z2 * (1.0 / 6227020800.0 - z * (1.0 / 1307674368000.0))
+    return low + z4 * (high + z4 * (1.0 / 355687428096000.0))
+
+
+@nb.njit(inline="always", cache=True)
+def _chord(delta_f: float, delta_r: float, length: float) -> float:
+    """Chord length d [m] between the axle midpoints (see ``cfr_gym.model.kinematics.chord_length``)."""
+    beta = 0.5 * (delta_f + delta_r)
+    return length * _sinc(0.5 * (delta_f - delta_r)) / (1.0 + 0.1 * beta * beta)
+
+
+@nb.njit(inline="always", cache=True)
+def _rotate(s: float, c: float, h: float) -> tuple[float, float]:
+    """(sin, cos) of angle + h from (sin, cos) of angle, for a small h."""
+    sh, ch = _small_sincos(h)
+    return s * ch + c * sh, c * ch - s * sh
+
+
+@nb.njit(inline="always", cache=True)
+def _limit_deflection(delta: float, s: float, c: float, stop: float) -> tuple[float, float, float, float]:
+    """Hold a deflection at the mechanical stop; returns (delta, sin, cos, angle lost)."""
+    if delta > stop:
+        return stop, math.sin(stop), math.cos(stop), delta - stop
+    if delta < -stop:
+        return -stop, -math.sin(stop), math.cos(stop), -stop - delta
+    return delta, s, c, 0.0
+
+
+@nb.njit(inline="always", cache=True)
+def _frame_tick(
+    pose: tuple[float, float, float, float, float],
+    defl: tuple[float, float, float, float, float, float, float],
+    uf: float,
+    ur: float,
+    wf: float,
+    wr: float,
+    length: float,
+    stop: float,
+    dt: float,
+) -> tuple[
+    tuple[float, float, float, float, float],
+    tuple[float, float, float, float, float, float, float],
+    float,
+    float,
+    float,
+]:
+    """One tick of the two-axle frame kinematics.
+
+    ``pose = (x, y, phi, sin phi, cos phi)``, ``defl = (delta_f, sin, cos, delta_r, sin, cos, d)``
+    with ``d`` the chord length (carried, since it sits on the critical path);
+    axle speeds ``uf, ur`` [m/s] and axle heading rates ``wf, wr`` [rad/s] are held over the tick.
+    Returns the new pose and deflections, the chord slip rate [m/s], the speed of O [m/s] and the
+    deflection angle lost at the mechanical stop [rad].
+
+    The deflections take an explicit midpoint step (second order); the pose takes the exact arc
+    for the midpoint chord-frame velocity held while the chord turns at the midpoint rate. In
+    steady pure bending both are exact.
+    """
+    x, y, phi, sphi, cphi = pose
+    df, sdf, cdf, dr, sdr, cdr, d = defl
+    # explicit midpoint: rates at the start, deflections half a tick on, rates there
+    half_f = 0.5 * dt * (wf - (uf * sdf - ur * sdr) / d)
+    half_r = 0.5 * dt * (wr - (uf * sdf - ur * sdr) / d)
+    sdf_m, cdf_m = _rotate(sdf, cdf, half_f)
+    sdr_m, cdr_m = _rotate(sdr, cdr, half_r)
+    phi_rate = (uf * sdf_m - ur * sdr_m) / _chord(df + half_f, dr + half_r, length)  # n . (v_Pf - v_Pr) / d
+    v_t = 0.5 * (uf * cdf_m + ur * cdr_m)  # O' in the chord frame
+    v_n = 0.5 * (uf * sdf_m + ur * sdr_m)
+    along = uf * cdf_m - ur * cdr_m  # t . (v_Pf - v_Pr)
+    # the pose: exact arc for the chord-frame velocity held while the chord turns by 2h
+    h = 0.5 * dt * phi_rate
+    sh, ch = _small_sincos(h)
+    h2 = h * h
+    arc = 1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * 0.05)  # sin(h)/h
+    smid = sphi * ch + cphi * sh
+    cmid = cphi * ch - sphi * sh
+    x += dt * arc * (v_t * cmid - v_n * smid)
+    y += dt * arc * (v_t * smid + v_n * cmid)
+    s2h, c2h = 2.0 * sh * ch, ch * ch - sh * sh
+    sphi, cphi = sphi * c2h + cphi * s2h, cphi * c2h - sphi * s2h
+    phi += 2.0 * h
+    step_f = dt * (wf - phi_rate)
+    step_r = dt * (wr - phi_rate)
+    sdf, cdf = _rotate(sdf, cdf, step_f)
+    sdr, cdr = _rotate(sdr, cdr, step_r)
+    df, sdf, cdf, lost_f = _limit_deflection(df + step_f, sdf, cdf, stop)
+    dr, sdr, cdr, lost_r = _limit_deflection(dr + step_r, sdr, cdr, stop)
+    d_new = _chord(df, dr, length)
+    slip = along - (d_new - d) / dt
+    speed = math.sqrt(v_t * v_t + v_n * v_n)
+    return (x, y, phi, sphi, cphi), (df, sdf, cdf, dr, sdr, cdr, d_new), slip, speed, lost_f + lost_r
+
+
+@nb.njit(cache=True)
+def deflection_for_curvature(c: float, length: float) -> float:
+    """``psi`` [rad] with ``psi / cos psi = c l / 2`` (18); Newton as in ``model.kinematics``."""
+    y = abs(c) * 0.5 * length
+    psi = min(y, 0.5 * math.pi)
+    for _ in range(60):
+        step = (psi - y * math.cos(psi)) / (1.0 + y * math.sin(psi))
+        psi -= step
+        if abs(step) <= 1e-15 * max(1.0, psi):
+            break
+    return psi if c >= 0.0 else -psi
+
+
+@nb.njit(cache=True)
+def _advance_robot(
+    s: FloatArray,
+    p: FloatArray,
+    mode: int,
+    command: FloatArray,
+    ticks: int,
+    wheel_dynamics: bool,
+    quantise: bool,
+) -> bool:
+    """Advance one robot (state row ``s``, parameter row ``p``) by ``ticks``; False if non-finite.
+
+    The hot loop works on local copies of the row (no aliasing between state and parameters),
+    written back once at the end.
+    """
+    length, a, r = p[L.LENGTH], p[L.HALF_TRACK], p[L.WHEEL_RADIUS]
+    dt, step, vsat, stop = p[L.DT], p[L.ENCODER_STEP], p[L.SUPPLY_VOLTAGE], p[L.DEFLECTION_STOP]
+    inv_step = 1.0 / step
+    inv_dt = 1.0 / dt
+    ei2_l = 2.0 * p[L.STIFFNESS] / length
+    inv_two_a = 1.0 / (2.0 * a)
+    qmr = p[L.QUARTER_MASS] * r
+    bend_gain = p[L.BEND_GAIN]
+
+    # per-wheel constants and states as local arrays
+    wp = np.empty((4, L.WHEEL_PARAM_SIZE))
+    for w in range(4):
+        for k in range(L.WHEEL_PARAM_SIZE):
+            wp[w, k] = p[L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + k]
+    theta = np.empty(4)
+    omega = np.empty(4)
+    count = np.empty(4)
+    xa = np.empty(4)
+    xb = np.empty(4)
+    xi = np.empty(4)
+    volt = np.zeros(4)
+    sensed = np.empty(4)
+    setpoint = np.empty(4)
+    true_rate = np.empty(4)
+    odo_rate = np.empty(4)
+    force = np.empty(4)
+    peak = np.zeros(4)
+    for w in range(4):
+        theta[w] = s[L.WHEEL_ANGLE + w]
+        omega[w] = s[L.WHEEL_SPEED + w]
+        count[w] = s[L.ENCODER_COUNT + w]
+        xa[w] = s[L.FILTER_STATE_A + w]
+        xb[w] = s[L.FILTER_STATE_B + w]
+        xi[w] = s[L.PI_INTEGRAL + w]
+        sensed[w] = s[L.SENSED_SPEED + w]
+        setpoint[w] = s[L.SETPOINT + w]
+
+    pose = (s[L.X], s[L.Y], s[L.PHI], math.sin(s[L.PHI]), math.cos(s[L.PHI]))
+    defl = (
+        s[L.DELTA_F], math.sin(s[L.DELTA_F]), math.cos(s[L.DELTA_F]),
+        s[L.DELTA_R], math.sin(s[L.DELTA_R]), math.cos(s[L.DELTA_R]),
+        _chord(s[L.DELTA_F], s[L.DELTA_R], length),
+    )  # fmt: skip
+    odo = (s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI], math.sin(s[L.ODO_PHI]), math.cos(s[L.ODO_PHI]))
+    odo_defl = (
+        s[L.ODO_DELTA_F], math.sin(s[L.ODO_DELTA_F]), math.cos(s[L.ODO_DELTA_F]),
+        s[L.ODO_DELTA_R], math.sin(s[L.ODO_DELTA_R]), math.cos(s[L.ODO_DELTA_R]),
+        _chord(s[L.ODO_DELTA_F], s[L.ODO_DELTA_R], length),
+    )  # fmt: skip
+
+    # set-point generator (16)-(21): psi_ref moves towards psi_cmd at the deflection rate limit
+    u_cmd = command[0]
+    psi_ref = s[L.PSI_REF]
+    psi_cmd = deflection_for_curvature(command[1], length) if mode == L.MODE_MOTION else psi_ref
+    cos_ref = math.cos(psi_ref)
+    c_ref = 2.0 * psi_ref / (length * cos_ref)
+    max_dpsi = p[L.PSI_RATE_LIMIT] * dt
+
+    slip_distance = s[L.SLIP_DISTANCE]
+    distance = s[L.DISTANCE]
+    slip = s[L.SLIP_RATE]
+
+    for _ in range(ticks):
+        if mode == L.MODE_MOTION:
+            dpsi = min(max(psi_cmd - psi_ref, -max_dpsi), max_dpsi)
+            if dpsi != 0.0:
+                psi_ref += dpsi
+                cos_ref = math.cos(psi_ref)
+                c_ref = 2.0 * psi_ref / (length * cos_ref)
+            # bend feedback from the odometry deflections: hold pure bending at psi_ref
+            bend_error = psi_ref - 0.5 * (odo_defl[0] - odo_defl[3])
+            s_shape = 0.5 * (odo_defl[0] + odo_defl[3])
+            psi_rate = dpsi * inv_dt + bend_gain * bend_error
+            axle_speed = u_cmd / cos_ref  # (19)
+            turn = u_cmd * c_ref - bend_gain * s_shape  # (14)
+            wf_cmd, wr_cmd = turn + psi_rate, turn - psi_rate  # (20)
+            setpoint[0] = (axle_speed - a * wf_cmd) / r  # (21)
+            setpoint[1] = (axle_speed + a * wf_cmd) / r
+            setpoint[2] = (axle_speed - a * wr_cmd) / r
+            setpoint[3] = (axle_speed + a * wr_cmd) / r
+        else:
+            for w in range(4):
+                setpoint[w] = command[w]
+
+        for w in range(4):
+            if wheel_dynamics:
+                q = count[w] * step if quantise else theta[w]
+                sensed[w] = wp[w, L.F_C0] * xa[w] + wp[w, L.F_C1] * xb[w]
+                xa_new = wp[w, L.F_A00] * xa[w] + wp[w, L.F_A01] * xb[w] + wp[w, L.F_B0] * q
+                xb[w] = wp[w, L.F_A10] * xa[w] + wp[w, L.F_A11] * xb[w] + wp[w, L.F_B1] * q
+                xa[w] = xa_new
+                err = setpoint[w] - sensed[w]
+                v = wp[w, L.K_PROPORTIONAL] * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
+                # saturation with conditional integration (no wind-up while saturated)
+                if v > vsat:
+                    v = vsat
+                    if err < 0.0:
+                        xi[w] += dt * err
+                elif v < -vsat:
+                    v = -vsat
+                    if err > 0.0:
+                        xi[w] += dt * err
+                else:
+                    xi[w] += dt * err
+                volt[w] = v
+                dtheta = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
+                omega_new = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
+            else:
+                sensed[w] = setpoint[w]
+                dtheta = setpoint[w] * dt
+                omega_new = setpoint[w]
+            force[w] = qmr * (omega_new - omega[w]) * inv_dt
+            omega[w] = omega_new
+            theta[w] += dtheta
+            new_count = math.floor(theta[w] * inv_step) if quantise else theta[w] * inv_step
+            odo_rate[w] = (new_count - count[w]) * step * wp[w, L.ODOMETRY_SCALE] * inv_dt
+            count[w] = new_count
+            true_rate[w] = dtheta * inv_dt
+
+        # the true frame, driven by the true wheel motion over the tick
+        uf = 0.5 * r * (true_rate[0] + true_rate[1])
+        ur = 0.5 * r * (true_rate[2] + true_rate[3])
+        wf = r * (true_rate[1] - true_rate[0]) * inv_two_a
+        wr = r * (true_rate[3] - true_rate[2]) * inv_two_a
+        pose, defl, slip, speed, lost = _frame_tick(pose, defl, uf, ur, wf, wr, length, stop, dt)
+        slip_distance += abs(slip) * dt + a * lost
+        distance += speed * dt
+
+        # odometry: the same kinematics, driven by encoder counts alone
+        uf = 0.5 * r * (odo_rate[0] + odo_rate[1])
+        ur = 0.5 * r * (odo_rate[2] + odo_rate[3])
+        wf = r * (odo_rate[1] - odo_rate[0]) * inv_two_a
+        wr = r * (odo_rate[3] - odo_rate[2]) * inv_two_a
+        odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, length, stop, dt)
+
+        # traction demand per wheel: inertia of its quarter of the mass plus the beam couple (9), (10)
+        psi_f, psi_r = defl[0], -defl[3]
+        m_f = ei2_l * (2.0 * psi_f - psi_r)
+        m_r = ei2_l * (2.0 * psi_r - psi_f)
+        lateral = 0.5 * (m_f - m_r) / length
+        fm_f = m_f * inv_two_a
+        fm_r = m_r * inv_two_a
+        lat2 = lateral * lateral
+        f0 = force[0] - fm_f
+        f1 = force[1] + fm_f
+        f2 = force[2] + fm_r
+        f3 = force[3] - fm_r
+        peak[0] = max(peak[0], f0 * f0 + lat2)
+        peak[1] = max(peak[1], f1 * f1 + lat2)
+        peak[2] = max(peak[2], f2 * f2 + lat2)
+        peak[3] = max(peak[3], f3 * f3 + lat2)
+
+    for w in range(4):
+        s[L.WHEEL_ANGLE + w] = theta[w]
+        s[L.WHEEL_SPEED + w] = omega[w]
+        s[L.ENCODER_COUNT + w] = count[w]
+        s[L.FILTER_STATE_A + w] = xa[w]
+        s[L.FILTER_STATE_B + w] = xb[w]
+        s[L.PI_INTEGRAL + w] = xi[w]
+        s[L.VOLTAGE + w] = volt[w]
+        s[L.SENSED_SPEED + w] = sensed[w]
+        s[L.SETPOINT + w] = setpoint[w]
+        if ticks > 0:
+            s[L.PEAK_TRACTION + w] = math.sqrt(peak[w]) / p[L.TRACTION_LIMIT]
+    s[L.X], s[L.Y], s[L.PHI] = pose[0], pose[1], pose[2]
+    s[L.DELTA_F], s[L.DELTA_R] = defl[0], defl[3]
+    s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI] = odo[0], odo[1], odo[2]
+    s[L.ODO_DELTA_F], s[L.ODO_DELTA_R] = odo_defl[0], odo_defl[3]
+    if mode != L.MODE_MOTION:
+        psi_ref = 0.5 * (odo_defl[0] - odo_defl[3])  # a later (u, c) command starts from the bend
+    s[L.PSI_REF] = psi_ref
+    s[L.SLIP_RATE] = slip
+    s[L.SLIP_DISTANCE] = slip_distance
+    s[L.DISTANCE] = distance
+    s[L.TIME] += ticks * dt
+    # what the robot measures: u from sensed wheel speeds, c from the odometry bend (16)
+    u_f = 0.5 * r * (sensed[0] + sensed[1])
+    u_r = 0.5 * r * (sensed[2] + sensed[3])
+    s[L.MEASURED_U] = 0.5 * (u_f * odo_defl[2] + u_r * odo_defl[5])
+    psi_hat = 0.5 * (odo_defl[0] - odo_defl[3])
+    s[L.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
+
+    finite = True
+    for i in range(L.STATE_SIZE):
+        if not math.isfinite(s[i]):
+            finite = False
+    return finite
+
+
+@nb.njit(cache=True)
+def advance_serial(
+    state: FloatArray, params: FloatArray, mode: int, commands: FloatArray, ticks: int, wheel_dynamics: bool,
+    quantise: bool,
+) -> int:  # fmt: skip
+    """Advance every robot by ``ticks``, one after another. Returns how many went non-finite."""
+    bad = 0
+    for i in range(state.shape[0]):
+        if not _advance_robot(state[i], params[i], mode, commands[i], ticks, wheel_dynamics, quantise):
+            bad += 1
+    return bad
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_parallel(
+    state: FloatArray, params: FloatArray, mode: int, commands: FloatArray, ticks: int, wheel_dynamics: bool,
+    quantise: bool,
+) -> int:  # fmt: skip
+    """As :func:`advance_serial`, robots spread over all cores."""
+    bad = 0
+    for i in nb.prange(state.shape[0]):
+        if not _advance_robot(state[i], params[i], mode, commands[i], ticks, wheel_dynamics, quantise):
+            bad += 1
+    return bad
+
+
+@nb.njit(cache=True)
+def first_invalid_command(mode: int, commands: FloatArray, params: FloatArray) -> tuple[int, int]:
+    """(robot, column) of the first command that is non-finite or out of range, or (-1, -1)."""
+    for i in range(commands.shape[0]):
+        if mode == L.MODE_MOTION:
+            if not (abs(commands[i, 0]) <= params[i, L.MAX_SPEED]):
+                return i, 0
+            if not (abs(commands[i, 1]) <= params[i, L.C_MAX] * (1.0 + 1e-12)):
+                return i, 1
+        else:
+            for w in range(4):
+                if not (abs(commands[i, w]) <= params[i, L.MAX_WHEEL_SPEED]):
+                    return i, w
+    return -1, -1

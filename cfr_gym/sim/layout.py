@@ -1,0 +1,54 @@
+"""Column layout of the simulator's batch arrays.
+
+The simulator keeps all robots in two float64 arrays, one row per robot, so that one compiled
+loop serves one robot and a thousand alike and each robot's data sits in one cache-friendly row:
+
+* ``state[N, STATE_SIZE]``: everything that evolves;
+* ``params[N, PARAM_SIZE]``: each robot's constants, including its exactly discretised wheel loops.
+
+Module-level integers are compile-time constants to numba.
+"""
+
+from __future__ import annotations
+
+# --- state: true pose of O and deflections [m, m, rad, rad, rad]
+X, Y, PHI, DELTA_F, DELTA_R = 0, 1, 2, 3, 4
+# --- odometry estimate of the same five, integrated from encoder counts alone
+ODO_X, ODO_Y, ODO_PHI, ODO_DELTA_F, ODO_DELTA_R = 5, 6, 7, 8, 9
+# --- per wheel (LF, RF, LR, RR), each a block of 4 columns
+WHEEL_ANGLE = 10  # true wheel angle Theta [rad]
+WHEEL_SPEED = 14  # true wheel speed [rad/s]
+ENCODER_COUNT = 18  # encoder count (an integer held in a float) [counts]
+FILTER_STATE_A = 22  # encoder-filter state 1 per wheel
+FILTER_STATE_B = 26  # encoder-filter state 2 per wheel
+PI_INTEGRAL = 30  # integral of the speed error [rad]
+VOLTAGE = 34  # motor voltage of the last tick [V]
+SENSED_SPEED = 38  # filtered, differentiated encoder speed [rad/s]
+SETPOINT = 42  # wheel-speed set-point of the last tick [rad/s]
+PEAK_TRACTION = 46  # largest traction usage during the last advance (1.0 = at mu N)
+# --- scalars
+PSI_REF = 50  # deflection the set-point generator is steering towards now [rad]
+SLIP_RATE = 51  # wheel slip along the chord, last tick [m/s]
+SLIP_DISTANCE = 52  # accumulated |slip| [m]
+MEASURED_U = 53  # speed of O from sensed wheel speeds [m/s]
+MEASURED_C = 54  # curvature from the odometry deflection (16) [1/m]
+TIME = 55  # simulated time [s]
+DISTANCE = 56  # distance travelled by O [m]
+STATE_SIZE = 57
+
+# --- params: frame
+LENGTH, HALF_TRACK, WHEEL_RADIUS, STIFFNESS = 0, 1, 2, 3
+PSI_MAX, DEFLECTION_STOP, QUARTER_MASS, TRACTION_LIMIT = 4, 5, 6, 7
+C_MAX, MAX_WHEEL_SPEED, MAX_SPEED, ENCODER_STEP = 8, 9, 10, 11
+SUPPLY_VOLTAGE, PSI_RATE_LIMIT, DT, BEND_GAIN = 12, 13, 14, 15
+# --- params: per wheel block of WHEEL_PARAM_SIZE starting at WHEEL_PARAMS + w * WHEEL_PARAM_SIZE
+WHEEL_PARAMS = 16
+P_ANGLE_FROM_SPEED, P_SPEED_DECAY, P_ANGLE_FROM_VOLT, P_SPEED_FROM_VOLT = 0, 1, 2, 3
+F_A00, F_A01, F_A10, F_A11, F_B0, F_B1, F_C0, F_C1 = 4, 5, 6, 7, 8, 9, 10, 11
+K_PROPORTIONAL, K_INTEGRAL, ODOMETRY_SCALE = 12, 13, 14
+WHEEL_PARAM_SIZE = 15
+PARAM_SIZE = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE
+
+# command modes
+MODE_MOTION = 0  # (u, c) commands through the pure-bending set-point generator (16)-(21)
+MODE_WHEELS = 1  # four wheel-speed set-points

@@ -1,0 +1,301 @@
+"""The batch-first 1 kHz simulator of N compliant-framed robots.
+
+    sim = CFRSimulator(num_robots=8)
+    sim.reset(poses=np.zeros((8, 3)))
+    sim.command_motion(u=np.full(8, 0.3), c=np.full(8, 1.0))
+    sim.advance(50)                      # 50 ticks = 50 ms
+    sim.true_pose, sim.odometry_pose, sim.measured_speed, sim.traction_usage
+
+One code path serves one robot (N = 1, one env) and a batch (a vector env): the compiled kernel
+in :mod:`cfr_gym.sim.kernels`. Every command is checked before it reaches the kernel: a
+non-finite or out-of-range value raises ``ValueError`` naming it; nothing is clipped. A state
+that goes non-finite raises ``FloatingPointError``, so no NaN ever leaves the simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cfr_gym.model.parameters import WHEEL_NAMES, RobotParams
+from cfr_gym.model.wheel_loop import pctr_robot
+from cfr_gym.sim import kernels
+from cfr_gym.sim import layout as L
+from cfr_gym.sim.discretise import SimConfig, pack_params
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+class CFRSimulator:
+    """N compliant-framed robots, each with four wheel loops, quantised encoders and odometry.
+
+    Args:
+        num_robots: batch size ``N`` (>= 1).
+        robot: the robot parameters (calibrated wheel loops), shared by all robots; default the PCTR.
+            Per-robot parameters (randomisation) are set with :meth:`set_robot_params`.
+        config: simulator settings (tick, ideal wheels or encoders, ...).
+    """
+
+    def __init__(self, num_robots: int = 1, robot: RobotParams | None = None, config: SimConfig | None = None) -> None:
+        if isinstance(num_robots, bool) or not isinstance(num_robots, int | np.integer) or num_robots < 1:
+            raise ValueError(f"num_robots must be an integer >= 1, got {num_robots!r}")
+        self.num_robots = int(num_robots)
+        self.config = config if config is not None else SimConfig()
+        if not isinstance(self.config, SimConfig):
+            raise ValueError(f"config must be a SimConfig, got {type(self.config).__name__}")
+        base = robot if robot is not None else pctr_robot()
+        self._robots: list[RobotParams] = [base] * self.num_robots
+        self._params = np.empty((self.num_robots, L.PARAM_SIZE))
+        self._params[:] = pack_params(base, self.config)
+        self._state = np.zeros((self.num_robots, L.STATE_SIZE))
+        self._commands = np.zeros((self.num_robots, 4))
+        self._mode = L.MODE_MOTION
+        self._advance = (
+            kernels.advance_parallel if self.num_robots >= self.config.parallel_threshold else kernels.advance_serial
+        )
+
+    # ----------------------------------------------------------------- set-up
+    @property
+    def dt(self) -> float:
+        """Physics tick [s]."""
+        return self.config.dt
+
+    def robot_params(self, index: int = 0) -> RobotParams:
+        """Parameters of robot ``index``."""
+        return self._robots[index]
+
+    def set_robot_params(self, robots: RobotParams | Sequence[RobotParams], indices: ArrayLike | None = None) -> None:
+        """Give robots ``indices`` (default all) new parameters: one set for all, or one per index."""
+        idx = self._indices(indices)
+        items = [robots] * idx.size if isinstance(robots, RobotParams) else list(robots)
+        if len(items) != idx.size:
+            raise ValueError(f"robots must be one RobotParams or {idx.size} of them, got {len(items)}")
+        for i, robot in zip(idx, items, strict=True):
+            if not isinstance(robot, RobotParams):
+                raise ValueError(f"robots[{i}] must be a RobotParams, got {type(robot).__name__}")
+            self._params[i] = pack_params(robot, self.config)
+            self._robots[i] = robot
+
+    def set_odometry_scale(self, scale: ArrayLike, indices: ArrayLike | None = None) -> None:
+        """Odometry's belief of each wheel's travel per count, relative to the truth (``(n, 4)``).
+
+        1.0 (the default) is a perfectly known wheel radius; 1.01 makes odometry count that wheel's
+        travel 1 % long. A systematic odometry error, as a wrongly measured wheel radius gives.
+        """
+        idx = self._indices(indices)
+        arr = np.broadcast_to(np.asarray(scale, dtype=np.float64), (idx.size, 4))
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0.5) or np.any(arr >= 1.5):
+            raise ValueError("odometry scale must lie in (0.5, 1.5) for every wheel")
+        for w in range(4):
+            self._params[idx, L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + L.ODOMETRY_SCALE] = arr[:, w]
+
+    def reset(
+        self, poses: ArrayLike | None = None, indices: ArrayLike | None = None, deflections: ArrayLike | None = None
+    ) -> None:
+        """Put robots ``indices`` (default all) at rest at ``poses`` ``(n, 3)`` = ``(x [m], y [m], phi [rad])``.
+
+        The wheel loops are at rest, and odometry starts at the true pose (the robot is told where
+        it starts). ``deflections`` ``(n, 2)`` = ``(delta_f, delta_r)`` [rad] bends the frame at the
+        start (default straight); the set-point generator then starts from that bend. Default
+        pose: the origin, heading 0.
+        """
+        idx = self._indices(indices)
+        pose = self._rows("poses", poses, idx.size, 3)
+        bend = self._rows("deflections", deflections, idx.size, 2)
+        stops = self._params[idx, L.DEFLECTION_STOP][:, None]
+        if np.any(np.abs(bend) > stops):
+            raise ValueError("deflections must lie within +/- FrameParams.deflection_stop rad")
+        self._state[idx] = 0.0
+        self._state[idx, L.X : L.PHI + 1] = pose
+        self._state[idx, L.ODO_X : L.ODO_PHI + 1] = pose
+        self._state[idx, L.DELTA_F : L.DELTA_R + 1] = bend
+        self._state[idx, L.ODO_DELTA_F : L.ODO_DELTA_R + 1] = bend
+        self._state[idx, L.PSI_REF] = 0.5 * (bend[:, 0] - bend[:, 1])
+        self._commands[idx] = 0.0
+
+    @staticmethod
+    def _rows(name: str, value: ArrayLike | None, rows: int, columns: int) -> FloatArray:
+        arr = np.zeros((rows, columns)) if value is None else np.asarray(value, dtype=np.float64)
+        if arr.shape != (rows, columns):
+            raise ValueError(f"{name} must have shape ({rows}, {columns}), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite")
+        return arr
+
+    def _indices(self, indices: ArrayLike | None) -> IntArray:
+        if indices is None:
+            return np.arange(self.num_robots)
+        idx = np.atleast_1d(np.asarray(indices))
+        if idx.dtype == bool:
+            if idx.shape != (self.num_robots,):
+                raise ValueError(f"a boolean index must have shape ({self.num_robots},), got {idx.shape}")
+            return np.flatnonzero(idx)
+        if not np.issubdtype(idx.dtype, np.integer) or idx.ndim != 1:
+            raise ValueError("indices must be a 1-D array of robot indices or a boolean mask")
+        if idx.size and (idx.min() < 0 or idx.max() >= self.num_robots):
+            raise ValueError(f"indices must lie in [0, {self.num_robots - 1}], got {idx.tolist()}")
+        return idx.astype(np.intp)
+
+    # ---------------------------------------------------------------- commands
+    def command_motion(self, u: ArrayLike, c: ArrayLike) -> None:
+        """Command speed ``u`` [m/s] and equivalent curvature ``c`` [1/m] for every robot, shape ``(N,)``.
+
+        The set-point generator turns them into four wheel speeds by (18)-(21), steering the
+        deflection towards ``psi(c)`` at most at ``config.deflection_rate_limit``.
+        Ranges: ``|u| <= RobotParams.max_speed``, ``|c| <= c_max``.
+        """
+        u_arr = self._as_batch("u", u)
+        c_arr = self._as_batch("c", c)
+        commands = np.zeros((self.num_robots, 4))
+        commands[:, 0] = u_arr
+        commands[:, 1] = c_arr
+        self._check(L.MODE_MOTION, commands, ("u [m/s]", "c [1/m]"), (L.MAX_SPEED, L.C_MAX))
+        self._commands = commands
+        self._mode = L.MODE_MOTION
+
+    def command_wheels(self, wheel_speeds: ArrayLike) -> None:
+        """Command four wheel-speed set-points [rad/s] per robot, shape ``(N, 4)`` ordered LF, RF, LR, RR.
+
+        The frame then bends as the axles turn, not necessarily in pure bending. Range:
+        ``|w| <= RobotParams.max_wheel_speed``.
+        """
+        arr = np.asarray(wheel_speeds, dtype=np.float64)
+        if arr.shape != (self.num_robots, 4):
+            raise ValueError(f"wheel_speeds must have shape ({self.num_robots}, 4), got {arr.shape}")
+        commands = np.ascontiguousarray(arr)
+        names = tuple(f"wheel speed {n} [rad/s]" for n in WHEEL_NAMES)
+        self._check(L.MODE_WHEELS, commands, names, (L.MAX_WHEEL_SPEED,) * 4)
+        self._commands = commands
+        self._mode = L.MODE_WHEELS
+
+    def _as_batch(self, name: str, value: ArrayLike) -> FloatArray:
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.shape == () and self.num_robots == 1:
+            arr = arr.reshape(1)
+        if arr.shape != (self.num_robots,):
+            raise ValueError(f"{name} must have shape ({self.num_robots},), got {arr.shape}")
+        return arr
+
+    def _check(self, mode: int, commands: FloatArray, names: tuple[str, ...], limits: tuple[int, ...]) -> None:
+        robot, column = kernels.first_invalid_command(mode, commands, self._params)
+        if robot >= 0:
+            bound = self._params[robot, limits[column]]
+            raise ValueError(
+                f"{names[column]} of robot {robot} must be finite and within [-{bound:.6g}, {bound:.6g}], "
+                f"got {float(commands[robot, column])!r}"
+            )
+
+    def advance(self, ticks: int = 1) -> None:
+        """Run every robot ``ticks`` physics ticks (``ticks * dt`` seconds) under the last command."""
+        if isinstance(ticks, bool) or not isinstance(ticks, int | np.integer) or ticks < 0:
+            raise ValueError(f"ticks must be an integer >= 0, got {ticks!r}")
+        bad = self._advance(
+            self._state, self._params, self._mode, self._commands, int(ticks),
+            self.config.wheel_dynamics, self.config.encoder_quantisation,
+        )  # fmt: skip
+        if bad:
+            rows = np.flatnonzero(~np.all(np.isfinite(self._state), axis=1))
+            raise FloatingPointError(f"simulator state became non-finite for robot(s) {rows.tolist()}")
+
+    # ---------------------------------------------------------------- readings
+    def _columns(self, start: int, count: int) -> FloatArray:
+        return self._state[:, start : start + count].copy()
+
+    @property
+    def time(self) -> FloatArray:
+        """Simulated time since reset [s], ``(N,)``."""
+        return self._columns(L.TIME, 1)[:, 0]
+
+    @property
+    def true_pose(self) -> FloatArray:
+        """True pose of the equivalent centre O: ``(N, 3)`` = (x [m], y [m], phi [rad], unwrapped)."""
+        return self._columns(L.X, 3)
+
+    @property
+    def deflection(self) -> FloatArray:
+        """True axle deflections relative to the chord, ``(N, 2)`` = (delta_f, delta_r) [rad]."""
+        return self._columns(L.DELTA_F, 2)
+
+    @property
+    def odometry_pose(self) -> FloatArray:
+        """Pose of O integrated from encoder counts alone, ``(N, 3)`` [m, m, rad]."""
+        return self._columns(L.ODO_X, 3)
+
+    @property
+    def odometry_deflection(self) -> FloatArray:
+        """Deflections estimated from encoder counts, ``(N, 2)`` [rad]."""
+        return self._columns(L.ODO_DELTA_F, 2)
+
+    @property
+    def measured_speed(self) -> FloatArray:
+        """Speed of O the robot measures from its sensed wheel speeds, ``(N,)`` [m/s]."""
+        return self._columns(L.MEASURED_U, 1)[:, 0]
+
+    @property
+    def measured_curvature(self) -> FloatArray:
+        """Equivalent curvature (16) of the odometry bend, ``(N,)`` [1/m]."""
+        return self._columns(L.MEASURED_C, 1)[:, 0]
+
+    @property
+    def wheel_speeds(self) -> FloatArray:
+        """True wheel speeds, ``(N, 4)`` [rad/s]."""
+        return self._columns(L.WHEEL_SPEED, 4)
+
+    @property
+    def sensed_wheel_speeds(self) -> FloatArray:
+        """Wheel speeds from the filtered, differentiated encoders, ``(N, 4)`` [rad/s]."""
+        return self._columns(L.SENSED_SPEED, 4)
+
+    @property
+    def wheel_setpoints(self) -> FloatArray:
+        """Wheel-speed set-points of the last tick, ``(N, 4)`` [rad/s]."""
+        return self._columns(L.SETPOINT, 4)
+
+    @property
+    def wheel_angles(self) -> FloatArray:
+        """True wheel angles, ``(N, 4)`` [rad]."""
+        return self._columns(L.WHEEL_ANGLE, 4)
+
+    @property
+    def encoder_counts(self) -> NDArray[np.int64]:
+        """Encoder counts, ``(N, 4)``."""
+        return self._columns(L.ENCODER_COUNT, 4).astype(np.int64)
+
+    @property
+    def wheel_voltages(self) -> FloatArray:
+        """Motor voltages of the last tick, ``(N, 4)`` [V] (0 with ideal wheels)."""
+        return self._columns(L.VOLTAGE, 4)
+
+    @property
+    def traction_usage(self) -> FloatArray:
+        """Peak traction demand over the last advance per wheel / (mu N), ``(N, 4)``; 1.0 = friction limit."""
+        return self._columns(L.PEAK_TRACTION, 4)
+
+    @property
+    def slip_rate(self) -> FloatArray:
+        """Wheel slip along the chord in the last tick, ``(N,)`` [m/s]."""
+        return self._columns(L.SLIP_RATE, 1)[:, 0]
+
+    @property
+    def slip_distance(self) -> FloatArray:
+        """Accumulated slip since reset, ``(N,)`` [m]."""
+        return self._columns(L.SLIP_DISTANCE, 1)[:, 0]
+
+    @property
+    def distance_travelled(self) -> FloatArray:
+        """Path length of O since reset, ``(N,)`` [m]."""
+        return self._columns(L.DISTANCE, 1)[:, 0]
+
+    def state_array(self) -> FloatArray:
+        """A copy of the raw state rows (see :mod:`cfr_gym.sim.layout`), for checkpoints and tests."""
+        return self._state.copy()
+
+    def set_state_array(self, state: ArrayLike) -> None:
+        """Restore raw state rows saved by :meth:`state_array`."""
+        arr = np.asarray(state, dtype=np.float64)
+        if arr.shape != self._state.shape or not np.all(np.isfinite(arr)):
+            raise ValueError(f"state must be a finite array of shape {self._state.shape}")
+        self._state[:] = arr
