@@ -1,0 +1,13 @@
+"""cfr-gym: Gymnasium environments for a compliant-framed wheeled modular mobile robot.
+
+``import cfr_gym`` registers the environment ids; ``gym.make("cfr_gym:CFRParking-v0")`` does the
+same without the import (as SubprocVecEnv workers need).
+"""
+
+from cfr_gym.envs.registration import register_envs
+
+__version__ = "0.1.0"
+
+register_envs()
+
+__all__ = ["__version__", "register_envs"]

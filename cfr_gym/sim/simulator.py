@@ -220,6 +220,15 @@ class CFRSimulator:
         return self._columns(L.DELTA_F, 2)
 
     @property
+    def true_speed(self) -> FloatArray:
+        """True speed of O along the chord, ``(N,)`` [m/s]: ``(u_f cos delta_f + u_r cos delta_r) / 2``."""
+        r = self._params[:, L.WHEEL_RADIUS]
+        w = self._state[:, L.WHEEL_SPEED : L.WHEEL_SPEED + 4]
+        u_f = 0.5 * r * (w[:, 0] + w[:, 1])
+        u_r = 0.5 * r * (w[:, 2] + w[:, 3])
+        return 0.5 * (u_f * np.cos(self._state[:, L.DELTA_F]) + u_r * np.cos(self._state[:, L.DELTA_R]))
+
+    @property
     def odometry_pose(self) -> FloatArray:
         """Pose of O integrated from encoder counts alone, ``(N, 3)`` [m, m, rad]."""
         return self._columns(L.ODO_X, 3)
@@ -288,6 +297,15 @@ class CFRSimulator:
     def distance_travelled(self) -> FloatArray:
         """Path length of O since reset, ``(N,)`` [m]."""
         return self._columns(L.DISTANCE, 1)[:, 0]
+
+    def state_view(self) -> FloatArray:
+        """The raw state rows, read-only and without a copy (see :mod:`cfr_gym.sim.layout`).
+
+        For compiled code that reads many columns at once (the environments' task kernels).
+        """
+        view = self._state.view()
+        view.setflags(write=False)
+        return view
 
     def state_array(self) -> FloatArray:
         """A copy of the raw state rows (see :mod:`cfr_gym.sim.layout`), for checkpoints and tests."""

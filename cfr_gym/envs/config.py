@@ -1,0 +1,125 @@
+"""Typed configuration of the environments: reward weights and randomisation.
+
+Dataclasses, never untyped nested dicts: a mapping with a key the dataclass does not know raises
+``ValueError`` naming the key and listing the allowed ones (a silently ignored config key is a
+known way to lose days of training).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def from_mapping(cls: type[T], values: T | dict[str, Any] | None, what: str) -> T:
+    """``cls(**values)`` for a mapping, ``values`` itself if already a ``cls``, ``cls()`` for None.
+
+    Unknown keys raise ``ValueError`` naming them (``what`` says where they came from).
+    """
+    if values is None:
+        return cls()
+    if isinstance(values, cls):
+        return values
+    if not isinstance(values, dict):
+        raise ValueError(f"{what} must be a dict or a {cls.__name__}, got {type(values).__name__}")
+    allowed = sorted(f.name for f in fields(cls))  # type: ignore[arg-type]
+    unknown = sorted(set(values) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown {what} key(s) {unknown}; allowed: {allowed}")
+    return cls(**values)
+
+
+def _check_weights(obj: object) -> None:
+    for f in fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+            raise ValueError(f"{type(obj).__name__}.{f.name} must be a finite weight >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ParkingRewardWeights:
+    """Weights of the parking reward terms (each term is documented in ``CFRParkingEnv``)."""
+
+    progress: float = 1.0
+    distance: float = 0.01
+    heading: float = 0.02
+    traction: float = 0.005
+    smoothness: float = 0.005
+    success: float = 10.0
+    failure: float = 10.0
+
+    def __post_init__(self) -> None:
+        _check_weights(self)
+
+
+@dataclass(frozen=True)
+class PathRewardWeights:
+    """Weights of the path-following reward terms (each term is documented in ``CFRPathFollowEnv``)."""
+
+    progress: float = 0.1
+    cross_track: float = 0.1
+    heading: float = 0.05
+    speed: float = 0.05
+    traction: float = 0.005
+    smoothness: float = 0.005
+    success: float = 10.0
+    failure: float = 10.0
+
+    def __post_init__(self) -> None:
+        _check_weights(self)
+
+
+Range = tuple[float, float]
+
+
+def _as_range(name: str, value: float | Range | None, low: float, high: float) -> Range | None:
+    if value is None:
+        return None
+    pair = (float(value), float(value)) if isinstance(value, int | float) else tuple(float(v) for v in value)
+    if len(pair) != 2 or not all(math.isfinite(v) for v in pair) or pair[0] > pair[1]:
+        raise ValueError(f"RandomisationConfig.{name} must be a number or a (low, high) pair, got {value!r}")
+    if pair[0] < low or pair[1] > high:
+        raise ValueError(f"RandomisationConfig.{name} must lie within [{low:g}, {high:g}], got {value!r}")
+    return pair  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class RandomisationConfig:
+    """What changes from episode to episode (drawn at each reset from the env's generator).
+
+    The default changes nothing: the thesis robot as it was (its four wheels already differ).
+
+    Attributes:
+        plant_mismatch: each wheel's plant gain and pole are scaled by an independent factor drawn
+            uniformly from ``[1 - m, 1 + m]``; ``m`` in [0, 0.5].
+        encoder_counts: counts per revolution, a fixed int or an inclusive ``(low, high)`` range
+            drawn uniformly; within [50, 100000]. ``None`` keeps the robot's 500.
+        friction: wheel-ground ``mu``, a number or a ``(low, high)`` range drawn uniformly; within
+            [0.05, 2]. ``None`` keeps the robot's 0.6.
+        odometry_noise: each wheel's travel per count as odometry believes it is off by a factor
+            drawn uniformly from ``[1 - n, 1 + n]`` (a wrongly measured wheel radius); ``n`` in [0, 0.1].
+    """
+
+    plant_mismatch: float = 0.0
+    encoder_counts: int | tuple[int, int] | None = None
+    friction: float | tuple[float, float] | None = None
+    odometry_noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.plant_mismatch, int | float) and 0.0 <= self.plant_mismatch <= 0.5):
+            raise ValueError(f"RandomisationConfig.plant_mismatch must lie in [0, 0.5], got {self.plant_mismatch!r}")
+        if not (isinstance(self.odometry_noise, int | float) and 0.0 <= self.odometry_noise <= 0.1):
+            raise ValueError(f"RandomisationConfig.odometry_noise must lie in [0, 0.1], got {self.odometry_noise!r}")
+        counts = _as_range("encoder_counts", self.encoder_counts, 50, 100000)
+        if counts is not None and not all(float(v).is_integer() for v in counts):
+            raise ValueError(f"RandomisationConfig.encoder_counts must be integers, got {self.encoder_counts!r}")
+        object.__setattr__(self, "friction", _as_range("friction", self.friction, 0.05, 2.0))
+        object.__setattr__(self, "encoder_counts", None if counts is None else (int(counts[0]), int(counts[1])))
+
+    @property
+    def changes_robot(self) -> bool:
+        """True when a reset draws new robot parameters."""
+        return self.plant_mismatch > 0.0 or self.encoder_counts is not None or self.friction is not None

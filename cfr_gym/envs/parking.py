@@ -1,0 +1,542 @@
+"""CFRParking-v0: park the compliant-framed robot at a goal pose, knowing only its encoders."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
+from cfr_gym.envs.core import RobotBatch
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task
+from cfr_gym.sim import layout as L
+
+FloatArray = NDArray[np.float64]
+
+PARKING_TERMS = ("progress", "distance", "heading", "traction", "smoothness", "success", "failure")
+
+# indices of the kernel's settings vector
+_U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR = range(8)
+# error columns
+ERR_POSITION, ERR_HEADING, ERR_SPEED, ERR_ODOMETRY = range(4)
+
+
+@nb.njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@nb.njit(cache=True)
+def _parking_kernel(
+    state: FloatArray,
+    params: FloatArray,
+    goals: FloatArray,
+    previous_error: FloatArray,
+    actions: FloatArray,
+    previous_actions: FloatArray,
+    observe_true: bool,
+    settings: FloatArray,
+    weights: FloatArray,
+    obs: NDArray[np.float32],
+    world_obs: NDArray[np.float32],
+    terms: FloatArray,
+    reward: FloatArray,
+    success: NDArray[np.bool_],
+    failure: NDArray[np.bool_],
+    errors: FloatArray,
+) -> None:
+    """Observation, reward terms, success and failure for every robot, after a step."""
+    n_act = actions.shape[1]
+    for i in range(state.shape[0]):
+        s = state[i]
+        gx, gy, gphi = goals[i, 0], goals[i, 1], goals[i, 2]
+        cg, sg = math.cos(gphi), math.sin(gphi)
+        # what the agent sees: odometry (or the truth, if asked), in the goal frame
+        if observe_true:
+            ox, oy, ophi = s[L.X], s[L.Y], s[L.PHI]
+        else:
+            ox, oy, ophi = s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI]
+        dx, dy = ox - gx, oy - gy
+        obs[i, 0] = cg * dx + sg * dy
+        obs[i, 1] = -sg * dx + cg * dy
+        obs[i, 2] = math.cos(ophi - gphi)
+        obs[i, 3] = math.sin(ophi - gphi)
+        obs[i, 4] = s[L.MEASURED_U]
+        obs[i, 5] = s[L.MEASURED_C]
+        world_obs[i, 0] = ox
+        world_obs[i, 1] = oy
+        world_obs[i, 2] = math.cos(ophi)
+        world_obs[i, 3] = math.sin(ophi)
+        world_obs[i, 4] = s[L.MEASURED_U]
+        world_obs[i, 5] = s[L.MEASURED_C]
+        for j in range(n_act):
+            obs[i, 6 + j] = actions[i, j]
+            world_obs[i, 6 + j] = actions[i, j]
+        # how it really went: the true pose
+        e = math.hypot(s[L.X] - gx, s[L.Y] - gy)
+        heading_error = _wrap(s[L.PHI] - gphi)
+        r = params[i, L.WHEEL_RADIUS]
+        u_f = 0.5 * r * (s[L.WHEEL_SPEED] + s[L.WHEEL_SPEED + 1])
+        u_r = 0.5 * r * (s[L.WHEEL_SPEED + 2] + s[L.WHEEL_SPEED + 3])
+        speed = 0.5 * (u_f * math.cos(s[L.DELTA_F]) + u_r * math.cos(s[L.DELTA_R]))
+        errors[i, ERR_POSITION] = e
+        errors[i, ERR_HEADING] = heading_error
+        errors[i, ERR_SPEED] = speed
+        errors[i, ERR_ODOMETRY] = math.hypot(s[L.ODO_X] - s[L.X], s[L.ODO_Y] - s[L.Y])
+        ok = (
+            e <= settings[_TOL_POS]
+            and abs(speed) <= settings[_TOL_SPEED]
+            and abs(heading_error) <= settings[_TOL_HEADING]
+        )
+        out = max(abs(s[L.X]), abs(s[L.Y])) > settings[_ARENA]
+        success[i] = ok
+        failure[i] = out and not ok
+        peak = max(max(s[L.PEAK_TRACTION], s[L.PEAK_TRACTION + 1]), max(s[L.PEAK_TRACTION + 2], s[L.PEAK_TRACTION + 3]))
+        change = 0.0
+        for j in range(n_act):
+            change += (actions[i, j] - previous_actions[i, j]) ** 2
+        terms[i, 0] = (previous_error[i] - e) / (settings[_U_MAX] * settings[_STEP_S])
+        terms[i, 1] = -e / settings[_FAR]
+        terms[i, 2] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
+        terms[i, 3] = -peak
+        terms[i, 4] = -change / n_act
+        terms[i, 5] = 1.0 if ok else 0.0
+        terms[i, 6] = -1.0 if failure[i] else 0.0
+        total = 0.0
+        for k in range(terms.shape[1]):
+            terms[i, k] *= weights[k]
+            total += terms[i, k]
+        reward[i] = total
+        previous_error[i] = e
+
+
+@dataclass(frozen=True)
+class ParkingSettings:
+    """Task settings of CFRParking-v0 (the env's keyword arguments of the same names)."""
+
+    goal_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_distance: tuple[float, float] = (1.0, 3.0)
+    success_position: float = 0.02
+    success_speed: float = 0.01
+    success_heading: float = math.radians(10.0)
+    arena_half_size: float = 5.0
+    goal_conditioned: bool = False
+
+    def __post_init__(self) -> None:
+        goal = tuple(float(v) for v in self.goal_pose)
+        if len(goal) != 3 or not all(math.isfinite(v) for v in goal):
+            raise ValueError(
+                f"goal_pose must be three finite numbers (x [m], y [m], phi [rad]), got {self.goal_pose!r}"
+            )
+        object.__setattr__(self, "goal_pose", goal)
+        low, high = (float(v) for v in self.start_distance)
+        if not (0.0 < low <= high):
+            raise ValueError(
+                f"start_distance must be (low, high) with 0 < low <= high [m], got {self.start_distance!r}"
+            )
+        for name in ("success_position", "success_speed", "success_heading"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.success_heading > math.pi:
+            raise ValueError(f"success_heading must lie in (0, pi] rad, got {self.success_heading!r}")
+        reach = max(abs(goal[0]), abs(goal[1])) + high
+        if not (isinstance(self.arena_half_size, int | float) and self.arena_half_size > reach):
+            raise ValueError(
+                f"arena_half_size must exceed |goal| + the largest start distance = {reach:g} m, "
+                f"got {self.arena_half_size!r}"
+            )
+
+
+class ParkingTask(Task):
+    """Parking, batch-first: goals, starts, observation, reward, success (see ``CFRParkingEnv``)."""
+
+    terms = PARKING_TERMS
+
+    def __init__(self, batch: RobotBatch, settings: ParkingSettings, weights: ParkingRewardWeights) -> None:
+        self.batch = batch
+        self.settings = settings
+        self.weights = weights
+        n, act = batch.num_envs, batch.scaling.action_dim
+        self.obs_dim = 6 + act
+        self.goals = np.tile(np.asarray(settings.goal_pose), (n, 1))
+        self.previous_error = np.zeros(n)
+        self._settings_vec = np.array(
+            [
+                batch.scaling.u_max,
+                batch.step_seconds,
+                settings.success_position,
+                settings.success_speed,
+                settings.success_heading,
+                settings.arena_half_size,
+                0.25,  # [m] the heading term fades in within about this distance of the goal
+                3.0,  # [m] scale of the distance term
+            ]
+        )
+        self._weights_vec = np.array([getattr(weights, t) for t in PARKING_TERMS])
+        self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        self.world_obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        self.term_values = np.zeros((n, len(PARKING_TERMS)))
+        self.reward = np.zeros(n)
+        self.success = np.zeros(n, dtype=bool)
+        self.failure = np.zeros(n, dtype=bool)
+        self.errors = np.zeros((n, 4))
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self) -> spaces.Space:
+        robot = self.batch.robot
+        reach = self.settings.arena_half_size + 5.0
+        c_bound = 2.0 * robot.frame.deflection_stop / (robot.frame.length * math.cos(robot.frame.deflection_stop))
+        act = self.batch.scaling.action_dim
+        low = np.array([-reach, -reach, -1.0, -1.0, -robot.max_speed, -c_bound] + [-1.0] * act, dtype=np.float32)
+        box = spaces.Box(low=low, high=-low, dtype=np.float32)
+        if not self.settings.goal_conditioned:
+            return box
+        goal_reach = max(abs(v) for v in self.settings.goal_pose[:2]) + reach
+        glow = np.array([-goal_reach, -goal_reach, -1.0, -1.0, -robot.max_speed], dtype=np.float32)
+        goal_box = spaces.Box(low=glow, high=-glow, dtype=np.float32)
+        wlow = low.copy()
+        wlow[:2] = -goal_reach
+        return spaces.Dict(
+            {
+                "observation": spaces.Box(low=wlow, high=-wlow, dtype=np.float32),
+                "achieved_goal": goal_box,
+                "desired_goal": goal_box,
+            }
+        )
+
+    # ------------------------------------------------------------------- reset
+    def draw_start(self, rng: np.random.Generator) -> FloatArray:
+        """A start pose of O: 1-3 m from the goal at a uniform bearing, any heading."""
+        low, high = self.settings.start_distance
+        distance = rng.uniform(low, high)
+        bearing = rng.uniform(-math.pi, math.pi)
+        heading = rng.uniform(-math.pi, math.pi)
+        gx, gy, _ = self.settings.goal_pose
+        return np.array([gx + distance * math.cos(bearing), gy + distance * math.sin(bearing), heading])
+
+    def check_start(self, pose: FloatArray) -> None:
+        """A user start pose must lie inside the arena."""
+        half = self.settings.arena_half_size
+        if max(abs(pose[0]), abs(pose[1])) >= half:
+            raise ValueError(f"start_pose (x, y) must lie within the arena |x|, |y| < {half:g} m, got {pose.tolist()}")
+
+    def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
+        """Start episode ``index``; returns its reset info."""
+        pose = self.start_pose_from(options, rng)
+        self.batch.reset_robot(index, pose, rng)
+        self.previous_error[index] = math.hypot(pose[0] - self.goals[index, 0], pose[1] - self.goals[index, 1])
+        return {"goal_pose": self.goals[index].copy(), "start_pose": pose}
+
+    # -------------------------------------------------------------------- step
+    def evaluate(self, actions: FloatArray) -> None:
+        """Fill ``obs``, ``reward``, ``success``, ``failure``, ``term_values``, ``errors`` after a step."""
+        b = self.batch
+        _parking_kernel(
+            b.state,
+            b.params,
+            self.goals,
+            self.previous_error,
+            actions,
+            b.previous_action,
+            b.observe_true,
+            self._settings_vec,
+            self._weights_vec,
+            self.obs,
+            self.world_obs,
+            self.term_values,
+            self.reward,
+            self.success,
+            self.failure,
+            self.errors,
+        )
+        if self.settings.goal_conditioned:
+            obs = self.observation_dict()
+            self.reward[:] = self.compute_reward(obs["achieved_goal"], obs["desired_goal"], None)
+
+    def observe_reset(self, indices: NDArray[np.intp]) -> None:
+        """Observations of freshly reset robots ``indices`` (previous action zero); other rows untouched."""
+        b = self.batch
+        zeros = np.zeros_like(b.previous_action)
+        obs, world = np.empty_like(self.obs), np.empty_like(self.world_obs)
+        errors = np.empty_like(self.errors)
+        _parking_kernel(
+            b.state,
+            b.params,
+            self.goals,
+            self.previous_error.copy(),
+            zeros,
+            zeros,
+            b.observe_true,
+            self._settings_vec,
+            self._weights_vec,
+            obs,
+            world,
+            np.empty_like(self.term_values),
+            np.empty_like(self.reward),
+            np.empty_like(self.success),
+            np.empty_like(self.failure),
+            errors,
+        )
+        self.obs[indices] = obs[indices]
+        self.world_obs[indices] = world[indices]
+        self.errors[indices] = errors[indices]
+        self.success[indices] = False
+        self.failure[indices] = False
+
+    def observation_dict(self) -> dict[str, NDArray[np.float32]]:
+        """The goal-conditioned observation of every robot (``(N, ...)`` arrays)."""
+        achieved = np.empty((self.batch.num_envs, 5), dtype=np.float32)
+        achieved[:, :5] = self.world_obs[:, :5]
+        desired = np.empty_like(achieved)
+        desired[:, 0:2] = self.goals[:, 0:2]
+        desired[:, 2] = np.cos(self.goals[:, 2])
+        desired[:, 3] = np.sin(self.goals[:, 2])
+        desired[:, 4] = 0.0
+        return {"observation": self.world_obs.copy(), "achieved_goal": achieved, "desired_goal": desired}
+
+    def observations(self) -> FloatArray | dict[str, NDArray[np.float32]]:
+        return self.observation_dict() if self.settings.goal_conditioned else self.obs.copy()
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: object) -> np.ndarray:
+        """Sparse goal-conditioned reward: 0 where the achieved goal meets all three tolerances, else -1.
+
+        Vectorised over leading axes, as HER's relabelling needs. The achieved goal is what the
+        agent sees (odometry pose and measured speed).
+        """
+        a = np.asarray(achieved_goal, dtype=np.float64)
+        d = np.asarray(desired_goal, dtype=np.float64)
+        position = np.hypot(a[..., 0] - d[..., 0], a[..., 1] - d[..., 1])
+        heading = np.abs(
+            np.arctan2(a[..., 3] * d[..., 2] - a[..., 2] * d[..., 3], a[..., 2] * d[..., 2] + a[..., 3] * d[..., 3])
+        )
+        speed = np.abs(a[..., 4] - d[..., 4])
+        s = self.settings
+        ok = (position <= s.success_position) & (heading <= s.success_heading) & (speed <= s.success_speed)
+        return ok.astype(np.float64) - 1.0
+
+    def step_info(self) -> dict[str, Any]:
+        """Task facts of every robot, ``(N, ...)`` arrays."""
+        return {
+            "position_error": self.errors[:, ERR_POSITION].copy(),
+            "heading_error": self.errors[:, ERR_HEADING].copy(),
+            "speed": self.errors[:, ERR_SPEED].copy(),
+            "odometry_error": self.errors[:, ERR_ODOMETRY].copy(),
+            "goal_pose": self.goals.copy(),
+        }
+
+    def render_extras(self, index: int) -> dict[str, Any]:
+        return {"goal_pose": tuple(self.goals[index]), "goal_radius": self.settings.success_position}
+
+
+_NOT_TASK_ARGS = ("self", "render_mode", "num_envs", "max_episode_steps", "__class__")
+
+
+def _build(
+    num_envs: int,
+    *,
+    control_hz: int,
+    action_mode: str,
+    u_max: float,
+    observe_true_pose: bool,
+    robot: Any,
+    randomisation: Any,
+    reward_weights: Any,
+    goal_pose: Any,
+    start_distance: Any,
+    success_position: float,
+    success_speed: float,
+    success_heading: float,
+    arena_half_size: float,
+    goal_conditioned: bool,
+    sim_config: Any,
+) -> tuple[RobotBatch, ParkingTask]:
+    from cfr_gym.envs.config import RandomisationConfig
+
+    batch = RobotBatch(
+        num_envs,
+        robot,
+        control_hz,
+        action_mode,
+        u_max,
+        from_mapping(RandomisationConfig, randomisation, "randomisation"),
+        observe_true_pose,
+        sim_config,
+    )
+    settings = ParkingSettings(
+        goal_pose=tuple(goal_pose),  # type: ignore[arg-type]
+        start_distance=tuple(start_distance),  # type: ignore[arg-type]
+        success_position=success_position,
+        success_speed=success_speed,
+        success_heading=success_heading,
+        arena_half_size=arena_half_size,
+        goal_conditioned=goal_conditioned,
+    )
+    return batch, ParkingTask(batch, settings, from_mapping(ParkingRewardWeights, reward_weights, "reward_weights"))
+
+
+class CFRParkingEnv(CFRBaseEnv):
+    """Park the compliant-framed robot at a goal pose, knowing only its encoders.
+
+    ## Description
+    The robot has two differentially driven axles joined by a spring-steel strip that bends to
+    steer (Albiston 2003). It cannot turn on the spot (``|c| <= c_max`` = 2.91 1/m), its wheels
+    are motor loops with their own dynamics (1 kHz physics), and it knows its pose only by
+    integrating quantised encoder counts (odometry). The task: bring the equivalent centre O to
+    the goal pose, slow, and facing the goal heading.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: ``(a_u, a_c)`` maps linearly to the commanded speed
+    ``u = a_u u_max`` (u_max = 0.3 m/s) and curvature ``c = a_c c_max``; see
+    ``env.unwrapped.action_scaling``. With ``action_mode="wheels"`` it is ``Box(-1, 1, (4,))``:
+    four wheel-speed set-points (LF, RF, LR, RR) times ``wheel_speed_max`` [rad/s], which may bend
+    the frame out of pure bending (and cost traction). Actions outside [-1, 1] or non-finite raise
+    ``ValueError``; nothing is clipped.
+
+    ## Observation Space
+    ``Box(float32)``, from odometry (the true pose only with ``observe_true_pose=True``),
+    expressed in the goal frame:
+
+    | index | observation | unit | bounds |
+    |---|---|---|---|
+    | 0 | x of O in the goal frame | m | ±(arena_half_size + 5) |
+    | 1 | y of O in the goal frame | m | ±(arena_half_size + 5) |
+    | 2 | cos(phi - phi_goal) | - | [-1, 1] |
+    | 3 | sin(phi - phi_goal) | - | [-1, 1] |
+    | 4 | measured speed u (sensed wheel speeds) | m/s | ±1.095 |
+    | 5 | measured curvature c (odometry bend, (16)) | 1/m | ±5.79 |
+    | 6-7 | previous action (4 entries in wheel mode) | - | [-1, 1] |
+
+    ``CFRParkingGoal-v0`` (:class:`CFRParkingGoalEnv`) is the goal-conditioned form, a ``Dict`` for HER:
+    ``observation`` (the table above in world coordinates), ``achieved_goal`` = (x, y, cos phi,
+    sin phi, u) from odometry, ``desired_goal`` = the goal with u = 0; ``compute_reward`` is
+    vectorised.
+
+    ## Rewards
+    The sum of named, weighted terms (``reward_weights``: a dict or ``ParkingRewardWeights``);
+    each weighted value is in ``info["reward_terms"]``. ``e`` is the true distance to the goal:
+
+    | term | value | default weight |
+    |---|---|---|
+    | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 1.0 |
+    | distance | -e / 3 m | 0.01 |
+    | heading | -abs(heading error) / pi * exp(-e / 0.25 m) | 0.02 |
+    | traction | -(peak traction usage of the step, 1.0 = at mu N) | 0.005 |
+    | smoothness | -mean squared change of the action | 0.005 |
+    | success | 1 on success | 10 |
+    | failure | -1 on leaving the arena | 10 |
+
+    Goal-conditioned: the sparse ``compute_reward`` (0 when all three tolerances hold on the
+    achieved goal, else -1) replaces the sum.
+
+    ## Starting State
+    At rest, frame straight, O at 1-3 m (``start_distance``) from the goal at a uniform bearing,
+    with a uniform heading; ``reset(options={"start_pose": [x, y, phi]})`` sets it instead.
+
+    ## Episode End
+    Terminated on success: true position error <= 2 cm, true speed <= 1 cm/s and true heading
+    error <= 10 degrees (``success_position``, ``success_speed``, ``success_heading``); or on
+    leaving the arena ``|x|, |y| > arena_half_size`` (5 m). Truncated by the registered time limit,
+    1200 steps (60 s at 20 Hz): the thesis controller parks from 3 m in 22-38 s. With another
+    ``control_hz`` pass ``max_episode_steps`` to ``gym.make``.
+
+    ## Arguments
+    ``gym.make("CFRParking-v0", render_mode=None, control_hz=20, action_mode="motion",
+    u_max=0.3, observe_true_pose=False, robot=None, randomisation=None, reward_weights=None,
+    goal_pose=(0, 0, 0), start_distance=(1.0, 3.0), success_position=0.02, success_speed=0.01,
+    success_heading=radians(10), arena_half_size=5.0, sim_config=None)``.
+    ``randomisation``: a dict or ``RandomisationConfig`` (plant mismatch, encoder counts,
+    friction, odometry noise), redrawn at every reset.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        control_hz: int = 20,
+        action_mode: str = "motion",
+        u_max: float = 0.3,
+        observe_true_pose: bool = False,
+        robot: Any = None,
+        randomisation: Any = None,
+        reward_weights: Any = None,
+        goal_pose: Any = (0.0, 0.0, 0.0),
+        start_distance: Any = (1.0, 3.0),
+        success_position: float = 0.02,
+        success_speed: float = 0.01,
+        success_heading: float = math.radians(10.0),
+        arena_half_size: float = 5.0,
+        sim_config: Any = None,
+    ) -> None:
+        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
+        batch, task = _build(1, goal_conditioned=self.goal_conditioned, **options)
+        super().__init__(batch, task, render_mode)
+
+    goal_conditioned = False
+
+
+class CFRParkingGoalEnv(CFRParkingEnv):
+    """CFRParking-v0 in goal-conditioned form for HER (``CFRParkingGoal-v0``); see :class:`CFRParkingEnv`.
+
+    Observation: ``Dict(observation, achieved_goal, desired_goal)``; reward: the sparse, vectorised
+    :meth:`compute_reward`.
+    """
+
+    goal_conditioned = True
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
+        return self._task.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]
+
+
+class CFRParkingVectorEnv(CFRBaseVectorEnv):
+    """``num_envs`` CFRParking-v0 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
+
+    Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs`` and
+    ``max_episode_steps`` (its own time limit; the registered one by default).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 1200,
+        render_mode: str | None = None,
+        control_hz: int = 20,
+        action_mode: str = "motion",
+        u_max: float = 0.3,
+        observe_true_pose: bool = False,
+        robot: Any = None,
+        randomisation: Any = None,
+        reward_weights: Any = None,
+        goal_pose: Any = (0.0, 0.0, 0.0),
+        start_distance: Any = (1.0, 3.0),
+        success_position: float = 0.02,
+        success_speed: float = 0.01,
+        success_heading: float = math.radians(10.0),
+        arena_half_size: float = 5.0,
+        sim_config: Any = None,
+    ) -> None:
+        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        batch, task = _build(num_envs, goal_conditioned=self.goal_conditioned, **options)
+        super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+
+    goal_conditioned = False
+
+
+class CFRParkingGoalVectorEnv(CFRParkingVectorEnv):
+    """``num_envs`` CFRParkingGoal-v0 robots on one batched simulator."""
+
+    goal_conditioned = True
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
+        return self._task.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]

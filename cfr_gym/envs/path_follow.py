@@ -1,0 +1,548 @@
+"""CFRPathFollow-v0: follow a path at a desired speed, knowing only the encoders."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from cfr_gym.envs.config import PathRewardWeights, RandomisationConfig, from_mapping
+from cfr_gym.envs.core import RobotBatch
+from cfr_gym.envs.front import RESET_OPTIONS, CFRBaseEnv, CFRBaseVectorEnv, Task
+from cfr_gym.paths import Path, make_path
+from cfr_gym.sim import layout as L
+
+FloatArray = NDArray[np.float64]
+
+PATH_TERMS = ("progress", "cross_track", "heading", "speed", "traction", "smoothness", "success", "failure")
+PREVIEW_DISTANCES = (0.2, 0.4, 0.6, 0.8, 1.0)  # [m] ahead of the nearest point
+ALONG_ERROR_CLIP = 2.0  # [m]
+SEARCH_WINDOW = 0.5  # [m] either side of the previous nearest point
+END_TOLERANCE = 0.02  # [m] short of the path's end counts as its end
+
+# table columns (cfr_gym.paths.Path.table)
+_S, _X, _Y, _H, _K = range(5)
+# kernel settings
+_U_MAX, _STEP_S, _S_DES, _LATERAL_LIMIT, _CROSS_SCALE = range(5)
+# error columns
+ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = range(6)
+
+
+@nb.njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@nb.njit(cache=True)
+def _interpolate(table: FloatArray, size: int, s: float) -> tuple[float, float, float, float]:
+    """(x, y, heading, curvature) at arc length ``s`` (clamped to the path), linear in the table."""
+    s = min(max(s, table[0, _S]), table[size - 1, _S])
+    k = np.searchsorted(table[:size, _S], s) - 1
+    k = min(max(k, 0), size - 2)
+    span = table[k + 1, _S] - table[k, _S]
+    t = (s - table[k, _S]) / span if span > 0.0 else 0.0
+    out0 = table[k, _X] + t * (table[k + 1, _X] - table[k, _X])
+    out1 = table[k, _Y] + t * (table[k + 1, _Y] - table[k, _Y])
+    out2 = table[k, _H] + t * (table[k + 1, _H] - table[k, _H])
+    out3 = table[k, _K] + t * (table[k + 1, _K] - table[k, _K])
+    return out0, out1, out2, out3
+
+
+@nb.njit(cache=True)
+def _nearest(table: FloatArray, size: int, px: float, py: float, s_hint: float, window: float) -> float:
+    """Arc length of the path point nearest (px, py), searched within ``window`` of ``s_hint``.
+
+    The best table sample, then the orthogonal projection onto its two adjacent segments, so the
+    result is continuous and never jumps to another branch of a path that crosses itself.
+    """
+    column = table[:size, _S]
+    lo = max(np.searchsorted(column, s_hint - window) - 1, 0)
+    hi = min(np.searchsorted(column, s_hint + window) + 1, size)
+    best, best_d2 = lo, math.inf
+    for k in range(lo, hi):
+        d2 = (table[k, _X] - px) ** 2 + (table[k, _Y] - py) ** 2
+        if d2 < best_d2:
+            best, best_d2 = k, d2
+    s_best, d_best = table[best, _S], best_d2
+    for a in (best - 1, best):
+        if a < 0 or a + 1 >= size:
+            continue
+        ex, ey = table[a + 1, _X] - table[a, _X], table[a + 1, _Y] - table[a, _Y]
+        e2 = ex * ex + ey * ey
+        if e2 <= 0.0:
+            continue
+        t = min(max(((px - table[a, _X]) * ex + (py - table[a, _Y]) * ey) / e2, 0.0), 1.0)
+        qx, qy = table[a, _X] + t * ex, table[a, _Y] + t * ey
+        d2 = (qx - px) ** 2 + (qy - py) ** 2
+        if d2 <= d_best:
+            s_best, d_best = table[a, _S] + t * (table[a + 1, _S] - table[a, _S]), d2
+    return s_best
+
+
+@nb.njit(cache=True)
+def _path_kernel(
+    state: FloatArray,
+    tables: FloatArray,
+    sizes: NDArray[np.int64],
+    s_start: FloatArray,
+    s_seen: FloatArray,
+    s_true: FloatArray,
+    time_budget: FloatArray,
+    actions: FloatArray,
+    previous_actions: FloatArray,
+    observe_true: bool,
+    settings: FloatArray,
+    weights: FloatArray,
+    preview: FloatArray,
+    obs: NDArray[np.float32],
+    terms: FloatArray,
+    reward: FloatArray,
+    success: NDArray[np.bool_],
+    failure: NDArray[np.bool_],
+    out_of_time: NDArray[np.bool_],
+    errors: FloatArray,
+) -> None:
+    """Path errors, observation, reward terms and episode ends of every robot after a step."""
+    n_act = actions.shape[1]
+    n_preview = preview.shape[0]
+    s_des = settings[_S_DES]
+    for i in range(state.shape[0]):
+        st, table, size = state[i], tables[i], sizes[i]
+        length = table[size - 1, _S]
+        # what the agent sees: the path relative to the odometry pose (or the truth, if asked)
+        if observe_true:
+            ox, oy, ophi = st[L.X], st[L.Y], st[L.PHI]
+        else:
+            ox, oy, ophi = st[L.ODO_X], st[L.ODO_Y], st[L.ODO_PHI]
+        s_obs = _nearest(table, size, ox, oy, s_seen[i], SEARCH_WINDOW)
+        s_seen[i] = s_obs
+        xs, ys, hs, ks = _interpolate(table, size, s_obs)
+        s_ref = min(s_start[i] + s_des * st[L.TIME], length)
+        obs[i, 0] = -math.sin(hs) * (ox - xs) + math.cos(hs) * (oy - ys)
+        heading_seen = _wrap(ophi - hs)
+        obs[i, 1] = math.sin(heading_seen)
+        obs[i, 2] = math.cos(heading_seen)
+        obs[i, 3] = min(max(s_obs - s_ref, -ALONG_ERROR_CLIP), ALONG_ERROR_CLIP)
+        obs[i, 4] = s_obs
+        obs[i, 5] = ks
+        cphi, sphi = math.cos(ophi), math.sin(ophi)
+        for k in range(n_preview):
+            px, py, _, _ = _interpolate(table, size, s_obs + preview[k])
+            obs[i, 6 + 2 * k] = cphi * (px - ox) + sphi * (py - oy)
+            obs[i, 7 + 2 * k] = -sphi * (px - ox) + cphi * (py - oy)
+        base = 6 + 2 * n_preview
+        obs[i, base] = st[L.MEASURED_U]
+        obs[i, base + 1] = st[L.MEASURED_C]
+        obs[i, base + 2] = s_des
+        for j in range(n_act):
+            obs[i, base + 3 + j] = actions[i, j]
+        # how it really went: the true pose against the path
+        s_prev = s_true[i]
+        s_now = _nearest(table, size, st[L.X], st[L.Y], s_prev, SEARCH_WINDOW)
+        s_true[i] = s_now
+        xt, yt, ht, _ = _interpolate(table, size, s_now)
+        lateral = -math.sin(ht) * (st[L.X] - xt) + math.cos(ht) * (st[L.Y] - yt)
+        heading_error = _wrap(st[L.PHI] - ht)
+        errors[i, ERR_LATERAL] = lateral
+        errors[i, ERR_HEADING] = heading_error
+        errors[i, ERR_ALONG] = s_now - s_ref
+        errors[i, ERR_S] = s_now
+        errors[i, ERR_S_REF] = s_ref
+        errors[i, ERR_ODOMETRY] = math.hypot(st[L.ODO_X] - st[L.X], st[L.ODO_Y] - st[L.Y])
+        done = s_now >= length - END_TOLERANCE
+        lost = abs(lateral) > settings[_LATERAL_LIMIT]
+        success[i] = done and not lost
+        failure[i] = lost
+        out_of_time[i] = st[L.TIME] > time_budget[i]
+        peak = max(
+            max(st[L.PEAK_TRACTION], st[L.PEAK_TRACTION + 1]), max(st[L.PEAK_TRACTION + 2], st[L.PEAK_TRACTION + 3])
+        )
+        change = 0.0
+        for j in range(n_act):
+            change += (actions[i, j] - previous_actions[i, j]) ** 2
+        terms[i, 0] = (s_now - s_prev) / (s_des * settings[_STEP_S])
+        terms[i, 1] = -abs(lateral) / settings[_CROSS_SCALE]
+        terms[i, 2] = -abs(heading_error) / math.pi
+        terms[i, 3] = -abs(st[L.MEASURED_U] - s_des) / settings[_U_MAX]
+        terms[i, 4] = -peak
+        terms[i, 5] = -change / n_act
+        terms[i, 6] = 1.0 if success[i] else 0.0
+        terms[i, 7] = -1.0 if failure[i] else 0.0
+        total = 0.0
+        for k in range(terms.shape[1]):
+            terms[i, k] *= weights[k]
+            total += terms[i, k]
+        reward[i] = total
+
+
+@dataclass(frozen=True)
+class PathSettings:
+    """Task settings of CFRPathFollow-v0 (the env's keyword arguments of the same names)."""
+
+    s_des: float = 0.1
+    lateral_limit: float = 0.5
+    start_lateral: float = 0.2
+    start_heading: float = 0.4
+
+    def __post_init__(self) -> None:
+        for name, low, high in (
+            ("s_des", 0.0, 0.3),
+            ("lateral_limit", 0.0, 5.0),
+            ("start_lateral", -1e-300, 5.0),
+            ("start_heading", -1e-300, math.pi / 2),
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and low < value <= high):
+                raise ValueError(f"{name} must lie in ({max(low, 0.0):g}, {high:g}], got {value!r}")
+        if self.start_lateral >= self.lateral_limit:
+            raise ValueError(f"start_lateral must be below lateral_limit = {self.lateral_limit:g} m")
+
+
+class PathTask(Task):
+    """Path following, batch-first: paths, starts, errors, observation, reward (see ``CFRPathFollowEnv``)."""
+
+    terms = PATH_TERMS
+
+    def __init__(self, batch: RobotBatch, path: Any, settings: PathSettings, weights: PathRewardWeights) -> None:
+        self.batch = batch
+        self.settings = settings
+        self.weights = weights
+        if settings.s_des > batch.scaling.u_max:
+            raise ValueError(f"s_des must not exceed u_max = {batch.scaling.u_max:g} m/s, got {settings.s_des!r}")
+        c_max = batch.robot.frame.c_max
+        self.random_paths = isinstance(path, str) and path == "random"
+        self._spec = path
+        if self.random_paths:
+            probe = make_path("random", rng=np.random.default_rng(0), c_max=c_max)
+            self.fixed_path: Path | None = None
+        else:
+            probe = make_path(path, c_max=c_max)
+            self.fixed_path = probe
+        self.length_bound = probe.length
+        n, act = batch.num_envs, batch.scaling.action_dim
+        self.paths: list[Path] = [probe] * n
+        rows = probe.table().shape[0]
+        self.tables = np.zeros((n, rows, 5))
+        self.sizes = np.zeros(n, dtype=np.int64)
+        for i in range(n):
+            self._load(i, probe)
+        self.preview = np.asarray(PREVIEW_DISTANCES)
+        self.obs_dim = 6 + 2 * len(PREVIEW_DISTANCES) + 3 + act
+        self.s_start = np.zeros(n)
+        self.s_seen = np.zeros(n)
+        self.s_true = np.zeros(n)
+        self.time_budget = np.full(n, np.inf)
+        self._settings_vec = np.array(
+            [batch.scaling.u_max, batch.step_seconds, settings.s_des, settings.lateral_limit, 0.1]
+        )
+        self._weights_vec = np.array([getattr(weights, t) for t in PATH_TERMS])
+        self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        self.term_values = np.zeros((n, len(PATH_TERMS)))
+        self.reward = np.zeros(n)
+        self.success = np.zeros(n, dtype=bool)
+        self.failure = np.zeros(n, dtype=bool)
+        self.out_of_time = np.zeros(n, dtype=bool)
+        self.errors = np.zeros((n, 6))
+
+    def _load(self, index: int, path: Path) -> None:
+        table = path.table()
+        if table.shape[0] > self.tables.shape[1]:
+            grown = np.zeros((self.tables.shape[0], table.shape[0], 5))
+            grown[:, : self.tables.shape[1]] = self.tables
+            self.tables = grown
+        self.tables[index, : table.shape[0]] = table
+        self.sizes[index] = table.shape[0]
+        self.paths[index] = path
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self) -> spaces.Space:
+        robot, s = self.batch.robot, self.settings
+        c_bound = 2.0 * robot.frame.deflection_stop / (robot.frame.length * math.cos(robot.frame.deflection_stop))
+        reach = max(PREVIEW_DISTANCES) + s.lateral_limit + 1.0
+        act = self.batch.scaling.action_dim
+        low = [-(s.lateral_limit + 1.0), -1.0, -1.0, -ALONG_ERROR_CLIP, 0.0, -robot.frame.c_max]
+        high = [s.lateral_limit + 1.0, 1.0, 1.0, ALONG_ERROR_CLIP, self.length_bound, robot.frame.c_max]
+        low += [-reach] * (2 * len(PREVIEW_DISTANCES)) + [-robot.max_speed, -c_bound, 0.0] + [-1.0] * act
+        high += (
+            [reach] * (2 * len(PREVIEW_DISTANCES)) + [robot.max_speed, c_bound, self.batch.scaling.u_max] + [1.0] * act
+        )
+        return spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
+
+    # ------------------------------------------------------------------- reset
+    def draw_start(self, rng: np.random.Generator) -> FloatArray:
+        """At the path's start, offset sideways by up to ``start_lateral`` and turned by up to ``start_heading``."""
+        raise NotImplementedError  # starts depend on the episode's path: see reset_one
+
+    def _draw_start_on(self, path: Path, rng: np.random.Generator) -> FloatArray:
+        lateral = rng.uniform(-self.settings.start_lateral, self.settings.start_lateral)
+        heading = rng.uniform(-self.settings.start_heading, self.settings.start_heading)
+        x, y, phi = path.pose_from_errors(0.0, lateral, heading)
+        return np.array([x, y, phi])
+
+    def check_start(self, pose: FloatArray) -> None:
+        pass  # checked against the episode's path in reset_one
+
+    def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
+        """Start episode ``index`` (a new path first, if random); returns its reset info."""
+        if self.random_paths:
+            self._load(index, make_path("random", rng=rng, c_max=self.batch.robot.frame.c_max))
+        path = self.paths[index]
+        if options.get("start_pose") is not None:
+            pose = np.asarray(options["start_pose"], dtype=np.float64)
+            if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+                raise ValueError(
+                    f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), got {pose!r}"
+                )
+            s0 = path.nearest(pose[:2])
+            lateral = path.frenet_errors(pose[0], pose[1], pose[2], s0).lateral
+            if abs(lateral) >= self.settings.lateral_limit:
+                raise ValueError(
+                    f"start_pose must lie within lateral_limit = {self.settings.lateral_limit:g} m of the path, "
+                    f"got {abs(lateral):.3g} m away"
+                )
+        else:
+            pose = self._draw_start_on(path, rng)
+            s0 = 0.0
+        self.batch.reset_robot(index, pose, rng)
+        self.s_start[index] = self.s_seen[index] = self.s_true[index] = s0
+        self.time_budget[index] = 1.5 * (path.length - s0) / self.settings.s_des + 10.0
+        return {
+            "path": path,
+            "path_spec": path.to_dict(),
+            "s_start": s0,
+            "start_pose": pose,
+            "s_des": self.settings.s_des,
+        }
+
+    # -------------------------------------------------------------------- step
+    def _run(self, actions: FloatArray, previous: FloatArray, **out: Any) -> None:
+        b = self.batch
+        _path_kernel(
+            b.state,
+            self.tables,
+            self.sizes,
+            self.s_start,
+            out.get("s_seen", self.s_seen),
+            out.get("s_true", self.s_true),
+            self.time_budget,
+            actions,
+            previous,
+            b.observe_true,
+            self._settings_vec,
+            self._weights_vec,
+            self.preview,
+            out.get("obs", self.obs),
+            out.get("terms", self.term_values),
+            out.get("reward", self.reward),
+            out.get("success", self.success),
+            out.get("failure", self.failure),
+            out.get("out_of_time", self.out_of_time),
+            out.get("errors", self.errors),
+        )
+
+    def evaluate(self, actions: FloatArray) -> None:
+        """Fill the observation, reward and episode-end arrays after a step."""
+        self._run(actions, self.batch.previous_action)
+
+    def observe_reset(self, indices: NDArray[np.intp]) -> None:
+        """Observations of freshly reset robots ``indices``; other rows untouched."""
+        zeros = np.zeros_like(self.batch.previous_action)
+        scratch = {
+            "s_seen": self.s_seen.copy(),
+            "s_true": self.s_true.copy(),
+            "obs": np.empty_like(self.obs),
+            "terms": np.empty_like(self.term_values),
+            "reward": np.empty_like(self.reward),
+            "success": np.empty_like(self.success),
+            "failure": np.empty_like(self.failure),
+            "out_of_time": np.empty_like(self.out_of_time),
+            "errors": np.empty_like(self.errors),
+        }
+        self._run(zeros, zeros, **scratch)
+        self.obs[indices] = scratch["obs"][indices]
+        self.errors[indices] = scratch["errors"][indices]
+        self.success[indices] = False
+        self.failure[indices] = False
+        self.out_of_time[indices] = False
+
+    def observations(self) -> NDArray[np.float32]:
+        return self.obs.copy()
+
+    def truncated(self) -> NDArray[np.bool_]:
+        return self.out_of_time & ~(self.success | self.failure)
+
+    def step_info(self) -> dict[str, Any]:
+        return {
+            "lateral_error": self.errors[:, ERR_LATERAL].copy(),
+            "heading_error": self.errors[:, ERR_HEADING].copy(),
+            "along_error": self.errors[:, ERR_ALONG].copy(),
+            "s": self.errors[:, ERR_S].copy(),
+            "s_ref": self.errors[:, ERR_S_REF].copy(),
+            "odometry_error": self.errors[:, ERR_ODOMETRY].copy(),
+        }
+
+    def render_extras(self, index: int) -> dict[str, Any]:
+        path = self.paths[index]
+        s = float(self.errors[index, ERR_S])
+        xy = path.position(min(max(s, 0.0), path.length))
+        half = max(2.0, 0.6 * float(max(np.ptp(path.x), np.ptp(path.y))) + 1.0)
+        return {
+            "path_xy": np.column_stack([path.x, path.y]),
+            "reference_xy": (float(xy[0]), float(xy[1])),
+            "view_half_width": half,
+        }
+
+
+_NOT_TASK_ARGS = ("self", "render_mode", "num_envs", "max_episode_steps", "__class__")
+
+
+def _build(num_envs: int, **kw: Any) -> tuple[RobotBatch, PathTask]:
+    batch = RobotBatch(
+        num_envs,
+        kw["robot"],
+        kw["control_hz"],
+        kw["action_mode"],
+        kw["u_max"],
+        from_mapping(RandomisationConfig, kw["randomisation"], "randomisation"),
+        kw["observe_true_pose"],
+        kw["sim_config"],
+    )
+    settings = PathSettings(
+        s_des=kw["s_des"],
+        lateral_limit=kw["lateral_limit"],
+        start_lateral=kw["start_lateral"],
+        start_heading=kw["start_heading"],
+    )
+    weights = from_mapping(PathRewardWeights, kw["reward_weights"], "reward_weights")
+    return batch, PathTask(batch, kw["path"], settings, weights)
+
+
+class CFRPathFollowEnv(CFRBaseEnv):
+    """Follow a path at a desired speed with the compliant-framed robot, knowing only its encoders.
+
+    ## Description
+    The robot of ``CFRParking-v0`` (two axles, a bending frame, ``|c| <= c_max`` = 2.91 1/m,
+    motor wheel loops at 1 kHz, odometry from quantised encoders) must follow a path at the
+    desired speed ``s_des`` from an offset start. Paths: ``"line"`` (5 m), ``"sine"`` (amplitude
+    0.25 m, wavelength 3 m, 6 m along), ``"circle"`` (radius 1 m, one lap), ``"random"`` (a new
+    seeded smooth 6 m path at every reset, |curvature| <= 0.6 c_max), a dict such as
+    ``{"type": "waypoints", "points": [[x, y], ...]}`` (a cubic spline) or a ``cfr_gym.paths.Path``.
+
+    ## Action Space
+    As ``CFRParking-v0``: ``Box(-1, 1, (2,))`` = (u / u_max, c / c_max), or four wheel speeds with
+    ``action_mode="wheels"``; see ``env.unwrapped.action_scaling``.
+
+    ## Observation Space
+    ``Box(float32)`` from odometry (the true pose with ``observe_true_pose=True``); "the path
+    point" is the point nearest the robot, searched within 0.5 m of the previous one:
+
+    | index | observation | unit | bounds |
+    |---|---|---|---|
+    | 0 | signed lateral error (+ = robot left of the path) | m | ±(lateral_limit + 1) |
+    | 1 | sin(heading error) | - | [-1, 1] |
+    | 2 | cos(heading error) | - | [-1, 1] |
+    | 3 | along-path error s - s_ref, s_ref = s_start + s_des t (clipped, as documented, to ±2 m) | m | ±2 |
+    | 4 | arc length s of the path point | m | [0, path length] |
+    | 5 | path curvature at s | 1/m | ±c_max |
+    | 6-15 | preview: path points 0.2 ... 1.0 m ahead, (x, y) in the robot frame | m | ±(2 + lateral_limit) |
+    | 16 | measured speed u | m/s | ±1.095 |
+    | 17 | measured curvature c | 1/m | ±5.79 |
+    | 18 | desired path speed s_des | m/s | [0, u_max] |
+    | 19-20 | previous action (4 entries in wheel mode) | - | [-1, 1] |
+
+    The reset ``info`` carries the path (``info["path"]``, a ``cfr_gym.paths.Path``, and
+    ``info["path_spec"]``); with it, ``path.pose_from_errors(s, lateral, heading_error)`` recovers
+    the odometry pose from the observation, as the thesis controller needs.
+
+    ## Rewards
+    Named, weighted terms (``reward_weights``: a dict or ``PathRewardWeights``), each weighted
+    value in ``info["reward_terms"]``; errors from the true pose:
+
+    | term | value | default weight |
+    |---|---|---|
+    | progress | (s - s_prev) / (s_des dt): 1 on schedule | 0.1 |
+    | cross_track | -abs(lateral error) / 0.1 m | 0.1 |
+    | heading | -abs(heading error) / pi | 0.05 |
+    | speed | -abs(u - s_des) / u_max | 0.05 |
+    | traction | -(peak traction usage of the step) | 0.005 |
+    | smoothness | -mean squared change of the action | 0.005 |
+    | success | 1 at the path's end | 10 |
+    | failure | -1 when the lateral error passes lateral_limit | 10 |
+
+    ## Starting State
+    At rest at the path's start, offset sideways by up to ``start_lateral`` (0.2 m) and turned by
+    up to ``start_heading`` (0.4 rad), uniformly; or ``options={"start_pose": [x, y, phi]}``
+    (within ``lateral_limit`` of the path; s then starts at its nearest point).
+
+    ## Episode End
+    Terminated in success when the true nearest point is within 2 cm of the path's end, or in
+    failure when the true lateral error exceeds ``lateral_limit`` (0.5 m). Truncated when the
+    episode's time budget, 1.5 x (remaining length / s_des) + 10 s, runs out (the default paths
+    at 0.1 m/s: 85-110 s), and by the registered limit of 2400 steps (120 s at 20 Hz; pass
+    ``max_episode_steps`` for slower speeds).
+
+    ## Arguments
+    ``gym.make("CFRPathFollow-v0", path="line", s_des=0.1, lateral_limit=0.5, start_lateral=0.2,
+    start_heading=0.4, render_mode=None, control_hz=20, action_mode="motion", u_max=0.3,
+    observe_true_pose=False, robot=None, randomisation=None, reward_weights=None, sim_config=None)``.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    def __init__(
+        self,
+        path: Any = "line",
+        s_des: float = 0.1,
+        lateral_limit: float = 0.5,
+        start_lateral: float = 0.2,
+        start_heading: float = 0.4,
+        render_mode: str | None = None,
+        control_hz: int = 20,
+        action_mode: str = "motion",
+        u_max: float = 0.3,
+        observe_true_pose: bool = False,
+        robot: Any = None,
+        randomisation: Any = None,
+        reward_weights: Any = None,
+        sim_config: Any = None,
+    ) -> None:
+        batch, task = _build(1, **{k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS})
+        super().__init__(batch, task, render_mode)
+
+    def _reset_options(self) -> tuple[str, ...]:
+        return RESET_OPTIONS
+
+
+class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
+    """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 2400,
+        path: Any = "line",
+        s_des: float = 0.1,
+        lateral_limit: float = 0.5,
+        start_lateral: float = 0.2,
+        start_heading: float = 0.4,
+        render_mode: str | None = None,
+        control_hz: int = 20,
+        action_mode: str = "motion",
+        u_max: float = 0.3,
+        observe_true_pose: bool = False,
+        robot: Any = None,
+        randomisation: Any = None,
+        reward_weights: Any = None,
+        sim_config: Any = None,
+    ) -> None:
+        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        batch, task = _build(num_envs, **options)
+        super().__init__(num_envs, batch, task, max_episode_steps, render_mode)

@@ -1,0 +1,144 @@
+"""Stable-Baselines3 on the native batched simulator.
+
+SB3 cannot take a Gymnasium ``VectorEnv``: it has its own ``VecEnv`` API with same-step
+autoreset (a finished sub-env is reset inside ``step``; its last observation goes to
+``info["terminal_observation"]`` and a time-limit end is flagged ``info["TimeLimit.truncated"]``).
+:class:`CFRSB3VecEnv` gives SB3 that API over the same batch the Gymnasium vector env drives, so
+the physics is not copied and no subprocesses are needed.
+
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+    venv = make_sb3_vec_env("CFRParking-v0", n_envs=64, seed=0)
+    model = PPO("MlpPolicy", venv).learn(100_000)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+import cfr_gym  # noqa: F401  (registers the ids)
+from cfr_gym.envs.front import CFRBaseVectorEnv
+
+
+class CFRSB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` over a :class:`~cfr_gym.envs.front.CFRBaseVectorEnv`'s batch (same-step autoreset).
+
+    Args:
+        vector_env: a native vector env, e.g. ``gym.make_vec(id, n, vectorization_mode="vector_entry_point")``.
+    """
+
+    def __init__(self, vector_env: gym.vector.VectorEnv) -> None:
+        inner = vector_env.unwrapped
+        if not isinstance(inner, CFRBaseVectorEnv):
+            raise ValueError(f"vector_env must be a cfr-gym native vector env, got {type(inner).__name__}")
+        self.vector_env = inner
+        self.render_mode = None
+        super().__init__(inner.num_envs, inner.single_observation_space, inner.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ stepping
+    def reset(self) -> VecEnvObs:
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        obs, _ = self.vector_env.reset(seed=seeds, options=self._options[0] or None)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        env = self.vector_env
+        task, batch = env._task, env._batch
+        assert self._actions is not None, "step_async() first"
+        actions = batch.validate_actions(np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1))
+        batch.apply(actions)
+        task.evaluate(actions)
+        batch.previous_action[:] = actions
+        env._elapsed += 1
+        terminated = task.success | task.failure
+        truncated = task.truncated()
+        if env.max_episode_steps is not None:
+            truncated = truncated | (env._elapsed >= env.max_episode_steps)
+        dones = terminated | truncated
+        obs = task.observations()
+        rewards = task.reward.astype(np.float32)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            indices = np.flatnonzero(dones)
+            for i in indices:
+                infos[i] = {
+                    "terminal_observation": _row(obs, i),
+                    "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
+                    "is_success": bool(task.success[i]),
+                }
+                task.reset_one(int(i), env._rngs[i], {})
+            task.observe_reset(indices)
+            env._elapsed[indices] = 0
+            fresh = task.observations()
+            obs = _assign_rows(obs, fresh, indices)
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        self.vector_env.close()
+
+    # --------------------------------------------------------------- attributes
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [None for _ in self._get_indices(indices)]
+        value = getattr(self.vector_env, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(f"cannot set {attr_name!r}: the sub-envs of a batched env share their attributes")
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        method = getattr(self.vector_env, method_name)
+        result = method(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+
+def _row(obs: Any, i: int) -> Any:
+    if isinstance(obs, dict):
+        return {k: v[i].copy() for k, v in obs.items()}
+    return obs[i].copy()
+
+
+def _assign_rows(obs: Any, fresh: Any, indices: np.ndarray) -> Any:
+    if isinstance(obs, dict):
+        for k in obs:
+            obs[k][indices] = fresh[k][indices]
+        return obs
+    obs[indices] = fresh[indices]
+    return obs
+
+
+def make_sb3_vec_env(
+    env_id: str, n_envs: int, seed: int | None = None, monitor: bool = True, **env_kwargs: Any
+) -> VecEnv:
+    """An SB3 ``VecEnv`` of ``n_envs`` robots of ``env_id`` on one batched simulator.
+
+    With ``monitor=True`` it is wrapped in ``VecMonitor`` (episode returns and lengths, and
+    ``is_success`` for SB3's success-rate logging).
+    """
+    vector_env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    venv: VecEnv = CFRSB3VecEnv(vector_env)
+    if seed is not None:
+        venv.seed(seed)
+    if monitor:
+        venv = VecMonitor(venv, info_keywords=("is_success",))
+    return venv

@@ -1,0 +1,166 @@
+"""What every cfr-gym environment promises: the checkers pass, seeds reproduce, bad input is refused."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import cfr_gym  # noqa: F401
+
+VARIANTS = [
+    ("CFRParking-v0", {}),
+    ("CFRParking-v0", {"action_mode": "wheels"}),
+    ("CFRParking-v0", {"observe_true_pose": True, "control_hz": 50}),
+    ("CFRParking-v0", {"randomisation": {"plant_mismatch": 0.1, "encoder_counts": (200, 1000), "friction": (0.3, 0.9),
+                                         "odometry_noise": 0.01}}),
+    ("CFRParkingGoal-v0", {}),
+    ("CFRPathFollow-v0", {}),
+    ("CFRPathFollow-v0", {"path": "circle"}),
+    ("CFRPathFollow-v0", {"path": "random", "action_mode": "wheels"}),
+]  # fmt: skip
+IDS = [f"{env_id}-{'-'.join(kwargs) or 'default'}" for env_id, kwargs in VARIANTS]
+
+
+@pytest.fixture(params=VARIANTS, ids=IDS)
+def variant(request):
+    return request.param
+
+
+def test_gymnasium_check_env_passes_without_warnings(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_sb3_check_env_passes_without_warnings(variant):
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_env_checker.check_env(env.unwrapped, warn=True)
+
+
+def test_the_same_seed_gives_the_same_episode(variant):
+    env_id, kwargs = variant
+
+    def episode(seed: int) -> list[np.ndarray]:
+        env = gym.make(env_id, **kwargs)
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        trace = [obs]
+        for _ in range(30):
+            obs, reward, *_ = env.step(env.action_space.sample())
+            trace.append(obs)
+            trace.append(np.array([reward]))
+        return trace
+
+    first, again, other = episode(3), episode(3), episode(4)
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(_flat(a), _flat(b))
+    assert any(not np.array_equal(_flat(a), _flat(b)) for a, b in zip(first, other, strict=True))
+
+
+def _flat(x):
+    if isinstance(x, dict):
+        return np.concatenate([np.ravel(v) for v in x.values()])
+    return np.ravel(x)
+
+
+def test_start_pose_option_is_honoured(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    _, info = env.reset(seed=0, options={"start_pose": [0.4, -0.3, 0.25]})
+    np.testing.assert_allclose(info["true_pose"], [0.4, -0.3, 0.25])
+    np.testing.assert_allclose(info["odometry_pose"], [0.4, -0.3, 0.25])
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1.5, -1.0001])
+def test_a_bad_action_raises_value_error_naming_it(variant, bad):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    action[-1] = bad
+    with pytest.raises(ValueError, match=rf"action\[{action.size - 1}\] must be finite and within \[-1, 1\]"):
+        env.step(action)
+
+
+def test_a_wrongly_shaped_action_raises(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must have shape"):
+        env.step(np.zeros(7, dtype=np.float32))
+
+
+def test_step_before_reset_raises(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+
+
+@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+def test_an_unknown_kwarg_raises(env_id):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'colour'"):
+        gym.make(env_id, colour="red")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"reward_weights": {"progres": 1.0}}, r"unknown reward_weights key\(s\) \['progres'\]"),
+        ({"randomisation": {"friction_range": 0.5}}, r"unknown randomisation key\(s\) \['friction_range'\]"),
+        ({"control_hz": 30}, r"control_hz must be an integer that divides 1000 Hz"),
+        ({"action_mode": "tank"}, r"action_mode must be one of \('motion', 'wheels'\)"),
+        ({"u_max": 2.0}, r"u_max must lie in \(0, 1.095\] m/s"),
+        ({"randomisation": {"plant_mismatch": 0.9}}, r"plant_mismatch must lie in \[0, 0.5\]"),
+    ],
+)
+@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+def test_bad_configuration_is_refused_by_name(env_id, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make(env_id, **kwargs)
+
+
+def test_an_unknown_reset_option_raises(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['start'\]"):
+        env.reset(seed=0, options={"start": [0, 0, 0]})
+
+
+def test_render_returns_an_rgb_image(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, render_mode="rgb_array", **kwargs)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0  # something is drawn
+    env.close()
+
+
+def test_info_reports_what_the_issue_promises(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=1)
+    *_, info = env.step(env.action_space.sample())
+    for key in ("is_success", "true_pose", "odometry_pose", "traction_usage", "slip_distance", "wheel_voltages",
+                "reward_terms", "measured_speed", "measured_curvature"):  # fmt: skip
+        assert key in info
+    assert isinstance(info["reward_terms"], dict) and len(info["reward_terms"]) >= 5
+
+
+def test_env_publishes_its_action_scaling_and_robot(variant):
+    env_id, kwargs = variant
+    env = gym.make(env_id, **kwargs).unwrapped
+    scaling = env.action_scaling
+    assert scaling.u_max == pytest.approx(0.3)
+    assert scaling.c_max == pytest.approx(env.robot_params.frame.c_max)
+    assert scaling.action_dim == env.action_space.shape[0]
