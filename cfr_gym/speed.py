@@ -65,12 +65,76 @@ def simulator_rate(num_robots: int, substeps: int = 50, calls: int = 200, repeat
     return _median_rate(work, repeats, f"simulator, N={num_robots}, {substeps} substeps/call", "robot-substeps/s")
 
 
+def env_rate(env_id: str, steps: int = 5000, repeats: int = 5) -> SpeedResult:
+    """Steps/s of one env made by ``gym.make`` (with its wrappers), under random actions."""
+    import gymnasium as gym
+
+    import cfr_gym  # noqa: F401
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+
+    def work() -> int:
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    return _median_rate(work, repeats, f"{env_id}, single env (gym.make)", "env-steps/s")
+
+
+def vector_env_rate(env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5) -> SpeedResult:
+    """Env-steps/s of the native vector env (``gym.make_vec(..., "vector_entry_point")``)."""
+    import gymnasium as gym
+
+    import cfr_gym  # noqa: F401
+
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
+
+    def work() -> int:
+        for action in actions:
+            envs.step(action)
+        return steps * num_envs
+
+    return _median_rate(work, repeats, f"{env_id}, vector env N={num_envs}", "env-steps/s")
+
+
+def highway_parking_rate(steps: int = 300, repeats: int = 3) -> SpeedResult | None:
+    """Steps/s of highway-env's parking-v0, for scale, when highway-env is installed."""
+    try:
+        import gymnasium as gym
+        import highway_env  # noqa: F401
+    except ImportError:
+        return None
+    env = gym.make("parking-v0")
+    env.reset(seed=0)
+
+    def work() -> int:
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    return _median_rate(work, repeats, "highway-env parking-v0, single env (for scale)", "env-steps/s")
+
+
 def run_speed_suite(quick: bool = False) -> dict[str, object]:
     """All throughput figures, with the machine they were measured on."""
     results = [
         simulator_rate(1, calls=200 if quick else 2000),
         simulator_rate(1024, calls=2 if quick else 20),
     ]
+    for env_id in ("CFRParking-v0", "CFRPathFollow-v0"):
+        results.append(env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5))
+        results.append(vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5))
+    highway = highway_parking_rate(steps=30 if quick else 300)
+    if highway is not None:
+        results.append(highway)
     return {
         "machine": {
             "cpus": os.cpu_count(),

@@ -10,7 +10,10 @@ def test_speed_json_is_one_object_with_positive_rates(capsys):
     report = json.loads(capsys.readouterr().out)
     names = [r["name"] for r in report["results"]]
     assert any("N=1," in n for n in names) and any("N=1024" in n for n in names)
-    assert all(r["rate"] > 0 and r["unit"] == "robot-substeps/s" for r in report["results"])
+    assert all(r["rate"] > 0 for r in report["results"])
+    units = {r["name"]: r["unit"] for r in report["results"]}
+    assert units["CFRParking-v0, single env (gym.make)"] == "env-steps/s"
+    assert "CFRPathFollow-v0, vector env N=1024" in units
     assert report["machine"]["cpus"] >= 1
 
 

@@ -90,7 +90,7 @@ def test_sb3_trains_on_the_batched_simulator():
     obs = venv.reset()
     terminal_seen = False
     for _ in range(40):
-        obs, rewards, dones, infos = venv.step(model.predict(obs, deterministic=True)[0])
+        obs, _rewards, dones, infos = venv.step(model.predict(obs, deterministic=True)[0])
         for done, info in zip(dones, infos, strict=True):
             if done:
                 terminal_seen = True

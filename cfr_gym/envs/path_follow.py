@@ -22,13 +22,12 @@ FloatArray = NDArray[np.float64]
 PATH_TERMS = ("progress", "cross_track", "heading", "speed", "traction", "smoothness", "success", "failure")
 PREVIEW_DISTANCES = (0.2, 0.4, 0.6, 0.8, 1.0)  # [m] ahead of the nearest point
 ALONG_ERROR_CLIP = 2.0  # [m]
-SEARCH_WINDOW = 0.5  # [m] either side of the previous nearest point
 END_TOLERANCE = 0.02  # [m] short of the path's end counts as its end
 
 # table columns (cfr_gym.paths.Path.table)
 _S, _X, _Y, _H, _K = range(5)
 # kernel settings
-_U_MAX, _STEP_S, _S_DES, _LATERAL_LIMIT, _CROSS_SCALE = range(5)
+_U_MAX, _STEP_S, _S_DES, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = range(6)
 # error columns
 ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = range(6)
 
@@ -119,7 +118,7 @@ def _path_kernel(
             ox, oy, ophi = st[L.X], st[L.Y], st[L.PHI]
         else:
             ox, oy, ophi = st[L.ODO_X], st[L.ODO_Y], st[L.ODO_PHI]
-        s_obs = _nearest(table, size, ox, oy, s_seen[i], SEARCH_WINDOW)
+        s_obs = _nearest(table, size, ox, oy, s_seen[i], settings[_WINDOW])
         s_seen[i] = s_obs
         xs, ys, hs, ks = _interpolate(table, size, s_obs)
         s_ref = min(s_start[i] + s_des * st[L.TIME], length)
@@ -143,7 +142,7 @@ def _path_kernel(
             obs[i, base + 3 + j] = actions[i, j]
         # how it really went: the true pose against the path
         s_prev = s_true[i]
-        s_now = _nearest(table, size, st[L.X], st[L.Y], s_prev, SEARCH_WINDOW)
+        s_now = _nearest(table, size, st[L.X], st[L.Y], s_prev, settings[_WINDOW])
         s_true[i] = s_now
         xt, yt, ht, _ = _interpolate(table, size, s_now)
         lateral = -math.sin(ht) * (st[L.X] - xt) + math.cos(ht) * (st[L.Y] - yt)
@@ -237,8 +236,10 @@ class PathTask(Task):
         self.s_seen = np.zeros(n)
         self.s_true = np.zeros(n)
         self.time_budget = np.full(n, np.inf)
+        # the nearest point moves at most (1 + lateral / radius) <= 3 times the robot's speed: search that far
+        window = 3.0 * batch.robot.max_speed * batch.step_seconds + 0.02
         self._settings_vec = np.array(
-            [batch.scaling.u_max, batch.step_seconds, settings.s_des, settings.lateral_limit, 0.1]
+            [batch.scaling.u_max, batch.step_seconds, settings.s_des, settings.lateral_limit, 0.1, window]
         )
         self._weights_vec = np.array([getattr(weights, t) for t in PATH_TERMS])
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
@@ -439,7 +440,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
 
     ## Observation Space
     ``Box(float32)`` from odometry (the true pose with ``observe_true_pose=True``); "the path
-    point" is the point nearest the robot, searched within 0.5 m of the previous one:
+    point" is the point nearest the robot, searched near the previous one (within 3 x the
+    distance the robot can cover in a step), so progress never jumps where a path crosses itself:
 
     | index | observation | unit | bounds |
     |---|---|---|---|

@@ -310,12 +310,14 @@ def _advance_robot(
         slip_distance += abs(slip) * dt + a * lost
         distance += speed * dt
 
-        # odometry: the same kinematics, driven by encoder counts alone
-        uf = 0.5 * r * (odo_rate[0] + odo_rate[1])
-        ur = 0.5 * r * (odo_rate[2] + odo_rate[3])
-        wf = r * (odo_rate[1] - odo_rate[0]) * inv_two_a
-        wr = r * (odo_rate[3] - odo_rate[2]) * inv_two_a
-        odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, length, stop, dt)
+        # odometry: the same kinematics, driven by encoder counts alone (a tick without a count
+        # changes nothing, exactly, so it is skipped)
+        if odo_rate[0] != 0.0 or odo_rate[1] != 0.0 or odo_rate[2] != 0.0 or odo_rate[3] != 0.0:
+            uf = 0.5 * r * (odo_rate[0] + odo_rate[1])
+            ur = 0.5 * r * (odo_rate[2] + odo_rate[3])
+            wf = r * (odo_rate[1] - odo_rate[0]) * inv_two_a
+            wr = r * (odo_rate[3] - odo_rate[2]) * inv_two_a
+            odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, length, stop, dt)
 
         # traction demand per wheel: inertia of its quarter of the mass plus the beam couple (9), (10)
         psi_f, psi_r = defl[0], -defl[3]
