@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.config import PathRewardWeights, RandomisationConfig, from_mapping
 from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import RESET_OPTIONS, CFRBaseEnv, CFRBaseVectorEnv, Task
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task
 from cfr_gym.paths import Path, make_path
 from cfr_gym.sim import layout as L
 
@@ -517,8 +517,10 @@ class CFRPathFollowEnv(CFRBaseEnv):
         batch, task = _build(1, **{k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS})
         super().__init__(batch, task, render_mode)
 
-    def _reset_options(self) -> tuple[str, ...]:
-        return RESET_OPTIONS
+    @property
+    def path(self) -> Path | None:
+        """The env's fixed path, published for policies; None with ``path="random"`` (see the reset info)."""
+        return self._task.fixed_path  # type: ignore[attr-defined]
 
 
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
@@ -548,3 +550,8 @@ class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         batch, task = _build(num_envs, **options)
         super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+
+    @property
+    def path(self) -> Path | None:
+        """The env's fixed path, published for policies; None with ``path="random"`` (see the reset info)."""
+        return self._task.fixed_path  # type: ignore[attr-defined]

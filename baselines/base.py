@@ -1,0 +1,231 @@
+"""What every reference policy shares: SB3's ``predict()``, the env's published facts, state per env.
+
+A policy sees what any agent sees: the observation, the reset ``info`` and what the env
+publishes (``action_scaling``, ``robot_params``, ``step_seconds``, and for path following with a
+fixed path, ``path``). It never reads simulator internals.
+
+``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``
+takes one observation ``(D,)`` or a batch ``(N, D)`` (an SB3 ``VecEnv``), so SB3's
+``evaluate_policy`` runs these policies as it runs a trained model. Internal state (the dynamic
+extension's integrators, a path parameter) lives per env and restarts where ``episode_start`` is
+True, on :meth:`BasePolicy.reset`, or on the first call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cfr_gym.envs.core import ActionScaling
+from cfr_gym.model.parameters import RobotParams
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class EnvFacts:
+    """What an env publishes for policies.
+
+    Attributes:
+        scaling: how actions map to (u, c) or wheel speeds.
+        robot: the nominal robot parameters.
+        step_seconds: [s] duration of one env step.
+        path: the env's fixed path (path following with a non-random path), else None.
+    """
+
+    scaling: ActionScaling
+    robot: RobotParams
+    step_seconds: float
+    path: Any = None
+
+
+def env_facts(env: Any) -> EnvFacts:
+    """The published facts of a Gymnasium env, a cfr-gym vector env or an SB3 ``VecEnv`` over one."""
+    if hasattr(env, "get_attr"):  # an SB3 VecEnv (or a Gymnasium SyncVectorEnv): every sub-env alike
+        get = lambda name: env.get_attr(name)[0]  # noqa: E731
+    else:
+        inner = env.unwrapped
+        get = lambda name: getattr(inner, name)  # noqa: E731
+    try:
+        scaling, robot, step = get("action_scaling"), get("robot_params"), get("step_seconds")
+    except AttributeError as exc:
+        raise ValueError(f"{type(env).__name__} is not a cfr-gym env (it publishes no action_scaling)") from exc
+    try:
+        path = get("path")
+    except AttributeError:
+        path = None
+    return EnvFacts(scaling, robot, float(step), path)
+
+
+def wrap(angle: FloatArray | float) -> FloatArray:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (np.asarray(angle, dtype=np.float64) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def sin_over(x: FloatArray) -> FloatArray:
+    """sin(x)/x, 1 at 0 (guards the laws' ``sin(alpha)/alpha`` as alpha -> 0)."""
+    return np.sinc(np.asarray(x, dtype=np.float64) / math.pi)
+
+
+def positive(name: str, value: float) -> float:
+    """``value`` as a float; a non-positive or non-finite gain raises ``ValueError`` naming it."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+class DynamicExtension:
+    """The dynamic extension (42)-(43): continuous commands from any initial speed and curvature.
+
+    .. math:: u_a' = u_d' + k_u (u_d - u_a), \\qquad c_a' = c_d' + k_c (c_d - c_a)
+
+    so the errors ``u_d - u_a`` and ``c_d - c_a`` decay as ``exp(-k t)``; integrated exactly over
+    each step, from the robot's measured ``(u, c)`` at the start of an episode.
+    """
+
+    def __init__(self, k_u: float, k_c: float) -> None:
+        self.k_u = positive("k_u", k_u)
+        self.k_c = positive("k_c", k_c)
+        self.u = np.zeros(0)
+        self.c = np.zeros(0)
+        self._error_u = np.zeros(0)
+        self._error_c = np.zeros(0)
+
+    def allocate(self, n: int) -> None:
+        self.u, self.c = np.zeros(n), np.zeros(n)
+        self._error_u, self._error_c = np.zeros(n), np.zeros(n)
+
+    def start(
+        self, mask: NDArray[np.bool_], u_d: FloatArray, c_d: FloatArray, u_meas: FloatArray, c_meas: FloatArray
+    ) -> None:
+        """Begin at the measured (u, c) where ``mask``: the commands match the robot at t = 0."""
+        self._error_u[mask] = (u_d - u_meas)[mask]
+        self._error_c[mask] = (c_d - c_meas)[mask]
+
+    def step(
+        self, u_d: FloatArray, c_d: FloatArray, dt: float, fresh: NDArray[np.bool_]
+    ) -> tuple[FloatArray, FloatArray]:
+        """The commands ``(u_a, c_a)`` for desired ``(u_d, c_d)``; errors decay except where ``fresh``."""
+        decay_u, decay_c = math.exp(-self.k_u * dt), math.exp(-self.k_c * dt)
+        self._error_u = np.where(fresh, self._error_u, self._error_u * decay_u)
+        self._error_c = np.where(fresh, self._error_c, self._error_c * decay_c)
+        self.u = u_d - self._error_u
+        self.c = c_d - self._error_c
+        return self.u, self.c
+
+    def hold(self, mask: NDArray[np.bool_], u: FloatArray, c: FloatArray) -> None:
+        """Force the commands to ``(u, c)`` where ``mask`` (e.g. a stop), consistent with ``u_d = u``."""
+        self._error_u[mask] = 0.0
+        self._error_c[mask] = 0.0
+        self.u = np.where(mask, u, self.u)
+        self.c = np.where(mask, c, self.c)
+
+
+class BasePolicy:
+    """Base of the reference policies: batch handling, episode starts, action scaling.
+
+    Subclasses implement :meth:`_start` (begin episodes where a mask is True) and :meth:`_act`
+    (observations ``(N, D)`` -> commanded ``(u, c)`` [m/s, 1/m], each ``(N,)``).
+    """
+
+    #: "motion" policies output (u, c); they need an env in action_mode="motion"
+    needs_motion_actions = True
+
+    def __init__(self, env: Any) -> None:
+        self.facts = env_facts(env)
+        if self.needs_motion_actions and self.facts.scaling.mode != "motion":
+            raise ValueError(f"{type(self).__name__} commands (u, c): make the env with action_mode='motion'")
+        self.num_envs = 0
+        self._started = np.zeros(0, dtype=bool)
+        self._reset_infos: dict[int, dict[str, Any]] = {}
+        #: how many commands had their curvature saturated at c_max (the env refuses more)
+        self.saturated_steps = 0
+
+    @property
+    def dt(self) -> float:
+        """[s] one env step."""
+        return self.facts.step_seconds
+
+    @property
+    def c_max(self) -> float:
+        """[1/m] the curvature bound of the robot."""
+        return self.facts.scaling.c_max
+
+    def reset(self, info: dict[str, Any] | None = None, index: int | None = None) -> None:
+        """Restart the episode of env ``index`` (default: every env), with its reset ``info`` if known."""
+        if index is None:
+            self._started[:] = False
+            if info is not None:
+                self._reset_infos = {0: info}
+        else:
+            if index < self._started.size:
+                self._started[index] = False
+            if info is not None:
+                self._reset_infos[index] = info
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """SB3's protocol: actions for one observation or a batch, and the (unused) recurrent state."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None, :] if single else obs
+        n = batch.shape[0]
+        if n != self.num_envs:
+            self.num_envs = n
+            self._started = np.zeros(n, dtype=bool)
+            self._allocate(n)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.size == n:
+                self._started[starts] = False
+        fresh = ~self._started
+        if fresh.any():
+            self._start(batch, fresh)
+            self._started[:] = True
+            for i in np.flatnonzero(fresh):
+                self._reset_infos.pop(int(i), None)
+        u, c = self._act(batch, fresh)
+        actions = self._to_actions(u, c)
+        return (actions[0] if single else actions), state
+
+    def _to_actions(self, u: FloatArray, c: FloatArray) -> NDArray[np.float32]:
+        s = self.facts.scaling
+        over = np.abs(c) > s.c_max
+        self.saturated_steps += int(np.count_nonzero(over))
+        a_u = np.clip(u / s.u_max, -1.0, 1.0)
+        a_c = np.clip(c / s.c_max, -1.0, 1.0)
+        return np.stack([a_u, a_c], axis=-1).astype(np.float32)
+
+    def reset_info(self, index: int) -> dict[str, Any] | None:
+        """The reset info given for env ``index`` since its episode began, if any."""
+        return self._reset_infos.get(index)
+
+    # ------------------------------------------------------------ subclasses
+    def _allocate(self, n: int) -> None:
+        """Size the per-env state for ``n`` envs."""
+
+    def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
+        """Begin episodes where ``mask`` (observations of their first step)."""
+
+    def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
+        raise NotImplementedError
+
+
+class ZeroPolicy(BasePolicy):
+    """Does nothing: zero speed, zero curvature. The sanity floor of every benchmark."""
+
+    needs_motion_actions = False
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        obs = np.asarray(observation)
+        shape = (self.facts.scaling.action_dim,) if obs.ndim == 1 else (obs.shape[0], self.facts.scaling.action_dim)
+        return np.zeros(shape, dtype=np.float32), state

@@ -1,0 +1,122 @@
+"""One episode runner for every controller: an SB3 model, a baseline, or a user's own object.
+
+Anything with SB3's ``predict(observation, state=None, episode_start=None, deterministic=True)``
+runs here. Policies that take the reset ``info`` (the reference policies: a path, the start) get
+it through ``reset(info)`` when they have that method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class Policy(Protocol):
+    """What the runner needs of a controller (SB3's protocol)."""
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+#: per-step info entries recorded when the env reports them
+RECORDED = (
+    "true_pose", "odometry_pose", "deflection", "measured_speed", "measured_curvature", "traction_usage",
+    "slip_distance", "wheel_voltages", "time", "position_error", "heading_error", "speed", "lateral_error",
+    "along_error", "s", "s_ref",
+)  # fmt: skip
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything one episode produced, one row per step (the reset is row 0 where it applies).
+
+    Attributes:
+        actions: ``(T, A)`` actions sent.
+        rewards: ``(T,)``.
+        observations: ``(T + 1, D)`` observations, the reset's first (Box observations only).
+        info: per-step arrays of the :data:`RECORDED` info entries the env reported (``T + 1`` rows).
+        reset_info: the reset info.
+        terminated, truncated, success: how the episode ended.
+        step_seconds: [s] per step.
+    """
+
+    actions: FloatArray
+    rewards: FloatArray
+    observations: FloatArray
+    info: dict[str, FloatArray]
+    reset_info: dict[str, Any]
+    terminated: bool
+    truncated: bool
+    success: bool
+    step_seconds: float
+    final_info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        """Number of steps."""
+        return int(self.actions.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """[s] episode length."""
+        return self.steps * self.step_seconds
+
+
+def run_episode(
+    env: gym.Env,
+    policy: Policy,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    deterministic: bool = True,
+) -> EpisodeRecord:
+    """Run one episode of ``policy`` on ``env`` and record it.
+
+    Args:
+        env: a Gymnasium env (time limit from its registration, or ``max_steps``).
+        policy: anything with SB3's ``predict``.
+        seed: reset seed.
+        options: reset options (e.g. ``{"start_pose": [x, y, phi]}``).
+        max_steps: stop after this many steps even if the env has not (then ``truncated``).
+        deterministic: passed to ``predict``.
+    """
+    obs, info = env.reset(seed=seed, options=options)
+    reset_info = dict(info)
+    if hasattr(policy, "reset"):
+        policy.reset(info)
+    observations, actions, rewards = [np.asarray(obs, dtype=np.float64)], [], []
+    rows: dict[str, list[Any]] = {k: [info[k]] for k in RECORDED if k in info}
+    terminated = truncated = False
+    episode_start = np.ones(1, dtype=bool)
+    step = 0
+    while not (terminated or truncated):
+        action, _ = policy.predict(obs, state=None, episode_start=episode_start, deterministic=deterministic)
+        episode_start = np.zeros(1, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(np.asarray(obs, dtype=np.float64))
+        actions.append(np.asarray(action, dtype=np.float64))
+        rewards.append(float(reward))
+        for key, values in rows.items():
+            values.append(info[key])
+        step += 1
+        if max_steps is not None and step >= max_steps and not terminated:
+            truncated = True
+    return EpisodeRecord(
+        actions=np.array(actions),
+        rewards=np.array(rewards),
+        observations=np.array(observations),
+        info={k: np.array(v, dtype=np.float64) for k, v in rows.items()},
+        reset_info=reset_info,
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        success=bool(info.get("is_success", False)),
+        step_seconds=float(env.unwrapped.step_seconds),
+        final_info=info,
+    )
