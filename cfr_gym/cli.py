@@ -28,6 +28,34 @@ def _manoeuvre(args: argparse.Namespace) -> int:
     return 0
 
 
+def _benchmark(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cfr_gym.evaluation.benchmark import run_benchmark, write_outputs
+    from cfr_gym.evaluation.policies import default_policy_names, parse_policies
+    from cfr_gym.evaluation.scenarios import load_scenarios, suite
+
+    if args.scenarios:
+        scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
+    else:
+        scenarios, name = suite(args.suite), args.suite
+    policies = parse_policies(args.policies, default_policy_names())
+    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
+    markdown = write_outputs(Path(args.out), name, 0, episodes, scenarios, plots=not args.no_plots)
+    print(markdown)
+    print(f"\nresults.json, summary.md and plots in {args.out}/")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from cfr_gym.evaluation.render import render_episode
+
+    frames = render_episode(args.env, args.policy, args.out, seed=args.seed, max_seconds=args.max_seconds,
+                            every=args.every)  # fmt: skip
+    print(f"wrote {args.out} ({frames} frames)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = argparse.ArgumentParser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -43,6 +71,26 @@ def build_parser() -> argparse.ArgumentParser:
     manoeuvre.add_argument("--curvature", type=float, default=1.0, help="c [1/m] (default 1.0)")
     manoeuvre.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     manoeuvre.set_defaults(func=_manoeuvre)
+
+    bench = sub.add_parser("benchmark", help="learned vs Lyapunov controllers on a scenario suite")
+    source = bench.add_mutually_exclusive_group()
+    source.add_argument("--suite", default="thesis", help="thesis (default), standard or quick")
+    source.add_argument("--scenarios", help="a JSON or YAML file of scenarios")
+    bench.add_argument("--policies", help="comma-separated names, or label=path/to/sb3_model.zip")
+    bench.add_argument("--out", default="benchmark_out", help="output folder (default benchmark_out)")
+    bench.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    bench.set_defaults(func=_benchmark)
+
+    render = sub.add_parser("render", help="render one episode of a policy to a GIF")
+    render.add_argument("--env", default="CFRParking-v0", help="env id (default CFRParking-v0)")
+    render.add_argument("--policy", default=None, help="policy name (default: the thesis controller for the env)")
+    render.add_argument("--out", default="episode.gif", help="output GIF (default episode.gif)")
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--max-seconds", type=float, default=60.0)
+    render.add_argument("--every", type=int, default=4, help="keep one frame in N steps (default 4)")
+    render.set_defaults(func=_render)
     return parser
 
 

@@ -1,5 +1,18 @@
-"""Evaluation: one episode runner for every policy (SB3 models, baselines, a user's own object)."""
+"""Evaluation: scenario suites, one episode runner for every policy, metrics, the benchmark and its plots."""
 
+from cfr_gym.evaluation.metrics import aggregate, parking_metrics, path_metrics
 from cfr_gym.evaluation.runner import EpisodeRecord, Policy, run_episode
+from cfr_gym.evaluation.scenarios import Scenario, load_scenarios, scenario_from_dict, suite
 
-__all__ = ["EpisodeRecord", "Policy", "run_episode"]
+__all__ = [
+    "EpisodeRecord",
+    "Policy",
+    "Scenario",
+    "aggregate",
+    "load_scenarios",
+    "parking_metrics",
+    "path_metrics",
+    "run_episode",
+    "scenario_from_dict",
+    "suite",
+]

@@ -1,0 +1,44 @@
+"""``cfr-gym render``: one episode of a policy as an animated GIF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+
+from cfr_gym.evaluation.policies import parse_policies
+
+DEFAULT_POLICY = {"CFRParking-v0": "indiveri", "CFRPathFollow-v0": "signed_polar"}
+
+
+def render_episode(
+    env_id: str, policy: str | None, out: str | Path, seed: int = 0, max_seconds: float = 60.0, every: int = 4
+) -> int:
+    """Render one episode (every ``every``-th frame) to the GIF ``out``; returns the frame count."""
+    from PIL import Image
+
+    import cfr_gym  # noqa: F401
+
+    if env_id not in DEFAULT_POLICY:
+        raise ValueError(f"env must be one of {sorted(DEFAULT_POLICY)}, got {env_id!r}")
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    spec = parse_policies(policy or DEFAULT_POLICY[env_id], [])[0]
+    env = gym.make(env_id, render_mode="rgb_array")
+    controller = spec.build(env)
+    obs, info = env.reset(seed=seed)
+    if hasattr(controller, "reset"):
+        controller.reset(info)
+    frames = [Image.fromarray(env.render())]
+    steps = int(max_seconds / env.unwrapped.step_seconds)
+    for step in range(steps):
+        action, _ = controller.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, _ = env.step(action)
+        if step % every == 0 or terminated or truncated:
+            frames.append(Image.fromarray(env.render()))
+        if terminated or truncated:
+            break
+    env.close()
+    duration_ms = int(1000 * every * env.unwrapped.step_seconds)
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=duration_ms, loop=0)
+    return len(frames)

@@ -1,0 +1,186 @@
+"""Scenario suites: fixed, versioned, seeded sets of starts and paths, and user scenario files.
+
+A scenario is one episode's set-up: which env, its keyword arguments, the start pose, a time
+limit and the reset seed. Suites:
+
+* ``thesis``: the chapter VI starts (e0 = 3 m, phi0 in {0, pi/2, pi, 3pi/2}, theta0 in
+  {pi/4, 3pi/4, 5pi/4, 7pi/4}) and the thesis's paths (line, sine, 1 m circle at 0.1 m/s).
+* ``standard``: 50 seeded parking starts (1-3 m, any bearing and heading) and paths (line, sine,
+  circle, random) at 0.05, 0.1 and 0.2 m/s from several offsets.
+* ``quick``: a few of each, for CI.
+
+User files: a JSON (or YAML) list of objects with ``name``, ``env``, ``env_kwargs``,
+``start_pose``, ``max_seconds`` and ``seed``; paths in ``env_kwargs["path"]`` take the same forms
+as CFRPathFollow-v0's ``path=``. A missing, unknown or misspelt field gets a ``ValueError`` that
+names it and the scenario.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from cfr_gym.paths import make_path
+
+ENV_IDS = ("CFRParking-v0", "CFRPathFollow-v0")
+FIELDS = ("name", "env", "env_kwargs", "start_pose", "max_seconds", "seed")
+SUITE_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode's set-up.
+
+    Attributes:
+        name: unique within its suite.
+        env: "CFRParking-v0" or "CFRPathFollow-v0".
+        env_kwargs: keyword arguments of the env (e.g. ``{"path": "sine", "s_des": 0.1}``).
+        start_pose: ``[x, y, phi]`` [m, m, rad], or None for the env's own random start.
+        max_seconds: [s] episode time limit.
+        seed: reset seed.
+    """
+
+    name: str
+    env: str
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    start_pose: tuple[float, float, float] | None = None
+    max_seconds: float = 60.0
+    seed: int = 0
+
+    @property
+    def task(self) -> str:
+        """ "parking" or "path"."""
+        return "parking" if self.env == "CFRParking-v0" else "path"
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["start_pose"] = None if self.start_pose is None else list(self.start_pose)
+        return data
+
+
+def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
+    """A :class:`Scenario` from a mapping; a missing, unknown or ill-typed field raises ``ValueError`` naming it."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be an object with fields {list(FIELDS)}, got {type(data).__name__}")
+    label = f"{where} ({data['name']!r})" if isinstance(data.get("name"), str) else where
+    unknown = sorted(set(data) - set(FIELDS))
+    if unknown:
+        raise ValueError(f"{label}: unknown field(s) {unknown}; allowed: {list(FIELDS)}")
+    missing = [f for f in FIELDS if f not in data]
+    if missing:
+        raise ValueError(f"{label}: missing field(s) {missing}; every scenario needs {list(FIELDS)}")
+    if not isinstance(data["name"], str) or not data["name"]:
+        raise ValueError(f"{label}: field 'name' must be a non-empty string, got {data['name']!r}")
+    if data["env"] not in ENV_IDS:
+        raise ValueError(f"{label}: field 'env' must be one of {list(ENV_IDS)}, got {data['env']!r}")
+    if not isinstance(data["env_kwargs"], dict):
+        raise ValueError(f"{label}: field 'env_kwargs' must be an object, got {data['env_kwargs']!r}")
+    start = data["start_pose"]
+    if start is not None:
+        try:
+            pose = tuple(float(v) for v in start)
+        except (TypeError, ValueError):
+            raise ValueError(f"{label}: field 'start_pose' must be null or [x, y, phi], got {start!r}") from None
+        if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+            raise ValueError(f"{label}: field 'start_pose' must be null or three finite numbers, got {start!r}")
+        start = pose
+    seconds = data["max_seconds"]
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not 0 < seconds <= 3600:
+        raise ValueError(f"{label}: field 'max_seconds' must be a number in (0, 3600] s, got {seconds!r}")
+    seed = data["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"{label}: field 'seed' must be an integer >= 0, got {seed!r}")
+    return Scenario(data["name"], data["env"], dict(data["env_kwargs"]), start, float(seconds), seed)
+
+
+def load_scenarios(path: str | FilePath) -> list[Scenario]:
+    """Scenarios from a JSON (or, with PyYAML installed, YAML) file holding a list of objects."""
+    file = FilePath(path)
+    if not file.is_file():
+        raise ValueError(f"scenario file {str(file)!r} does not exist")
+    text = file.read_text()
+    if file.suffix.lower() in (".yaml", ".yml"):
+        try:
+            import yaml
+        except ImportError as exc:
+            raise ValueError("reading YAML scenario files needs PyYAML: pip install pyyaml") from exc
+        data = yaml.safe_load(text)
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"scenario file {str(file)!r} is not valid JSON: {exc}") from None
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"scenario file {str(file)!r} must hold a non-empty list of scenarios")
+    scenarios = [scenario_from_dict(item, f"scenario {i}") for i, item in enumerate(data)]
+    names = [s.name for s in scenarios]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ValueError(f"scenario file {str(file)!r}: duplicate scenario name(s) {duplicates}")
+    return scenarios
+
+
+def _polar_start(e0: float, theta0: float, phi0: float) -> tuple[float, float, float]:
+    return (-e0 * math.cos(theta0), -e0 * math.sin(theta0), phi0)
+
+
+def thesis_suite() -> list[Scenario]:
+    """The chapter VI starts and paths."""
+    scenarios = []
+    for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
+        for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
+            name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
+            scenarios.append(Scenario(name, "CFRParking-v0", {}, _polar_start(3.0, theta0, phi0), 60.0, 0))
+    for path in ("line", "sine", "circle"):
+        scenarios.append(Scenario(f"path-{path}", "CFRPathFollow-v0", {"path": path, "s_des": 0.1}, None, 120.0, 0))
+    return scenarios
+
+
+def standard_suite() -> list[Scenario]:
+    """50 seeded parking starts and paths at several speeds and offsets (version ``SUITE_VERSION``)."""
+    rng = np.random.default_rng(20031201)
+    scenarios = []
+    for k in range(50):
+        distance, bearing, heading = (
+            rng.uniform(1.0, 3.0),
+            rng.uniform(-math.pi, math.pi),
+            rng.uniform(-math.pi, math.pi),
+        )
+        start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
+        scenarios.append(Scenario(f"park-{k:02d}", "CFRParking-v0", {}, start, 60.0, k))
+    for path in ("line", "sine", "circle", "random"):
+        geometry = None if path == "random" else make_path(path)
+        for s_des in (0.05, 0.1, 0.2):
+            for k, offset in enumerate((0.0, 0.15, -0.3)):
+                kwargs: dict[str, Any] = {"path": path, "s_des": s_des}
+                if geometry is None:  # a new path each seed: the offset is the bound of the drawn start
+                    kwargs["start_lateral"] = max(abs(offset), 0.01)
+                    start = None
+                else:
+                    start = tuple(float(v) for v in geometry.pose_from_errors(0.0, offset, 0.0))
+                length = 6.3 if geometry is None else geometry.length
+                seconds = 1.5 * length / s_des + 10.0
+                name = f"path-{path}-{s_des:.2f}-offset{offset:+.2f}"
+                scenarios.append(Scenario(name, "CFRPathFollow-v0", kwargs, start, seconds, 100 + k))
+    return scenarios
+
+
+def quick_suite() -> list[Scenario]:
+    """A few scenarios, for CI."""
+    thesis = thesis_suite()
+    return [thesis[0], thesis[6], thesis[16], thesis[18]]
+
+
+SUITES = {"thesis": thesis_suite, "standard": standard_suite, "quick": quick_suite}
+
+
+def suite(name: str) -> list[Scenario]:
+    """The named suite; an unknown name raises ``ValueError`` listing the suites."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; suites: {sorted(SUITES)}")
+    return SUITES[name]()

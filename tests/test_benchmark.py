@@ -1,0 +1,149 @@
+"""The benchmark: suites, scenario files, metrics, results.json, determinism, and telling policies apart."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cfr_gym.cli import main
+from cfr_gym.evaluation import aggregate, load_scenarios, scenario_from_dict, suite
+from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, run_benchmark, write_outputs
+from cfr_gym.evaluation.metrics import bootstrap_interval
+from cfr_gym.evaluation.policies import parse_policies
+
+GOOD = {"name": "s", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 30,
+        "seed": 0}  # fmt: skip
+
+
+def test_suites_are_fixed_and_sized_as_documented():
+    thesis, standard, quick = suite("thesis"), suite("standard"), suite("quick")
+    assert len(thesis) == 19 and sum(s.task == "parking" for s in thesis) == 16
+    assert sum(s.task == "parking" for s in standard) == 50
+    assert {s.env_kwargs["path"] for s in standard if s.task == "path"} == {"line", "sine", "circle", "random"}
+    assert {s.env_kwargs["s_des"] for s in standard if s.task == "path"} == {0.05, 0.1, 0.2}
+    assert [s.to_dict() for s in suite("standard")] == [s.to_dict() for s in standard]  # seeded, versioned
+    assert 0 < len(quick) <= 5
+    with pytest.raises(ValueError, match=r"unknown suite 'big'; suites: \['quick', 'standard', 'thesis'\]"):
+        suite("big")
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"nmae": "x"}, r"unknown field\(s\) \['nmae'\]"),
+        ({"env": "Parking"}, r"field 'env' must be one of \['CFRParking-v0', 'CFRPathFollow-v0'\], got 'Parking'"),
+        ({"start_pose": [1, 2]}, r"field 'start_pose' must be null or three finite numbers"),
+        ({"max_seconds": -1}, r"field 'max_seconds' must be a number in \(0, 3600\] s"),
+        ({"seed": 1.5}, r"field 'seed' must be an integer >= 0"),
+        ({"env_kwargs": []}, r"field 'env_kwargs' must be an object"),
+    ],
+)
+def test_a_bad_scenario_gets_an_error_naming_the_field(change, message):
+    with pytest.raises(ValueError, match=message):
+        scenario_from_dict({**GOOD, **change})
+
+
+def test_a_missing_field_is_named(tmp_path):
+    data = dict(GOOD)
+    del data["max_seconds"]
+    file = tmp_path / "s.json"
+    file.write_text(json.dumps([data]))
+    with pytest.raises(ValueError, match=r"scenario 0 \('s'\): missing field\(s\) \['max_seconds'\]"):
+        load_scenarios(file)
+
+
+def test_a_scenario_file_takes_waypoint_paths(tmp_path):
+    path = {"type": "waypoints", "points": [[0, 0], [1, 0.2], [2, 0.0]]}
+    data = [GOOD, {**GOOD, "name": "w", "env": "CFRPathFollow-v0", "env_kwargs": {"path": path}, "start_pose": None}]
+    file = tmp_path / "s.json"
+    file.write_text(json.dumps(data))
+    scenarios = load_scenarios(file)
+    assert [s.task for s in scenarios] == ["parking", "path"]
+    episodes = run_benchmark(scenarios, parse_policies("zero,signed_polar", []), progress=False)
+    assert {(e["scenario"], e["policy"]) for e in episodes} == {("s", "zero"), ("w", "zero"), ("w", "signed_polar")}
+    with pytest.raises(ValueError, match="not valid JSON"):
+        (tmp_path / "bad.json").write_text("[{")
+        load_scenarios(tmp_path / "bad.json")
+
+
+def test_unknown_policies_are_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match=r"unknown policy 'indiviri'; known: .*'indiveri'"):
+        parse_policies("indiviri", [])
+    with pytest.raises(ValueError, match=r"no model file at 'nowhere.zip'"):
+        parse_policies("sac=nowhere.zip", [])
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    scenarios = suite("quick")
+    policies = parse_policies("indiveri,signed_polar,zero", [])
+    episodes = run_benchmark(scenarios, policies, workers=1, progress=False)
+    write_outputs(out, "quick", 0, episodes, scenarios)
+    return out, episodes
+
+
+def test_results_json_follows_its_schema(quick_run):
+    out, _ = quick_run
+    results = json.loads((out / "results.json").read_text())
+    assert results["schema"] == RESULTS_SCHEMA and results["suite"] == "quick" and results["seed"] == 0
+    assert {"cfr_gym", "numpy", "gymnasium", "python"} <= set(results["versions"])
+    assert len(results["scenarios"]) == len(suite("quick"))
+    for episode in results["episodes"]:
+        assert {"scenario", "task", "policy", "metrics", "steps"} <= set(episode)
+        assert "success" in episode["metrics"]
+        keys = (
+            {"final_position_error", "time_to_success", "reversals"}
+            if episode["task"] == "parking"
+            else {"rms_cross_track", "cvar90_cross_track", "time_to_converge", "speed_tracking_error", "completion"}
+        )
+        assert keys <= set(episode["metrics"])
+    for task in results["aggregates"].values():
+        for metrics in task.values():
+            assert {"mean", "std", "n", "ci_low", "ci_high"} <= set(metrics["success"])
+    assert (out / "summary.md").read_text().startswith("# cfr-gym benchmark")
+    assert (out / "metrics_parking.png").is_file() and any((out / "trajectories").glob("*.png"))
+
+
+def test_the_benchmark_tells_policies_apart(quick_run):
+    _, episodes = quick_run
+    success = {}
+    for e in episodes:
+        success.setdefault(e["policy"], []).append(e["metrics"]["success"])
+    assert np.mean(success["zero"]) == 0.0
+    assert np.mean(success["indiveri"]) == 1.0 and np.mean(success["signed_polar"]) == 1.0
+
+
+def test_a_rerun_gives_the_same_numbers(quick_run):
+    _, episodes = quick_run
+    again = run_benchmark(suite("quick"), parse_policies("indiveri,signed_polar,zero", []), workers=2, progress=False)
+    strip = lambda es: [(e["scenario"], e["policy"], e["metrics"]) for e in es]  # noqa: E731
+    assert json.dumps(strip(again), sort_keys=True) == json.dumps(strip(episodes), sort_keys=True)
+
+
+def test_aggregates_and_bootstrap_know_simple_answers():
+    rows = [{"x": 1.0}, {"x": 3.0}, {"x": math.nan}]
+    agg = aggregate(rows)["x"]
+    assert agg["mean"] == 2.0 and agg["std"] == 1.0 and agg["n"] == 2
+    low, high = bootstrap_interval(np.full(20, 5.0))
+    assert low == high == 5.0
+    low, high = bootstrap_interval(np.random.default_rng(0).normal(0.0, 1.0, 400))
+    assert low < 0.0 < high and high - low < 0.3
+
+
+def test_cli_benchmark_prints_the_table(tmp_path, capsys):
+    assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
+                 "--no-plots", "--no-progress"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "| policy | episodes | success rate" in out and "| zero | 2 |" in out
+    assert (tmp_path / "results.json").is_file()
+
+
+def test_cli_render_writes_a_gif(tmp_path):
+    gif = tmp_path / "episode.gif"
+    assert main(["render", "--env", "CFRParking-v0", "--out", str(gif), "--max-seconds", "3", "--every", "10"]) == 0
+    from PIL import Image
+
+    with Image.open(gif) as image:
+        assert image.n_frames >= 5 and image.size == (600, 600)
