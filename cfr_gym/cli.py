@@ -56,6 +56,27 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from agents.train import train
+
+    run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
+                out_dir=args.out, progress_bar=not args.no_progress)  # fmt: skip
+    print(f"run folder: {run}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown
+    from cfr_gym.evaluation.policies import parse_policies
+    from cfr_gym.evaluation.scenarios import suite
+
+    task = "parking" if args.env.startswith("CFRParking") else "path"
+    scenarios = [s for s in suite(args.suite) if s.task == task]
+    episodes = run_benchmark(scenarios, parse_policies(args.policy, []), workers=args.workers, progress=False)
+    print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = argparse.ArgumentParser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -91,6 +112,24 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--max-seconds", type=float, default=60.0)
     render.add_argument("--every", type=int, default=4, help="keep one frame in N steps (default 4)")
     render.set_defaults(func=_render)
+
+    train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
+    train.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
+    train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
+    train.add_argument("--timesteps", type=int, default=None, help="override the config's n_timesteps")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--config", default=None, help="rl-zoo-style YAML (default agents/hyperparams/ALGO.yml)")
+    train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.set_defaults(func=_train)
+
+    evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")
+    evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")
+    evaluate.add_argument("--env", default="CFRParking-v0")
+    evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
+    evaluate.add_argument("--workers", type=int, default=2)
+    evaluate.set_defaults(func=_evaluate)
     return parser
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401
+from cfr_gym.envs.config import ParkingRewardWeights
 
 
 def test_starts_lie_1_to_3_m_from_the_goal_at_any_bearing_and_heading():
@@ -25,7 +26,7 @@ def test_a_robot_at_rest_on_the_goal_has_succeeded():
     env.reset(seed=0, options={"start_pose": [0.005, -0.005, 0.05]})
     _, reward, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
     assert terminated and not truncated and info["is_success"]
-    assert info["reward_terms"]["success"] == pytest.approx(10.0)
+    assert info["reward_terms"]["success"] == pytest.approx(50.0)
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
 
 
@@ -91,13 +92,14 @@ def test_progress_rewards_driving_towards_the_goal():
     towards = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward_terms"]["progress"] for _ in range(40)]
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, math.pi]})
     away = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward_terms"]["progress"] for _ in range(40)]
-    assert np.mean(towards[-10:]) == pytest.approx(1.0, abs=0.05)  # full speed straight at the goal
-    assert np.mean(away[-10:]) == pytest.approx(-1.0, abs=0.05)
+    weight = ParkingRewardWeights().progress
+    assert np.mean(towards[-10:]) / weight == pytest.approx(1.0, abs=0.05)  # full speed straight at the goal
+    assert np.mean(away[-10:]) / weight == pytest.approx(-1.0, abs=0.05)
 
 
 def test_reward_weights_scale_their_terms():
     base = gym.make("CFRParking-v0")
-    heavy = gym.make("CFRParking-v0", reward_weights={"distance": 1.0})
+    heavy = gym.make("CFRParking-v0", reward_weights={"distance": 5.0})
     for env in (base, heavy):
         env.reset(seed=5)
     a = np.array([0.3, 0.1], dtype=np.float32)

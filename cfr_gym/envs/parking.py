@@ -18,10 +18,10 @@ from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
 
-PARKING_TERMS = ("progress", "distance", "heading", "traction", "smoothness", "success", "failure")
+PARKING_TERMS = ("progress", "distance", "goal", "heading", "stop", "traction", "smoothness", "success", "failure")
 
 # indices of the kernel's settings vector
-_U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR = range(8)
+_U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR, _STOP = range(9)
 # error columns
 ERR_POSITION, ERR_HEADING, ERR_SPEED, ERR_ODOMETRY = range(4)
 
@@ -102,11 +102,16 @@ def _parking_kernel(
             change += (actions[i, j] - previous_actions[i, j]) ** 2
         terms[i, 0] = (previous_error[i] - e) / (settings[_U_MAX] * settings[_STEP_S])
         terms[i, 1] = -e / settings[_FAR]
-        terms[i, 2] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
-        terms[i, 3] = -peak
-        terms[i, 4] = -change / n_act
-        terms[i, 5] = 1.0 if ok else 0.0
-        terms[i, 6] = -1.0 if failure[i] else 0.0
+        gx_err = cg * (s[L.X] - gx) + sg * (s[L.Y] - gy)
+        gy_err = -sg * (s[L.X] - gx) + cg * (s[L.Y] - gy)
+        spread = abs(gx_err) + abs(gy_err) + 0.2 * (1.0 - math.cos(heading_error) + abs(math.sin(heading_error)))
+        terms[i, 2] = -math.sqrt(spread + 0.1 * abs(speed) / settings[_U_MAX])
+        terms[i, 3] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
+        terms[i, 4] = -abs(speed) / settings[_U_MAX] * math.exp(-e / settings[_STOP])
+        terms[i, 5] = -peak
+        terms[i, 6] = -change / n_act
+        terms[i, 7] = 1.0 if ok else 0.0
+        terms[i, 8] = -1.0 if failure[i] else 0.0
         total = 0.0
         for k in range(terms.shape[1]):
             terms[i, k] *= weights[k]
@@ -176,6 +181,7 @@ class ParkingTask(Task):
                 settings.arena_half_size,
                 0.25,  # [m] the heading term fades in within about this distance of the goal
                 3.0,  # [m] scale of the distance term
+                0.05,  # [m] the stop term acts within about this distance of the goal
             ]
         )
         self._weights_vec = np.array([getattr(weights, t) for t in PARKING_TERMS])
@@ -423,12 +429,14 @@ class CFRParkingEnv(CFRBaseEnv):
 
     | term | value | default weight |
     |---|---|---|
-    | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 1.0 |
-    | distance | -e / 3 m | 0.01 |
-    | heading | -abs(heading error) / pi * exp(-e / 0.25 m) | 0.02 |
+    | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 0.3 |
+    | distance | -e / 3 m (a cost of time spent away from the goal) | 0.05 |
+    | goal | -sqrt(abs(dx) + abs(dy) + 0.2 (1 - cos + abs(sin) of the heading error) + 0.1 abs(u) / u_max), goal frame, [m] terms: sharp near the goal | 0.0 |
+    | heading | -abs(heading error) / pi * exp(-e / 0.25 m) | 0.1 |
+    | stop | -abs(speed) / u_max * exp(-e / 0.05 m): come to rest at the goal | 0.5 |
     | traction | -(peak traction usage of the step, 1.0 = at mu N) | 0.005 |
     | smoothness | -mean squared change of the action | 0.005 |
-    | success | 1 on success | 10 |
+    | success | 1 on success | 50 |
     | failure | -1 on leaving the arena | 10 |
 
     Goal-conditioned: the sparse ``compute_reward`` (0 when all three tolerances hold on the

@@ -27,7 +27,7 @@ END_TOLERANCE = 0.02  # [m] short of the path's end counts as its end
 # table columns (cfr_gym.paths.Path.table)
 _S, _X, _Y, _H, _K = range(5)
 # kernel settings
-_U_MAX, _STEP_S, _S_DES, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = range(6)
+_U_MAX, _STEP_S, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = range(5)
 # error columns
 ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = range(6)
 
@@ -92,6 +92,7 @@ def _path_kernel(
     s_seen: FloatArray,
     s_true: FloatArray,
     time_budget: FloatArray,
+    s_des_of: FloatArray,
     actions: FloatArray,
     previous_actions: FloatArray,
     observe_true: bool,
@@ -109,9 +110,9 @@ def _path_kernel(
     """Path errors, observation, reward terms and episode ends of every robot after a step."""
     n_act = actions.shape[1]
     n_preview = preview.shape[0]
-    s_des = settings[_S_DES]
     for i in range(state.shape[0]):
         st, table, size = state[i], tables[i], sizes[i]
+        s_des = s_des_of[i]
         length = table[size - 1, _S]
         # what the agent sees: the path relative to the odometry pose (or the truth, if asked)
         if observe_true:
@@ -164,7 +165,7 @@ def _path_kernel(
         change = 0.0
         for j in range(n_act):
             change += (actions[i, j] - previous_actions[i, j]) ** 2
-        terms[i, 0] = (s_now - s_prev) / (s_des * settings[_STEP_S])
+        terms[i, 0] = min((s_now - s_prev) / (s_des * settings[_STEP_S]), 1.0)  # no gain in outrunning s_des
         terms[i, 1] = -abs(lateral) / settings[_CROSS_SCALE]
         terms[i, 2] = -abs(heading_error) / math.pi
         terms[i, 3] = -abs(st[L.MEASURED_U] - s_des) / settings[_U_MAX]
@@ -181,25 +182,39 @@ def _path_kernel(
 
 @dataclass(frozen=True)
 class PathSettings:
-    """Task settings of CFRPathFollow-v0 (the env's keyword arguments of the same names)."""
+    """Task settings of CFRPathFollow-v0 (the env's keyword arguments of the same names).
 
-    s_des: float = 0.1
+    ``s_des`` is a speed [m/s] or a ``(low, high)`` range drawn uniformly at every reset.
+    """
+
+    s_des: float | tuple[float, float] = 0.1
     lateral_limit: float = 0.5
     start_lateral: float = 0.2
     start_heading: float = 0.4
 
     def __post_init__(self) -> None:
-        for name, low, high in (
-            ("s_des", 0.0, 0.3),
-            ("lateral_limit", 0.0, 5.0),
-            ("start_lateral", -1e-300, 5.0),
-            ("start_heading", -1e-300, math.pi / 2),
-        ):
+        speeds = (self.s_des,) if isinstance(self.s_des, int | float) else tuple(self.s_des)
+        if len(speeds) not in (1, 2) or any(isinstance(v, bool) or not isinstance(v, int | float) for v in speeds):
+            raise ValueError(f"s_des must be a speed or a (low, high) range [m/s], got {self.s_des!r}")
+        if not all(0.0 < v <= 0.3 for v in speeds) or speeds[0] > speeds[-1]:
+            raise ValueError(f"s_des must lie in (0, 0.3] m/s (a range low <= high), got {self.s_des!r}")
+        object.__setattr__(
+            self, "s_des", float(speeds[0]) if len(speeds) == 1 else (float(speeds[0]), float(speeds[1]))
+        )
+        for name, high in (("lateral_limit", 5.0), ("start_lateral", 5.0), ("start_heading", math.pi / 2)):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and low < value <= high):
-                raise ValueError(f"{name} must lie in ({max(low, 0.0):g}, {high:g}], got {value!r}")
+            low_ok = value > 0 if name == "lateral_limit" else value >= 0
+            if not (isinstance(value, int | float) and low_ok and value <= high):
+                raise ValueError(
+                    f"{name} must lie in ({'0' if name == 'lateral_limit' else '[0'}, {high:g}], got {value!r}"
+                )
         if self.start_lateral >= self.lateral_limit:
             raise ValueError(f"start_lateral must be below lateral_limit = {self.lateral_limit:g} m")
+
+    @property
+    def s_des_range(self) -> tuple[float, float]:
+        """(low, high) of the desired speed [m/s]."""
+        return self.s_des if isinstance(self.s_des, tuple) else (self.s_des, self.s_des)
 
 
 class PathTask(Task):
@@ -211,7 +226,7 @@ class PathTask(Task):
         self.batch = batch
         self.settings = settings
         self.weights = weights
-        if settings.s_des > batch.scaling.u_max:
+        if settings.s_des_range[1] > batch.scaling.u_max:
             raise ValueError(f"s_des must not exceed u_max = {batch.scaling.u_max:g} m/s, got {settings.s_des!r}")
         c_max = batch.robot.frame.c_max
         self.random_paths = isinstance(path, str) and path == "random"
@@ -236,11 +251,10 @@ class PathTask(Task):
         self.s_seen = np.zeros(n)
         self.s_true = np.zeros(n)
         self.time_budget = np.full(n, np.inf)
+        self.s_des = np.full(n, settings.s_des_range[0])
         # the nearest point moves at most (1 + lateral / radius) <= 3 times the robot's speed: search that far
         window = 3.0 * batch.robot.max_speed * batch.step_seconds + 0.02
-        self._settings_vec = np.array(
-            [batch.scaling.u_max, batch.step_seconds, settings.s_des, settings.lateral_limit, 0.1, window]
-        )
+        self._settings_vec = np.array([batch.scaling.u_max, batch.step_seconds, settings.lateral_limit, 0.1, window])
         self._weights_vec = np.array([getattr(weights, t) for t in PATH_TERMS])
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         self.term_values = np.zeros((n, len(PATH_TERMS)))
@@ -310,14 +324,17 @@ class PathTask(Task):
             pose = self._draw_start_on(path, rng)
             s0 = 0.0
         self.batch.reset_robot(index, pose, rng)
+        low, high = self.settings.s_des_range
+        s_des = low if low == high else float(rng.uniform(low, high))
+        self.s_des[index] = s_des
         self.s_start[index] = self.s_seen[index] = self.s_true[index] = s0
-        self.time_budget[index] = 1.5 * (path.length - s0) / self.settings.s_des + 10.0
+        self.time_budget[index] = 1.5 * (path.length - s0) / s_des + 10.0
         return {
             "path": path,
             "path_spec": path.to_dict(),
             "s_start": s0,
             "start_pose": pose,
-            "s_des": self.settings.s_des,
+            "s_des": s_des,
         }
 
     # -------------------------------------------------------------------- step
@@ -331,6 +348,7 @@ class PathTask(Task):
             out.get("s_seen", self.s_seen),
             out.get("s_true", self.s_true),
             self.time_budget,
+            self.s_des,
             actions,
             previous,
             b.observe_true,
@@ -433,6 +451,7 @@ class CFRPathFollowEnv(CFRBaseEnv):
     0.25 m, wavelength 3 m, 6 m along), ``"circle"`` (radius 1 m, one lap), ``"random"`` (a new
     seeded smooth 6 m path at every reset, |curvature| <= 0.6 c_max), a dict such as
     ``{"type": "waypoints", "points": [[x, y], ...]}`` (a cubic spline) or a ``cfr_gym.paths.Path``.
+    ``s_des`` may be a ``(low, high)`` range, drawn at every reset (the observation carries it).
 
     ## Action Space
     As ``CFRParking-v0``: ``Box(-1, 1, (2,))`` = (u / u_max, c / c_max), or four wheel speeds with
@@ -467,10 +486,10 @@ class CFRPathFollowEnv(CFRBaseEnv):
 
     | term | value | default weight |
     |---|---|---|
-    | progress | (s - s_prev) / (s_des dt): 1 on schedule | 0.1 |
+    | progress | min((s - s_prev) / (s_des dt), 1): 1 on schedule, nothing more for going faster | 0.1 |
     | cross_track | -abs(lateral error) / 0.1 m | 0.1 |
     | heading | -abs(heading error) / pi | 0.05 |
-    | speed | -abs(u - s_des) / u_max | 0.05 |
+    | speed | -abs(u - s_des) / u_max | 0.1 |
     | traction | -(peak traction usage of the step) | 0.005 |
     | smoothness | -mean squared change of the action | 0.005 |
     | success | 1 at the path's end | 10 |

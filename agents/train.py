@@ -1,0 +1,190 @@
+"""Stable-Baselines3 training on the native batched simulator, configured by rl-zoo-style YAML.
+
+    cfr-gym train --env CFRParking-v0 --algo ppo --timesteps 2000000 --seed 0
+
+One run folder ``runs/<env>_<algo>_s<seed>/`` holds everything: ``model.zip`` (SB3),
+``vecnormalize.pkl``, ``config.yml`` (the resolved hyperparameters), TensorBoard logs, the
+EvalCallback's ``best_model.zip`` and ``evaluations.npz``, and ``policy/`` (the model exported
+as a safe shipped policy: arrays and a manifest).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HYPERPARAMS = Path(__file__).parent / "hyperparams"
+ALGOS = ("ppo", "sac", "td3")
+#: keys of an rl-zoo section that are not algorithm arguments
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
+EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
+
+
+def _expression(text: Any) -> Any:
+    """rl-zoo writes ``policy_kwargs`` as Python expressions such as ``dict(net_arch=[64, 64])``."""
+    if not isinstance(text, str):
+        return text
+    import torch
+
+    return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": torch.nn})  # a trusted config file, as in rl-zoo
+
+
+@dataclass
+class TrainConfig:
+    """One env's section of a hyperparameter file, resolved."""
+
+    env_id: str
+    algo: str
+    n_envs: int
+    n_timesteps: int
+    policy: str
+    normalize: bool
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    noise_std: float | None = None
+
+
+def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -> TrainConfig:
+    """The section ``env_id`` of ``config_file`` (default ``agents/hyperparams/<algo>.yml``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    file = Path(config_file) if config_file else HYPERPARAMS / f"{algo}.yml"
+    if not file.is_file():
+        raise ValueError(f"hyperparameter file {str(file)!r} does not exist")
+    sections = yaml.safe_load(file.read_text()) or {}
+    if env_id not in sections:
+        raise ValueError(f"{file} has no section for {env_id!r}; sections: {sorted(sections)}")
+    section = dict(sections[env_id])
+    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
+    if "policy_kwargs" in kwargs:
+        kwargs["policy_kwargs"] = _expression(kwargs["policy_kwargs"])
+    if "replay_buffer_kwargs" in kwargs:
+        kwargs["replay_buffer_kwargs"] = _expression(kwargs["replay_buffer_kwargs"])
+    noise = section.get("noise_std") if section.get("noise_type") == "normal" else None
+    return TrainConfig(
+        env_id=env_id,
+        algo=algo,
+        n_envs=int(section.get("n_envs", 1)),
+        n_timesteps=int(section.get("n_timesteps", 100_000)),
+        policy=str(section.get("policy", "MlpPolicy")),
+        normalize=bool(section.get("normalize", False)),
+        env_kwargs=dict(section.get("env_kwargs") or {}),
+        algo_kwargs=kwargs,
+        noise_std=noise,
+    )
+
+
+def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | None) -> Any:
+    import numpy as np
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    kwargs = dict(config.algo_kwargs)
+    if kwargs.get("replay_buffer_class") == "HerReplayBuffer":
+        from stable_baselines3 import HerReplayBuffer
+
+        kwargs["replay_buffer_class"] = HerReplayBuffer
+    if config.noise_std is not None:
+        dim = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), config.noise_std * np.ones(dim))
+    algo_cls = getattr(sb3, config.algo.upper())
+    return algo_cls(config.policy, venv, seed=seed, tensorboard_log=tensorboard, device="cpu", verbose=0, **kwargs)
+
+
+def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -> Any:
+    """A callback for EvalCallback: export the new best model with the normalisation it was evaluated with."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.safe_io import export_policy
+
+    class ExportBest(BaseCallback):
+        def _on_step(self) -> bool:
+            normalizer = self.model.get_vec_normalize_env()
+            extra = {"training": {"timesteps_at_export": int(self.model.num_timesteps), "kind": "best by evaluation"}}
+            export_policy(self.model, normalizer, env_id, env_kwargs, folder, extra)
+            return True
+
+    return ExportBest()
+
+
+def train(
+    env_id: str,
+    algo: str,
+    timesteps: int | None = None,
+    seed: int = 0,
+    config_file: str | Path | None = None,
+    her: bool = False,
+    out_dir: str | Path = "runs",
+    eval_episodes: int = 16,
+    eval_every: int = 100_000,
+    progress_bar: bool = True,
+) -> Path:
+    """Train ``algo`` on ``env_id``; returns the run folder."""
+    import torch
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    if her:
+        if algo == "ppo":
+            raise ValueError("HER needs an off-policy algorithm: use --algo sac or td3")
+        env_id = env_id.replace("CFRParking-v0", "CFRParkingGoal-v0")
+    config = load_config(env_id, algo, config_file)
+    if timesteps is not None:
+        config.n_timesteps = int(timesteps)
+    torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
+    run = Path(out_dir) / f"{env_id}_{algo}_s{seed}"
+    run.mkdir(parents=True, exist_ok=True)
+    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
+    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_kwargs)
+    if config.normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=config.algo_kwargs.get("gamma", 0.99))
+        eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
+    try:
+        import tensorboard  # noqa: F401
+
+        tb: str | None = str(run / "tb")
+    except ImportError:
+        tb = None
+    model = _make_model(config, venv, seed, tb)
+    callback = EvalCallback(
+        eval_env,
+        n_eval_episodes=eval_episodes,
+        eval_freq=max(1, eval_every // config.n_envs),
+        best_model_save_path=str(run),
+        log_path=str(run),
+        callback_on_new_best=_export_on_new_best(env_id, config.env_kwargs, run / "best_policy"),
+        deterministic=True,
+        verbose=0,
+    )
+    started = time.perf_counter()
+    model.learn(config.n_timesteps, callback=callback, progress_bar=progress_bar)
+    wall = time.perf_counter() - started
+    model.save(run / "model.zip")
+    normalizer = venv if config.normalize else None
+    if normalizer is not None:
+        normalizer.save(str(run / "vecnormalize.pkl"))
+    resolved = {
+        "env_id": env_id,
+        "algo": algo,
+        "seed": seed,
+        "n_envs": config.n_envs,
+        "n_timesteps": config.n_timesteps,
+        "policy": config.policy,
+        "normalize": config.normalize,
+        "env_kwargs": config.env_kwargs,
+        "algo_kwargs": {k: repr(v) for k, v in config.algo_kwargs.items()},
+        "wall_seconds": round(wall, 1),
+    }
+    (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    from agents.safe_io import export_policy
+
+    export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
+    (run / "summary.json").write_text(json.dumps({"wall_seconds": wall, "timesteps": config.n_timesteps}))
+    return run

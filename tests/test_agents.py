@@ -1,0 +1,159 @@
+"""Training, safe shipped files, rl-baselines3-zoo, and the shipped agents."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cfr_gym  # noqa: F401
+
+pytest.importorskip("stable_baselines3")
+
+from agents.registry import shipped_policies  # noqa: E402
+from agents.safe_io import export_policy, load_policy  # noqa: E402
+from agents.train import load_config, train  # noqa: E402
+from cfr_gym.evaluation import run_episode  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    ("algo", "env_id"), [("ppo", "CFRParking-v0"), ("sac", "CFRPathFollow-v0"), ("td3", "CFRParking-v0")]
+)
+def test_a_tiny_training_run_writes_one_complete_run_folder(tmp_path, algo, env_id):
+    run = train(env_id, algo, timesteps=600, seed=1, out_dir=tmp_path, eval_every=300, eval_episodes=2,
+                progress_bar=False)  # fmt: skip
+    for name in ("model.zip", "config.yml", "evaluations.npz", "policy/manifest.json", "policy/policy.npz"):
+        assert (run / name).is_file(), name
+    assert (run / "vecnormalize.pkl").is_file() == load_config(env_id, algo).normalize
+    policy = load_policy(run / "policy")
+    env = gym.make(env_id)
+    record = run_episode(env, policy, seed=0, max_steps=20)
+    assert np.all(np.isfinite(record.actions))
+
+
+def test_her_trains_on_the_goal_conditioned_parking(tmp_path):
+    run = train("CFRParking-v0", "sac", her=True, timesteps=400, out_dir=tmp_path, eval_every=10_000, eval_episodes=1,
+                progress_bar=False)  # fmt: skip
+    assert run.name.startswith("CFRParkingGoal-v0_sac")
+    with pytest.raises(ValueError, match="HER needs an off-policy algorithm"):
+        train("CFRParking-v0", "ppo", her=True, timesteps=10, out_dir=tmp_path)
+
+
+def test_the_exported_arrays_reproduce_the_sb3_policy(tmp_path):
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    for algo in (PPO, SAC):
+        venv = VecNormalize(DummyVecEnv([lambda: gym.make("CFRParking-v0")]))
+        model = algo("MlpPolicy", venv, seed=0, device="cpu")
+        venv.obs_rms.mean = np.linspace(-1, 1, 8)
+        venv.obs_rms.var = np.linspace(0.5, 2.0, 8)
+        folder = export_policy(model, venv, "CFRParking-v0", {}, tmp_path / algo.__name__, {})
+        arrays = load_policy(folder)
+        obs = np.random.default_rng(0).normal(size=(50, 8)).astype(np.float32)
+        expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+        np.testing.assert_allclose(arrays.predict(obs)[0], expected, atol=1e-5)
+
+
+@pytest.fixture
+def shipped_copy(tmp_path):
+    run = train("CFRParking-v0", "ppo", timesteps=300, out_dir=tmp_path, eval_every=10_000, eval_episodes=1,
+                progress_bar=False)  # fmt: skip
+    return run / "policy"
+
+
+def test_a_tampered_weights_file_is_refused(shipped_copy):
+    weights = shipped_copy / "policy.npz"
+    data = bytearray(weights.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    weights.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="SHA-256 does not match the manifest"):
+        load_policy(shipped_copy)
+
+
+def test_a_truncated_weights_file_is_refused(shipped_copy):
+    weights = shipped_copy / "policy.npz"
+    weights.write_bytes(weights.read_bytes()[:100])
+    with pytest.raises(ValueError, match="modified or truncated"):
+        load_policy(shipped_copy)
+
+
+def test_a_truncated_file_with_a_matching_hash_still_cannot_load(shipped_copy):
+    import hashlib
+
+    weights = shipped_copy / "policy.npz"
+    weights.write_bytes(weights.read_bytes()[:100])
+    manifest = json.loads((shipped_copy / "manifest.json").read_text())
+    manifest["sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+    (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="cannot be read"):
+        load_policy(shipped_copy)
+
+
+def test_a_policy_file_of_another_version_is_refused(shipped_copy):
+    manifest = json.loads((shipped_copy / "manifest.json").read_text())
+    manifest["format_version"] = 99
+    (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="version 99; this cfr-gym reads 'cfr-gym-policy' version 1"):
+        load_policy(shipped_copy)
+
+
+def test_a_pickle_inside_the_weights_is_never_unpickled(shipped_copy):
+    import hashlib
+
+    weights = shipped_copy / "policy.npz"
+    arrays = dict(np.load(weights))
+    arrays["w0"] = np.array([object()], dtype=object)
+    np.savez(weights, **arrays)
+    manifest = json.loads((shipped_copy / "manifest.json").read_text())
+    manifest["sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+    (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="cannot be read"):
+        load_policy(shipped_copy)
+
+
+def test_the_wrong_env_is_refused(shipped_copy):
+    with pytest.raises(ValueError, match="policy expects 8 observations"):
+        load_policy(shipped_copy, gym.make("CFRPathFollow-v0"))
+
+
+def test_unknown_config_sections_and_algos_are_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"algo must be one of \('ppo', 'sac', 'td3'\)"):
+        load_config("CFRParking-v0", "dqn")
+    with pytest.raises(ValueError, match="has no section for 'CFRParkingX-v0'"):
+        load_config("CFRParkingX-v0", "ppo")
+
+
+def test_rl_zoo3_trains_on_cfr_gym_and_logs_success(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CFRParking-v0",
+               "--gym-packages", "cfr_gym", "-n", "2000", "--log-folder", str(tmp_path), "--eval-freq", "-1",
+               "--conf-file", "agents/hyperparams/ppo.yml", "--hyperparams", "n_envs:2", "n_steps:64",
+               "batch_size:64", "n_timesteps:2000"]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert list(tmp_path.rglob("*.zip"))
+
+
+@pytest.mark.parametrize("name", sorted(shipped_policies()))
+def test_each_shipped_policy_loads_and_runs_an_episode(name):
+    folder = shipped_policies()[name]
+    manifest = json.loads((folder / "manifest.json").read_text())
+    env = gym.make(manifest["env"], **manifest.get("env_kwargs", {}))
+    record = run_episode(env, load_policy(folder, env), seed=0, max_steps=400)
+    assert record.steps > 0 and np.all(np.isfinite(record.actions))
+    assert (folder / "MODEL_CARD.md").is_file()
+
+
+def test_there_is_a_shipped_policy_for_each_env():
+    envs = {json.loads((f / "manifest.json").read_text())["env"] for f in shipped_policies().values()}
+    assert {"CFRParking-v0", "CFRPathFollow-v0"} <= envs
+
+
+def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
+    copy = tmp_path / "copied"
+    shutil.copytree(shipped_copy, copy)
+    assert load_policy(copy).obs_dim == 8
