@@ -150,6 +150,13 @@ class BasePolicy:
         """[s] one env step."""
         return self.facts.step_seconds
 
+    def speed_limit(self, u_max: float) -> float:
+        """``u_max`` [m/s] validated: positive and within the env's own u_max."""
+        value = positive("u_max", u_max)
+        if value > self.facts.scaling.u_max + 1e-12:
+            raise ValueError(f"u_max must not exceed the env's u_max = {self.facts.scaling.u_max:g} m/s, got {u_max!r}")
+        return value
+
     @property
     def c_max(self) -> float:
         """[1/m] the curvature bound of the robot."""

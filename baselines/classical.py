@@ -81,9 +81,7 @@ class AicardiParking(BasePolicy):
     def __init__(self, env: Any, gamma: float = 0.3, k: float = 1.0, h: float = 1.0, u_max: float = 0.3) -> None:
         super().__init__(env)
         self.gamma, self.k, self.h = positive("gamma", gamma), positive("k", k), positive("h", h)
-        self.u_max = positive("u_max", u_max)
-        if self.u_max > self.facts.scaling.u_max + 1e-12:
-            raise ValueError(f"u_max must not exceed the env's u_max = {self.facts.scaling.u_max:g} m/s, got {u_max!r}")
+        self.u_max = self.speed_limit(u_max)
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         e, theta, alpha = parking_polar(obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2]))

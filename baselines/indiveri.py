@@ -106,9 +106,7 @@ class IndiveriParking(BasePolicy):
             if on_bad_gains == "raise":
                 raise ValueError(message)
             warnings.warn(message, stacklevel=2)
-        self.u_max = positive("u_max", u_max)
-        if self.u_max > self.facts.scaling.u_max + 1e-12:
-            raise ValueError(f"u_max must not exceed the env's u_max = {self.facts.scaling.u_max:g} m/s, got {u_max!r}")
+        self.u_max = self.speed_limit(u_max)
         if not (isinstance(cutoff, int | float) and cutoff >= 0):
             raise ValueError(f"cutoff must be a speed >= 0 m/s, got {cutoff!r}")
         self.region, self.cutoff, self.use_extension = bool(region), float(cutoff), bool(dynamic_extension)

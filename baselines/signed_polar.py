@@ -106,9 +106,7 @@ class SignedPolarParking(BasePolicy):
         super().__init__(env)
         self.k1, self.k2, self.k3 = positive("k1", k1), positive("k2", k2), positive("k3", k3)
         _gain_check(check_gains_88(self.k1, self.k2, self.k3), on_bad_gains)
-        self.u_max = positive("u_max", u_max)
-        if self.u_max > self.facts.scaling.u_max + 1e-12:
-            raise ValueError(f"u_max must not exceed the env's u_max = {self.facts.scaling.u_max:g} m/s, got {u_max!r}")
+        self.u_max = self.speed_limit(u_max)
         self.epsilon = positive("epsilon", epsilon)
         self.allow_reverse = bool(allow_reverse)
         self.use_extension = bool(dynamic_extension)

@@ -13,10 +13,10 @@ import cfr_gym  # noqa: F401
 
 pytest.importorskip("stable_baselines3")
 
-from agents.registry import shipped_policies  # noqa: E402
-from agents.safe_io import export_policy, load_policy  # noqa: E402
-from agents.train import load_config, train  # noqa: E402
-from cfr_gym.evaluation import run_episode  # noqa: E402
+from agents.registry import shipped_policies
+from agents.safe_io import export_policy, load_policy
+from agents.train import load_config, train
+from cfr_gym.evaluation import run_episode
 
 
 @pytest.mark.parametrize(

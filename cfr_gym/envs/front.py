@@ -335,8 +335,27 @@ class CFRBaseVectorEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[Any, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if self._needs_reset:
             raise error.ResetNeeded("call reset() before step()")
-        task, batch = self._task, self._batch
+        task = self._task
         restart = self._autoreset.copy()
+        terminated, truncated = self.advance(actions)
+        reward = task.reward.copy()
+        if restart.any():
+            indices = np.flatnonzero(restart)
+            self.restart(indices)
+            terminated[indices] = False
+            truncated[indices] = False
+            reward[indices] = 0.0
+        self._autoreset = terminated | truncated
+        facts = self._facts()
+        facts["reward_terms"] = {name: task.term_values[:, k].copy() for k, name in enumerate(task.terms)}
+        return task.observations(), reward, terminated, truncated, batch_info(facts)
+
+    def advance(self, actions: Any) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """Validate and apply ``actions``, evaluate the task; returns ``(terminated, truncated)`` per sub-env.
+
+        Shared by this env's NEXT_STEP autoreset and the SB3 adapter's same-step autoreset.
+        """
+        task, batch = self._task, self._batch
         acts = batch.validate_actions(actions)
         batch.apply(acts)
         task.evaluate(acts)
@@ -346,20 +365,14 @@ class CFRBaseVectorEnv(VectorEnv):
         truncated = task.truncated()
         if self.max_episode_steps is not None:
             truncated = truncated | (self._elapsed >= self.max_episode_steps)
-        reward = task.reward.copy()
-        if restart.any():
-            indices = np.flatnonzero(restart)
-            for i in indices:
-                task.reset_one(int(i), self._rngs[i], {})
-            task.observe_reset(indices)
-            self._elapsed[indices] = 0
-            terminated[indices] = False
-            truncated[indices] = False
-            reward[indices] = 0.0
-        self._autoreset = terminated | truncated
-        facts = self._facts()
-        facts["reward_terms"] = {name: task.term_values[:, k].copy() for k, name in enumerate(task.terms)}
-        return task.observations(), reward, terminated, truncated, batch_info(facts)
+        return terminated, truncated
+
+    def restart(self, indices: NDArray[np.intp]) -> None:
+        """Start new episodes in sub-envs ``indices`` (their own generators, no options)."""
+        for i in indices:
+            self._task.reset_one(int(i), self._rngs[i], {})
+        self._task.observe_reset(indices)
+        self._elapsed[indices] = 0
 
     def _facts(self) -> dict[str, Any]:
         facts: dict[str, Any] = {"is_success": self._task.success.copy()}

@@ -431,7 +431,7 @@ class CFRParkingEnv(CFRBaseEnv):
     |---|---|---|
     | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 0.3 |
     | distance | -e / 3 m (a cost of time spent away from the goal) | 0.05 |
-    | goal | -sqrt(abs(dx) + abs(dy) + 0.2 (1 - cos + abs(sin) of the heading error) + 0.1 abs(u) / u_max), goal frame, [m] terms: sharp near the goal | 0.0 |
+    | goal | -sqrt(abs(dx) + abs(dy) + 0.2 h + 0.1 abs(u) / u_max), h = 1 - cos + abs(sin) of the heading error | 0.0 |
     | heading | -abs(heading error) / pi * exp(-e / 0.25 m) | 0.1 |
     | stop | -abs(speed) / u_max * exp(-e / 0.05 m): come to rest at the goal | 0.5 |
     | traction | -(peak traction usage of the step, 1.0 = at mu N) | 0.005 |
@@ -439,7 +439,8 @@ class CFRParkingEnv(CFRBaseEnv):
     | success | 1 on success | 50 |
     | failure | -1 on leaving the arena | 10 |
 
-    Goal-conditioned: the sparse ``compute_reward`` (0 when all three tolerances hold on the
+    The goal term (goal-frame dx, dy [m]) is sharp near the goal, in the manner of highway-env's
+    parking reward. Goal-conditioned: the sparse ``compute_reward`` (0 when all three tolerances hold on the
     achieved goal, else -1) replaces the sum.
 
     ## Starting State

@@ -55,17 +55,9 @@ class CFRSB3VecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         env = self.vector_env
-        task, batch = env._task, env._batch
+        task = env._task
         assert self._actions is not None, "step_async() first"
-        actions = batch.validate_actions(np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1))
-        batch.apply(actions)
-        task.evaluate(actions)
-        batch.previous_action[:] = actions
-        env._elapsed += 1
-        terminated = task.success | task.failure
-        truncated = task.truncated()
-        if env.max_episode_steps is not None:
-            truncated = truncated | (env._elapsed >= env.max_episode_steps)
+        terminated, truncated = env.advance(np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1))
         dones = terminated | truncated
         obs = task.observations()
         rewards = task.reward.astype(np.float32)
@@ -78,9 +70,7 @@ class CFRSB3VecEnv(VecEnv):
                     "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                     "is_success": bool(task.success[i]),
                 }
-                task.reset_one(int(i), env._rngs[i], {})
-            task.observe_reset(indices)
-            env._elapsed[indices] = 0
+            env.restart(indices)
             fresh = task.observations()
             obs = _assign_rows(obs, fresh, indices)
         return obs, rewards, dones, infos
