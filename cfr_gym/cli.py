@@ -77,6 +77,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _soak(args: argparse.Namespace) -> int:
+    from cfr_gym.soak import format_soak, run_soak, soak_report
+
+    results = run_soak(args.steps, seed=args.seed)
+    print(json.dumps(soak_report(results)) if args.json else format_soak(results))
+    return 1 if any(r.anomalies for r in results) else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = argparse.ArgumentParser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -130,6 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
     evaluate.add_argument("--workers", type=int, default=2)
     evaluate.set_defaults(func=_evaluate)
+
+    soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")
+    soak.add_argument("--steps", type=int, default=1_000_000, help="env-steps per run (default 1,000,000)")
+    soak.add_argument("--seed", type=int, default=0)
+    soak.add_argument("--json", action="store_true")
+    soak.set_defaults(func=_soak)
     return parser
 
 

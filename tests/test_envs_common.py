@@ -164,3 +164,20 @@ def test_env_publishes_its_action_scaling_and_robot(variant):
     assert scaling.u_max == pytest.approx(0.3)
     assert scaling.c_max == pytest.approx(env.robot_params.frame.c_max)
     assert scaling.action_dim == env.action_space.shape[0]
+
+
+def test_the_environment_docs_equal_the_docstrings():
+    from pathlib import Path
+
+    from cfr_gym.envs.docs import environments_markdown
+
+    committed = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
+    assert committed == environments_markdown(), "regenerate: python -m cfr_gym.envs.docs > docs/environments.md"
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.int64, np.float16])
+def test_actions_of_another_dtype_are_converted_not_refused(dtype):
+    env = gym.make("CFRParking-v0", disable_env_checker=True)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([1, 0], dtype=dtype))
+    assert obs.dtype == np.float32

@@ -1,20 +1,20 @@
 # PPO hyperparameters for cfr-gym, laid out as in rl-baselines3-zoo: top-level keys are env ids.
 CFRParking-v0:
   n_envs: 32
-  n_timesteps: 6000000
+  n_timesteps: 10000000
   policy: MlpPolicy
   normalize: true
   env_kwargs:
-    reward_weights: {progress: 0.1, distance: 0.0, goal: 0.3, heading: 0.0, stop: 0.0, success: 50.0, failure: 10.0}
-  n_steps: 256
-  batch_size: 2048
+    reward_weights: {progress: 0.2, distance: 0.0, goal: 0.2, heading: 0.1, stop: 0.5, success: 100.0, failure: 10.0}
+  n_steps: 512
+  batch_size: 4096
   n_epochs: 10
   learning_rate: 0.0003
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.0)"
 
 CFRPathFollow-v0:
   n_envs: 32
