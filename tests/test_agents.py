@@ -157,3 +157,15 @@ def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
     copy = tmp_path / "copied"
     shutil.copytree(shipped_copy, copy)
     assert load_policy(copy).obs_dim == 8
+
+
+def test_the_shipped_parking_policy_parks_from_thesis_starts():
+    from baselines.report import polar_start
+
+    folder = shipped_policies()["ppo_parking"]
+    env = gym.make("CFRParking-v0")
+    policy = load_policy(folder, env)
+    for theta0, phi0 in ((np.pi / 4, 0.0), (5 * np.pi / 4, 0.0), (np.pi / 4, -np.pi / 2)):
+        record = run_episode(env, policy, options={"start_pose": polar_start(3.0, theta0, phi0)})
+        assert record.success, (theta0, phi0)
+        assert record.info["position_error"][-1] <= 0.02

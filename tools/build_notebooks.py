@@ -276,6 +276,7 @@ plt.xlabel("t [s]"); plt.ylabel("speed / step"); plt.legend(fontsize=7); plt.gri
             SETUP
             + """
 import os
+from pathlib import Path
 from IPython.display import Markdown, Image, display
 from agents.registry import shipped_policies
 from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown, write_outputs
@@ -289,7 +290,7 @@ print("shipped agents:", sorted(shipped_policies()))""",
             """scenarios = suite(SUITE)
 policies = parse_policies(",".join(["indiveri", "signed_polar", *sorted(shipped_policies())]), [])
 episodes = run_benchmark(scenarios, policies, workers=2, progress=False)
-markdown = write_outputs(Path := __import__("pathlib").Path("benchmark_notebook"), SUITE, 0, episodes, scenarios)
+markdown = write_outputs(Path("benchmark_notebook"), SUITE, 0, episodes, scenarios)
 display(Markdown(markdown))""",
         ),
         (
