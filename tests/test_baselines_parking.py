@@ -161,6 +161,10 @@ def test_indiveri_runs_under_sb3_evaluate_policy():
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
+    from baselines import ZeroPolicy
+
     venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=0)
     mean, _ = evaluate_policy(IndiveriParking(venv), venv, n_eval_episodes=4)
-    assert mean > 0.0  # the success bonus alone is 10
+    venv.seed(0)
+    floor, _ = evaluate_policy(ZeroPolicy(venv), venv, n_eval_episodes=4)
+    assert np.isfinite(mean) and mean > floor + 50.0

@@ -26,7 +26,7 @@ def test_a_robot_at_rest_on_the_goal_has_succeeded():
     env.reset(seed=0, options={"start_pose": [0.005, -0.005, 0.05]})
     _, reward, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
     assert terminated and not truncated and info["is_success"]
-    assert info["reward_terms"]["success"] == pytest.approx(50.0)
+    assert info["reward_terms"]["success"] == pytest.approx(100.0)
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
 
 
@@ -99,13 +99,13 @@ def test_progress_rewards_driving_towards_the_goal():
 
 def test_reward_weights_scale_their_terms():
     base = gym.make("CFRParking-v0")
-    heavy = gym.make("CFRParking-v0", reward_weights={"distance": 5.0})
+    heavy = gym.make("CFRParking-v0", reward_weights={"goal": 1.0})
     for env in (base, heavy):
         env.reset(seed=5)
     a = np.array([0.3, 0.1], dtype=np.float32)
-    t0 = base.step(a)[4]["reward_terms"]["distance"]
-    t1 = heavy.step(a)[4]["reward_terms"]["distance"]
-    assert t1 == pytest.approx(100.0 * t0)
+    t0 = base.step(a)[4]["reward_terms"]["goal"]
+    t1 = heavy.step(a)[4]["reward_terms"]["goal"]
+    assert t0 < 0.0 and t1 == pytest.approx(5.0 * t0)
 
 
 def test_observation_is_in_the_goal_frame():

@@ -43,14 +43,14 @@ def _check_weights(obj: object) -> None:
 class ParkingRewardWeights:
     """Weights of the parking reward terms (each term is documented in ``CFRParkingEnv``)."""
 
-    progress: float = 0.3
-    distance: float = 0.05
-    goal: float = 0.0
+    progress: float = 0.2
+    distance: float = 0.0
+    goal: float = 0.2
     heading: float = 0.1
     stop: float = 0.5
     traction: float = 0.005
     smoothness: float = 0.005
-    success: float = 50.0
+    success: float = 100.0
     failure: float = 10.0
 
     def __post_init__(self) -> None:

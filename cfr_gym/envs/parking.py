@@ -429,14 +429,14 @@ class CFRParkingEnv(CFRBaseEnv):
 
     | term | value | default weight |
     |---|---|---|
-    | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 0.3 |
-    | distance | -e / 3 m (a cost of time spent away from the goal) | 0.05 |
-    | goal | -sqrt(abs(dx) + abs(dy) + 0.2 h + 0.1 abs(u) / u_max), h = 1 - cos + abs(sin) of the heading error | 0.0 |
+    | progress | (e_prev - e) / (u_max dt): 1 for a step at full speed towards the goal | 0.2 |
+    | distance | -e / 3 m (a cost of time spent away from the goal) | 0.0 |
+    | goal | -sqrt(abs(dx) + abs(dy) + 0.2 h + 0.1 abs(u) / u_max), h = 1 - cos + abs(sin) of the heading error | 0.2 |
     | heading | -abs(heading error) / pi * exp(-e / 0.25 m) | 0.1 |
     | stop | -abs(speed) / u_max * exp(-e / 0.05 m): come to rest at the goal | 0.5 |
     | traction | -(peak traction usage of the step, 1.0 = at mu N) | 0.005 |
     | smoothness | -mean squared change of the action | 0.005 |
-    | success | 1 on success | 50 |
+    | success | 1 on success | 100 |
     | failure | -1 on leaving the arena | 10 |
 
     The goal term (goal-frame dx, dy [m]) is sharp near the goal, in the manner of highway-env's
