@@ -159,9 +159,8 @@ def test_no_nan_where_e_alpha_or_u_vanish(policy_cls, start):
 def test_indiveri_runs_under_sb3_evaluate_policy():
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from cfr_gym.envs.sb3 import make_sb3_vec_env
-
     from baselines import ZeroPolicy
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=0)
     mean, _ = evaluate_policy(IndiveriParking(venv), venv, n_eval_episodes=4)

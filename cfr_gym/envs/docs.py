@@ -18,7 +18,7 @@ def environments_markdown() -> str:
     parts = [
         "# The environments",
         "",
-        "Generated from the env docstrings by `python -m cfr_gym.envs.docs`; `help(env.unwrapped)` shows the same text.",
+        "Generated from the env docstrings by `python -m cfr_gym.envs.docs`; `help(env.unwrapped)` shows the same.",
         "",
     ]
     for env_id, cls in (("CFRParking-v0", CFRParkingEnv), ("CFRPathFollow-v0", CFRPathFollowEnv)):
