@@ -97,10 +97,11 @@ def run_job(job: Job) -> dict[str, Any] | None:
 
 
 class Progress:
-    """A one-line progress bar on stderr (no dependency)."""
+    """A one-line progress bar on stderr (no dependency); silent when stderr is not a terminal."""
 
     def __init__(self, total: int, enabled: bool = True) -> None:
-        self.total, self.done, self.enabled, self.start = total, 0, enabled, time.perf_counter()
+        self.total, self.done, self.start = total, 0, time.perf_counter()
+        self.enabled = enabled and sys.stderr.isatty()
 
     def update(self, label: str) -> None:
         self.done += 1
