@@ -103,7 +103,28 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
-class CFRBaseEnv(gym.Env):
+class PublishedFacts:
+    """What every cfr-gym env publishes for policies (the single env and the vector env alike)."""
+
+    _batch: RobotBatch
+
+    @property
+    def action_scaling(self) -> ActionScaling:
+        """How actions map to (u, c) or wheel speeds; for policies."""
+        return self._batch.scaling
+
+    @property
+    def control_hz(self) -> int:
+        """Policy rate [Hz]."""
+        return self._batch.control_hz
+
+    @property
+    def step_seconds(self) -> float:
+        """Duration of one step [s]."""
+        return self._batch.step_seconds
+
+
+class CFRBaseEnv(PublishedFacts, gym.Env):
     """One robot: a batch of one behind the Gymnasium API. Concrete envs document themselves."""
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}  # noqa: RUF012
@@ -119,26 +140,10 @@ class CFRBaseEnv(gym.Env):
         self._renderer: Any = None
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
 
-    # -------------------------------------------------------- published facts
-    @property
-    def action_scaling(self) -> ActionScaling:
-        """How actions map to (u, c) or wheel speeds; for policies."""
-        return self._batch.scaling
-
     @property
     def robot_params(self) -> RobotParams:
         """The robot's parameters (of this episode, if randomised)."""
         return self._batch.robots[0]
-
-    @property
-    def control_hz(self) -> int:
-        """Policy rate [Hz]."""
-        return self._batch.control_hz
-
-    @property
-    def step_seconds(self) -> float:
-        """Duration of one step [s]."""
-        return self._batch.step_seconds
 
     # --------------------------------------------------------------- the API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -256,7 +261,7 @@ def batch_info(facts: dict[str, Any]) -> dict[str, Any]:
     return info
 
 
-class CFRBaseVectorEnv(VectorEnv):
+class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
     """N robots on one batched simulator, with NEXT_STEP autoreset and its own time limit.
 
     After an episode ends (terminated or truncated), the next ``step`` resets that sub-env,
@@ -293,24 +298,9 @@ class CFRBaseVectorEnv(VectorEnv):
         self._needs_reset = True
 
     @property
-    def action_scaling(self) -> ActionScaling:
-        """How actions map to (u, c) or wheel speeds; for policies."""
-        return self._batch.scaling
-
-    @property
     def robot_params(self) -> RobotParams:
         """The nominal robot parameters."""
         return self._batch.robot
-
-    @property
-    def control_hz(self) -> int:
-        """Policy rate [Hz]."""
-        return self._batch.control_hz
-
-    @property
-    def step_seconds(self) -> float:
-        """Duration of one step [s]."""
-        return self._batch.step_seconds
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
