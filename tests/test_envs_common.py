@@ -146,7 +146,7 @@ def test_render_returns_an_rgb_image(variant):
     env.close()
 
 
-def test_info_reports_what_the_issue_promises(variant):
+def test_info_reports_truth_odometry_costs_and_reward_terms(variant):
     env_id, kwargs = variant
     env = gym.make(env_id, **kwargs)
     env.reset(seed=1)
