@@ -181,3 +181,13 @@ def test_actions_of_another_dtype_are_converted_not_refused(dtype):
     env.reset(seed=0)
     obs, *_ = env.step(np.array([1, 0], dtype=dtype))
     assert obs.dtype == np.float32
+
+
+def test_the_ids_resolve_without_importing_cfr_gym_first():
+    """SubprocVecEnv workers make envs by id alone: "cfr_gym:CFRParking-v0" imports and registers."""
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym; env = gym.make('cfr_gym:CFRParking-v0'); env.reset(seed=0); print('ok')"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
