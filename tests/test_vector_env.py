@@ -109,3 +109,13 @@ def test_sb3_evaluate_policy_runs_on_the_adapter():
     model = sb3.PPO("MlpPolicy", venv, n_steps=16, batch_size=32, seed=0)
     mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
     assert np.isfinite(mean) and np.isfinite(std)
+
+
+@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+def test_the_vector_env_takes_exactly_the_single_envs_arguments(env_id):
+    with pytest.raises(TypeError, match="colour"):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", colour="red")
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1"):
+        gym.make_vec(env_id, num_envs=0, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", control_hz=50)
+    assert envs.unwrapped.control_hz == 50

@@ -6,6 +6,7 @@ N robots equals N single envs step for step (same seeds, same numbers, bit for b
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from typing import Any
 
@@ -95,6 +96,26 @@ def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = RES
     if unknown:
         raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(allowed)}")
     return options
+
+
+def env_arguments(env_cls: type, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` bound to the single env's signature, defaults filled in (an unknown name raises ``TypeError``).
+
+    The vector envs take exactly the single env's keyword arguments; binding them here keeps one
+    documented signature per env instead of two copies.
+    """
+    bound = inspect.signature(env_cls.__init__).bind(None, **kwargs)
+    bound.apply_defaults()
+    arguments = dict(bound.arguments)
+    arguments.pop("self")
+    return arguments
+
+
+def check_num_envs(num_envs: Any) -> int:
+    """``num_envs`` as an int >= 1, else ``ValueError``."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return num_envs
 
 
 def check_render_mode(render_mode: str | None) -> str | None:

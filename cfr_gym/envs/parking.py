@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
 from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments
 from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
@@ -340,7 +340,7 @@ class ParkingTask(Task):
         return {"goal_pose": tuple(self.goals[index]), "goal_radius": self.settings.success_position}
 
 
-_NOT_TASK_ARGS = ("self", "render_mode", "num_envs", "max_episode_steps", "__class__")
+_NOT_TASK_ARGS = ("self", "render_mode", "__class__")
 
 
 def _build(
@@ -512,30 +512,10 @@ class CFRParkingVectorEnv(CFRBaseVectorEnv):
     ``max_episode_steps`` (its own time limit; the registered one by default).
     """
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int | None = 1200,
-        render_mode: str | None = None,
-        control_hz: int = 20,
-        action_mode: str = "motion",
-        u_max: float = 0.3,
-        observe_true_pose: bool = False,
-        robot: Any = None,
-        randomisation: Any = None,
-        reward_weights: Any = None,
-        goal_pose: Any = (0.0, 0.0, 0.0),
-        start_distance: Any = (1.0, 3.0),
-        success_position: float = 0.02,
-        success_speed: float = 0.01,
-        success_heading: float = math.radians(10.0),
-        arena_half_size: float = 5.0,
-        sim_config: Any = None,
-    ) -> None:
-        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        batch, task = _build(num_envs, goal_conditioned=self.goal_conditioned, **options)
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1200, **kwargs: Any) -> None:
+        options = env_arguments(CFRParkingEnv, kwargs)
+        render_mode = options.pop("render_mode")
+        batch, task = _build(check_num_envs(num_envs), goal_conditioned=self.goal_conditioned, **options)
         super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
 
     goal_conditioned = False

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.config import PathRewardWeights, RandomisationConfig, from_mapping
 from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments
 from cfr_gym.paths import Path, make_path
 from cfr_gym.sim import layout as L
 
@@ -417,7 +417,7 @@ class PathTask(Task):
         }
 
 
-_NOT_TASK_ARGS = ("self", "render_mode", "num_envs", "max_episode_steps", "__class__")
+_NOT_TASK_ARGS = ("self", "render_mode", "__class__")
 
 
 def _build(num_envs: int, **kw: Any) -> tuple[RobotBatch, PathTask]:
@@ -545,29 +545,10 @@ class CFRPathFollowEnv(CFRBaseEnv):
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int | None = 2400,
-        path: Any = "line",
-        s_des: float = 0.1,
-        lateral_limit: float = 0.5,
-        start_lateral: float = 0.2,
-        start_heading: float = 0.4,
-        render_mode: str | None = None,
-        control_hz: int = 20,
-        action_mode: str = "motion",
-        u_max: float = 0.3,
-        observe_true_pose: bool = False,
-        robot: Any = None,
-        randomisation: Any = None,
-        reward_weights: Any = None,
-        sim_config: Any = None,
-    ) -> None:
-        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        batch, task = _build(num_envs, **options)
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 2400, **kwargs: Any) -> None:
+        options = env_arguments(CFRPathFollowEnv, kwargs)
+        render_mode = options.pop("render_mode")
+        batch, task = _build(check_num_envs(num_envs), **options)
         super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
 
     @property
