@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling, RobotBatch
 from cfr_gym.model.parameters import RobotParams
+from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
 RENDER_MODES = ("human", "rgb_array")
@@ -159,6 +160,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (batch.scaling.action_dim,), dtype=np.float32)
         self._needs_reset = True
         self._renderer: Any = None
+        self._view: tuple[float, float] | None = None  # where the picture is centred; None: the task's home view
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
 
     @property
@@ -172,6 +174,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         info = self._task.reset_one(0, self.np_random, check_options(options, self._reset_options()))
         self._task.observe_reset(np.array([0]))
         self._needs_reset = False
+        self._view = None
         self._trail.clear()
         self._record_trail()
         info.update(self._facts_of_first())
@@ -224,14 +227,12 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode, render_fps=self._batch.control_hz)
-            self._view = (0.0, 0.0)
         state = self._batch.state[0]
-        from cfr_gym.sim import layout as L
-
         pose = (float(state[L.X]), float(state[L.Y]), float(state[L.PHI]))
         extras = self._task.render_extras(0)
         half = extras.pop("view_half_width", 3.5)
-        self._view = follow_view(pose[:2], self._view, half)
+        home = extras.pop("view_center", (0.0, 0.0))
+        self._view = follow_view(pose[:2], home if self._view is None else self._view, half)
         scene = RenderScene(
             pose=pose,
             deflection=(float(state[L.DELTA_F]), float(state[L.DELTA_R])),

@@ -409,11 +409,13 @@ class PathTask(Task):
         path = self.paths[index]
         s = float(self.errors[index, ERR_S])
         xy = path.position(min(max(s, 0.0), path.length))
-        half = max(2.0, 0.6 * float(max(np.ptp(path.x), np.ptp(path.y))) + 1.0)
+        # the whole path inside the middle 60 % of the view, so the view need not move
+        half = max(2.0, float(max(np.ptp(path.x), np.ptp(path.y))) / 1.2 + 0.5)
         return {
             "path_xy": np.column_stack([path.x, path.y]),
             "reference_xy": (float(xy[0]), float(xy[1])),
             "view_half_width": half,
+            "view_center": (0.5 * float(path.x.min() + path.x.max()), 0.5 * float(path.y.min() + path.y.max())),
         }
 
 
