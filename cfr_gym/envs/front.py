@@ -46,12 +46,6 @@ class Task:
     def observation_space(self) -> spaces.Space:
         raise NotImplementedError
 
-    def draw_start(self, rng: np.random.Generator) -> FloatArray:
-        raise NotImplementedError
-
-    def check_start(self, pose: FloatArray) -> None:
-        raise NotImplementedError
-
     def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
         raise NotImplementedError
 
@@ -74,17 +68,15 @@ class Task:
         """Task-level truncation (e.g. a path's time budget); none by default."""
         return np.zeros(self.batch.num_envs, dtype=bool)
 
-    def start_pose_from(self, options: dict[str, Any], rng: np.random.Generator) -> FloatArray:
-        """``options["start_pose"]`` validated, or a start drawn from ``rng``."""
-        if "start_pose" not in options or options["start_pose"] is None:
-            return self.draw_start(rng)
-        pose = np.asarray(options["start_pose"], dtype=np.float64)
-        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-            raise ValueError(
-                f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), got {pose!r}"
-            )
-        self.check_start(pose)
-        return pose
+
+def requested_start(options: dict[str, Any]) -> FloatArray | None:
+    """``options["start_pose"]`` as a validated ``(x [m], y [m], phi [rad])``, or None when not given."""
+    if options.get("start_pose") is None:
+        return None
+    pose = np.asarray(options["start_pose"], dtype=np.float64)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), got {pose!r}")
+    return pose
 
 
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = RESET_OPTIONS) -> dict[str, Any]:

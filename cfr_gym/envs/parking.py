@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
 from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
 from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
@@ -234,7 +234,11 @@ class ParkingTask(Task):
 
     def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
         """Start episode ``index``; returns its reset info."""
-        pose = self.start_pose_from(options, rng)
+        pose = requested_start(options)
+        if pose is None:
+            pose = self.draw_start(rng)
+        else:
+            self.check_start(pose)
         self.batch.reset_robot(index, pose, rng)
         self.previous_error[index] = math.hypot(pose[0] - self.goals[index, 0], pose[1] - self.goals[index, 1])
         return {"goal_pose": self.goals[index].copy(), "start_pose": pose}

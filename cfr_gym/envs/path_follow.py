@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.config import PathRewardWeights, RandomisationConfig, from_mapping
 from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments
+from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
 from cfr_gym.paths import Path, make_path
 from cfr_gym.sim import layout as L
 
@@ -289,30 +289,20 @@ class PathTask(Task):
         return spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
 
     # ------------------------------------------------------------------- reset
-    def draw_start(self, rng: np.random.Generator) -> FloatArray:
-        """At the path's start, offset sideways by up to ``start_lateral`` and turned by up to ``start_heading``."""
-        raise NotImplementedError  # starts depend on the episode's path: see reset_one
-
     def _draw_start_on(self, path: Path, rng: np.random.Generator) -> FloatArray:
+        """At the path's start, offset sideways by up to ``start_lateral`` and turned by up to ``start_heading``."""
         lateral = rng.uniform(-self.settings.start_lateral, self.settings.start_lateral)
         heading = rng.uniform(-self.settings.start_heading, self.settings.start_heading)
         x, y, phi = path.pose_from_errors(0.0, lateral, heading)
         return np.array([x, y, phi])
-
-    def check_start(self, pose: FloatArray) -> None:
-        pass  # checked against the episode's path in reset_one
 
     def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
         """Start episode ``index`` (a new path first, if random); returns its reset info."""
         if self.random_paths:
             self._load(index, make_path("random", rng=rng, c_max=self.batch.robot.frame.c_max))
         path = self.paths[index]
-        if options.get("start_pose") is not None:
-            pose = np.asarray(options["start_pose"], dtype=np.float64)
-            if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-                raise ValueError(
-                    f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), got {pose!r}"
-                )
+        pose = requested_start(options)
+        if pose is not None:
             s0 = path.nearest(pose[:2])
             lateral = path.frenet_errors(pose[0], pose[1], pose[2], s0).lateral
             if abs(lateral) >= self.settings.lateral_limit:

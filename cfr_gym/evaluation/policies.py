@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,6 +100,3 @@ def default_policy_names() -> list[str]:
     names = ["indiveri", "signed_polar_parking", "signed_polar"]
     names += [n for n, s in available_policies().items() if s.kind == "shipped"]
     return [*names, "zero"]
-
-
-PolicyFactory = Callable[[Any], Any]
