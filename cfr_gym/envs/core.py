@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.envs.config import RandomisationConfig
+from cfr_gym.envs.config import RandomisationConfig, from_mapping
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig
@@ -136,6 +137,21 @@ class RobotBatch:
         self.num_envs = num_envs
         self.previous_action = np.zeros((num_envs, self.scaling.action_dim))
         self.robots: list[RobotParams] = [self.robot] * num_envs
+
+    @classmethod
+    def from_env_arguments(cls, num_envs: int, arguments: dict[str, Any]) -> RobotBatch:
+        """The batch of an env's keyword arguments; takes out the ones every env shares, leaves the task's."""
+        randomisation = from_mapping(RandomisationConfig, arguments.pop("randomisation"), "randomisation")
+        return cls(
+            num_envs,
+            arguments.pop("robot"),
+            arguments.pop("control_hz"),
+            arguments.pop("action_mode"),
+            arguments.pop("u_max"),
+            randomisation,
+            arguments.pop("observe_true_pose"),
+            arguments.pop("sim_config"),
+        )
 
     def reset_robot(self, index: int, pose: FloatArray, rng: np.random.Generator) -> None:
         """Redraw robot ``index``'s randomised parameters and put it at rest at ``pose`` (x, y, phi)."""

@@ -347,47 +347,16 @@ class ParkingTask(Task):
 _NOT_TASK_ARGS = ("self", "render_mode", "__class__")
 
 
-def _build(
-    num_envs: int,
-    *,
-    control_hz: int,
-    action_mode: str,
-    u_max: float,
-    observe_true_pose: bool,
-    robot: Any,
-    randomisation: Any,
-    reward_weights: Any,
-    goal_pose: Any,
-    start_distance: Any,
-    success_position: float,
-    success_speed: float,
-    success_heading: float,
-    arena_half_size: float,
-    goal_conditioned: bool,
-    sim_config: Any,
-) -> tuple[RobotBatch, ParkingTask]:
-    from cfr_gym.envs.config import RandomisationConfig
-
-    batch = RobotBatch(
-        num_envs,
-        robot,
-        control_hz,
-        action_mode,
-        u_max,
-        from_mapping(RandomisationConfig, randomisation, "randomisation"),
-        observe_true_pose,
-        sim_config,
-    )
+def _build(num_envs: int, goal_conditioned: bool, **arguments: Any) -> tuple[RobotBatch, ParkingTask]:
+    batch = RobotBatch.from_env_arguments(num_envs, arguments)
+    weights = from_mapping(ParkingRewardWeights, arguments.pop("reward_weights"), "reward_weights")
     settings = ParkingSettings(
-        goal_pose=tuple(goal_pose),  # type: ignore[arg-type]
-        start_distance=tuple(start_distance),  # type: ignore[arg-type]
-        success_position=success_position,
-        success_speed=success_speed,
-        success_heading=success_heading,
-        arena_half_size=arena_half_size,
+        goal_pose=tuple(arguments.pop("goal_pose")),  # type: ignore[arg-type]
+        start_distance=tuple(arguments.pop("start_distance")),  # type: ignore[arg-type]
         goal_conditioned=goal_conditioned,
+        **arguments,
     )
-    return batch, ParkingTask(batch, settings, from_mapping(ParkingRewardWeights, reward_weights, "reward_weights"))
+    return batch, ParkingTask(batch, settings, weights)
 
 
 class CFRParkingEnv(CFRBaseEnv):

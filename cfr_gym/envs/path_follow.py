@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from cfr_gym.envs.config import PathRewardWeights, RandomisationConfig, from_mapping
+from cfr_gym.envs.config import PathRewardWeights, from_mapping
 from cfr_gym.envs.core import RobotBatch
 from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
 from cfr_gym.paths import Path, make_path
@@ -412,25 +412,11 @@ class PathTask(Task):
 _NOT_TASK_ARGS = ("self", "render_mode", "__class__")
 
 
-def _build(num_envs: int, **kw: Any) -> tuple[RobotBatch, PathTask]:
-    batch = RobotBatch(
-        num_envs,
-        kw["robot"],
-        kw["control_hz"],
-        kw["action_mode"],
-        kw["u_max"],
-        from_mapping(RandomisationConfig, kw["randomisation"], "randomisation"),
-        kw["observe_true_pose"],
-        kw["sim_config"],
-    )
-    settings = PathSettings(
-        s_des=kw["s_des"],
-        lateral_limit=kw["lateral_limit"],
-        start_lateral=kw["start_lateral"],
-        start_heading=kw["start_heading"],
-    )
-    weights = from_mapping(PathRewardWeights, kw["reward_weights"], "reward_weights")
-    return batch, PathTask(batch, kw["path"], settings, weights)
+def _build(num_envs: int, **arguments: Any) -> tuple[RobotBatch, PathTask]:
+    batch = RobotBatch.from_env_arguments(num_envs, arguments)
+    weights = from_mapping(PathRewardWeights, arguments.pop("reward_weights"), "reward_weights")
+    path = arguments.pop("path")
+    return batch, PathTask(batch, path, PathSettings(**arguments), weights)
 
 
 class CFRPathFollowEnv(CFRBaseEnv):
