@@ -18,7 +18,7 @@ def shipped_policies() -> dict[str, Path]:
 
 def shipped_loader(name: str) -> Callable[[Any], Any]:
     """A factory ``env -> policy`` for shipped policy ``name``."""
-    from agents.safe_io import load_policy
+    from cfr_gym.agents.safe_io import load_policy
 
     folder = shipped_policies()[name]
     return lambda env: load_policy(folder, env)

@@ -1,6 +1,6 @@
 """Ship a trained run: copy its safe policy into ``agents/shipped/<name>/`` and write its model card.
 
-    python -m agents.ship runs/CFRParking-v0_ppo_s0 ppo_parking --baseline indiveri
+    python -m cfr_gym.agents.ship runs/CFRParking-v0_ppo_s0 ppo_parking --baseline indiveri
 
 The card quotes the training command, seed, steps and wall time, and the standard-suite figures
 of the policy beside the thesis controller, measured here by the benchmark.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import yaml
 
-from agents.registry import SHIPPED_DIR
+from cfr_gym.agents.registry import SHIPPED_DIR
 from cfr_gym.evaluation.benchmark import PARKING_COLUMNS, PATH_COLUMNS, run_benchmark, summarise, summary_markdown
 from cfr_gym.evaluation.policies import PolicySpec, parse_policies
 from cfr_gym.evaluation.scenarios import suite
@@ -67,7 +67,7 @@ Columns: {", ".join(c[1] for c in columns)}.
 
 ```python
 import gymnasium as gym
-from agents.safe_io import load_policy
+from cfr_gym.agents.safe_io import load_policy
 
 env = gym.make("{manifest["env"]}")
 policy = load_policy("agents/shipped/{name}", env)

@@ -100,7 +100,7 @@ def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -
     """A callback for EvalCallback: export the new best model with the normalisation it was evaluated with."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from agents.safe_io import export_policy
+    from cfr_gym.agents.safe_io import export_policy
 
     class ExportBest(BaseCallback):
         def _on_step(self) -> bool:
@@ -183,7 +183,7 @@ def train(
         "wall_seconds": round(wall, 1),
     }
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
-    from agents.safe_io import export_policy
+    from cfr_gym.agents.safe_io import export_policy
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
     (run / "summary.json").write_text(json.dumps({"wall_seconds": wall, "timesteps": config.n_timesteps}))

@@ -16,11 +16,11 @@ actions in the env's action space.
 :class:`TrajectoryTracker` (45) tracks a given (u_t(t), c_t(t)).
 """
 
-from baselines.base import BasePolicy, DynamicExtension, EnvFacts, ZeroPolicy, env_facts
-from baselines.classical import AicardiParking, PurePursuit, Stanley
-from baselines.indiveri import IndiveriParking
-from baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower
-from baselines.tracking import TrajectoryTracker
+from cfr_gym.baselines.base import BasePolicy, DynamicExtension, EnvFacts, ZeroPolicy, env_facts
+from cfr_gym.baselines.classical import AicardiParking, PurePursuit, Stanley
+from cfr_gym.baselines.indiveri import IndiveriParking
+from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower
+from cfr_gym.baselines.tracking import TrajectoryTracker
 
 PARKING_POLICIES = {"indiveri": IndiveriParking, "signed_polar_parking": SignedPolarParking, "aicardi": AicardiParking}
 PATH_POLICIES = {"signed_polar": SignedPolarPathFollower, "pure_pursuit": PurePursuit, "stanley": Stanley}

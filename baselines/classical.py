@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import BasePolicy, FloatArray, positive, sin_over
-from baselines.indiveri import parking_polar
+from cfr_gym.baselines.base import BasePolicy, FloatArray, positive, sin_over
+from cfr_gym.baselines.indiveri import parking_polar
 from cfr_gym.envs.path_follow import PREVIEW_DISTANCES
 
 _PREVIEW = np.asarray(PREVIEW_DISTANCES)

@@ -1,6 +1,6 @@
 """Reproduce chapter VI with the reference policies and print the figures as markdown.
 
-    python -m baselines.report > docs/baselines.md
+    python -m cfr_gym.baselines.report > docs/baselines.md
 
 Every number in docs/baselines.md comes from this module; the tests check the same behaviour
 with stated bounds.
@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 import cfr_gym  # noqa: F401
-from baselines.indiveri import IndiveriParking
-from baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
+from cfr_gym.baselines.indiveri import IndiveriParking
+from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
 from cfr_gym.evaluation import EpisodeRecord, run_episode
 
 #: the figure 17-18 starts: e0 = 3 m, phi0 in {0, pi/2, pi, 3 pi/2}, theta0 in {pi/4, 3pi/4, 5pi/4, 7pi/4}
@@ -145,7 +145,7 @@ def print_parking_table(runs: list[ParkingRun]) -> None:
 def main() -> None:
     c_max = gym.make("CFRParking-v0").unwrapped.action_scaling.c_max
     print("# The thesis controllers on the simulator\n")
-    print("Produced by `python -m baselines.report`. Full simulator (wheel loops, 500-count encoders,")
+    print("Produced by `python -m cfr_gym.baselines.report`. Full simulator (wheel loops, 500-count encoders,")
     print("odometry) at 20 Hz unless stated. Thesis figures from chapter VI of Albiston (2003).\n")
     print("## Indiveri-style parking, figures 17-18 starts (e0 = 3 m)\n")
     print("Episodes end at 1.5 cm and 1 cm/s (heading reported, not required).\n")
@@ -168,7 +168,7 @@ def main() -> None:
     print("\n## Path following at s_des = 0.1 m/s from the env's offset start\n")
     print(PATH_HEADER)
     print("|---|---|---|---:|---:|---:|---:|")
-    from baselines.classical import PurePursuit, Stanley
+    from cfr_gym.baselines.classical import PurePursuit, Stanley
 
     for path in ("line", "sine", "circle"):
         for name, cls in (("signed polar (thesis)", SignedPolarPathFollower), ("pure pursuit", PurePursuit),

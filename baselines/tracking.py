@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import BasePolicy, DynamicExtension, FloatArray
+from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray
 
 Trajectory = Callable[[float], tuple[float, float]]
 

@@ -57,7 +57,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from agents.train import train
+    from cfr_gym.agents.train import train
 
     run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
                 out_dir=args.out, progress_bar=not args.no_progress)  # fmt: skip

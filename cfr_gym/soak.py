@@ -72,7 +72,7 @@ def _watch(result: SoakResult, obs: np.ndarray, reward: Any, info: dict[str, Any
 
 def soak(env_id: str, policy_name: str, steps: int, num_envs: int = 256, seed: int = 0, **kwargs: Any) -> SoakResult:
     """``policy_name`` ("random" or a baseline) on the native vector env, autoresets included."""
-    from baselines import POLICIES
+    from cfr_gym.baselines import POLICIES
 
     result = SoakResult(f"{env_id} vector env N={num_envs}, {policy_name}")
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)

@@ -13,9 +13,9 @@ import cfr_gym  # noqa: F401
 
 pytest.importorskip("stable_baselines3")
 
-from agents.registry import shipped_policies
-from agents.safe_io import export_policy, load_policy
-from agents.train import load_config, train
+from cfr_gym.agents.registry import shipped_policies
+from cfr_gym.agents.safe_io import export_policy, load_policy
+from cfr_gym.agents.train import load_config, train
 from cfr_gym.evaluation import run_episode
 
 
@@ -160,7 +160,7 @@ def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
 
 
 def test_the_shipped_parking_policy_parks_from_thesis_starts():
-    from baselines.report import polar_start
+    from cfr_gym.baselines.report import polar_start
 
     folder = shipped_policies()["ppo_parking"]
     env = gym.make("CFRParking-v0")

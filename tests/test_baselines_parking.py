@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401
-from baselines import AicardiParking, IndiveriParking, SignedPolarParking
-from baselines.indiveri import lyapunov_22, parking_polar
-from baselines.report import curvature_chatter, polar_start, thesis_parking_runs
-from baselines.signed_polar import lyapunov_63, signed_polar
+from cfr_gym.baselines import AicardiParking, IndiveriParking, SignedPolarParking
+from cfr_gym.baselines.indiveri import lyapunov_22, parking_polar
+from cfr_gym.baselines.report import curvature_chatter, polar_start, thesis_parking_runs
+from cfr_gym.baselines.signed_polar import lyapunov_63, signed_polar
 from cfr_gym.evaluation import run_episode
 from cfr_gym.sim import SimConfig
 
@@ -159,7 +159,7 @@ def test_no_nan_where_e_alpha_or_u_vanish(policy_cls, start):
 def test_indiveri_runs_under_sb3_evaluate_policy():
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from baselines import ZeroPolicy
+    from cfr_gym.baselines import ZeroPolicy
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=0)

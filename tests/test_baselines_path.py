@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401
-from baselines import PurePursuit, SignedPolarPathFollower, Stanley, TrajectoryTracker
-from baselines.report import converged_rms, neglected_term_size, path_run
-from baselines.signed_polar import lyapunov_63
+from cfr_gym.baselines import PurePursuit, SignedPolarPathFollower, Stanley, TrajectoryTracker
+from cfr_gym.baselines.report import converged_rms, neglected_term_size, path_run
+from cfr_gym.baselines.signed_polar import lyapunov_63
 from cfr_gym.evaluation import run_episode
 from cfr_gym.sim import SimConfig
 

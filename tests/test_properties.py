@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import cfr_gym  # noqa: F401
-from baselines import IndiveriParking
-from baselines.indiveri import lyapunov_22, parking_polar
+from cfr_gym.baselines import IndiveriParking
+from cfr_gym.baselines.indiveri import lyapunov_22, parking_polar
 from cfr_gym.evaluation import run_episode
 from cfr_gym.model.parameters import FrameParams
 from cfr_gym.model.wheel_loop import pctr_robot

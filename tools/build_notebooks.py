@@ -39,7 +39,7 @@ print(env.action_space, env.unwrapped.action_scaling)""",
         ),
         (
             "code",
-            """from baselines import IndiveriParking
+            """from cfr_gym.baselines import IndiveriParking
 from cfr_gym.evaluation import run_episode
 
 thesis = run_episode(env, IndiveriParking(env), options={"start_pose": [-2.0, 1.5, 0.0]})
@@ -70,7 +70,7 @@ plot_paths({"thesis (Indiveri)": thesis, "random": random_run});""",
         ),
         (
             "code",
-            """from baselines import SignedPolarPathFollower
+            """from cfr_gym.baselines import SignedPolarPathFollower
 path_env = gym.make("CFRPathFollow-v0", path="sine", s_des=0.1)
 run = run_episode(path_env, SignedPolarPathFollower(path_env), seed=0)
 path = run.reset_info["path"]
@@ -88,8 +88,8 @@ print(f"completed={run.success}, RMS lateral after 10 s: {1000 * np.sqrt(np.mean
             "code",
             SETUP
             + """
-from baselines import IndiveriParking
-from baselines.report import polar_start, THESIS_PHI0, THESIS_THETA0
+from cfr_gym.baselines import IndiveriParking
+from cfr_gym.baselines.report import polar_start, THESIS_PHI0, THESIS_THETA0
 from cfr_gym.evaluation import run_episode
 from cfr_gym.evaluation.figures import plot_paths, plot_parking_run
 from cfr_gym.sim import SimConfig""",
@@ -156,7 +156,7 @@ for ax, (t, frame) in zip(axes, frames.items()):
             "code",
             SETUP
             + """
-from baselines import PurePursuit, SignedPolarPathFollower, Stanley
+from cfr_gym.baselines import PurePursuit, SignedPolarPathFollower, Stanley
 from cfr_gym.evaluation import run_episode
 from cfr_gym.evaluation.figures import plot_paths""",
         ),
@@ -177,7 +177,7 @@ from cfr_gym.evaluation.figures import plot_paths""",
         ),
         (
             "code",
-            """from baselines.report import neglected_term_size
+            """from cfr_gym.baselines.report import neglected_term_size
 for shape in ("line", "sine", "circle"):
     print(f"{shape}: mean |frame-rotation term of V'| the thesis neglects = {neglected_term_size(shape):.2e}")""",
         ),
@@ -278,7 +278,7 @@ plt.xlabel("t [s]"); plt.ylabel("speed / step"); plt.legend(fontsize=7); plt.gri
 import os
 from pathlib import Path
 from IPython.display import Markdown, Image, display
-from agents.registry import shipped_policies
+from cfr_gym.agents.registry import shipped_policies
 from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown, write_outputs
 from cfr_gym.evaluation.policies import parse_policies
 from cfr_gym.evaluation.scenarios import suite

@@ -14,7 +14,7 @@ from cfr_gym.evaluation.runner import EpisodeRecord
 
 def parking_series(record: EpisodeRecord, u_max: float, c_max: float) -> dict[str, np.ndarray]:
     """Time [s], commanded and measured u [m/s] and c [1/m], and the polar states e, theta, alpha (12) of the truth."""
-    from baselines.indiveri import parking_polar
+    from cfr_gym.baselines.indiveri import parking_polar
 
     pose = record.info["true_pose"]
     e, theta, alpha = parking_polar(pose[:, 0], pose[:, 1], pose[:, 2])

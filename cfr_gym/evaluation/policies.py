@@ -28,11 +28,11 @@ class PolicySpec:
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
         if self.kind == "baseline":
-            from baselines import POLICIES
+            from cfr_gym.baselines import POLICIES
 
             return POLICIES[self.target](env)
         if self.kind == "shipped":
-            from agents.registry import shipped_loader
+            from cfr_gym.agents.registry import shipped_loader
 
             return shipped_loader(self.target)(env)
         return load_sb3_model(self.target, self.label)
@@ -53,7 +53,7 @@ def load_sb3_model(path: str, label: str) -> Any:
 
 
 def baseline_tasks() -> dict[str, tuple[str, ...]]:
-    from baselines import PARKING_POLICIES, PATH_POLICIES
+    from cfr_gym.baselines import PARKING_POLICIES, PATH_POLICIES
 
     tasks: dict[str, tuple[str, ...]] = {name: ("parking",) for name in PARKING_POLICIES}
     tasks.update({name: ("path",) for name in PATH_POLICIES})
@@ -65,7 +65,7 @@ def available_policies() -> dict[str, PolicySpec]:
     """Every policy known by name."""
     specs = {name: PolicySpec(name, "baseline", name, t) for name, t in baseline_tasks().items()}
     try:
-        from agents.registry import shipped_policies
+        from cfr_gym.agents.registry import shipped_policies
     except ImportError:
         return specs
     import json
