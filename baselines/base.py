@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling
+from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]
@@ -59,11 +60,6 @@ def env_facts(env: Any) -> EnvFacts:
     except AttributeError:
         path = None
     return EnvFacts(scaling, robot, float(step), path)
-
-
-def wrap(angle: FloatArray | float) -> FloatArray:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (np.asarray(angle, dtype=np.float64) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def sin_over(x: FloatArray) -> FloatArray:

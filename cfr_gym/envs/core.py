@@ -21,7 +21,6 @@ from cfr_gym.envs.config import RandomisationConfig, from_mapping
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig
-from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
 
@@ -213,27 +212,17 @@ class RobotBatch:
         """Read-only view of the simulator state rows."""
         return self.sim.state_view()
 
-    @property
-    def params(self) -> FloatArray:
-        """The simulator parameter rows (read by the task kernels for r_w and l)."""
-        return self.sim._params
-
     def common_info(self) -> dict[str, FloatArray]:
-        """Per-step facts every env reports, as ``(N, ...)`` arrays."""
-        state = self.state
+        """Per-step facts every env reports, as ``(N, ...)`` arrays (from the simulator's readings)."""
+        sim = self.sim
         return {
-            "true_pose": state[:, L.X : L.PHI + 1].copy(),
-            "odometry_pose": state[:, L.ODO_X : L.ODO_PHI + 1].copy(),
-            "deflection": state[:, L.DELTA_F : L.DELTA_R + 1].copy(),
-            "measured_speed": state[:, L.MEASURED_U].copy(),
-            "measured_curvature": state[:, L.MEASURED_C].copy(),
-            "traction_usage": state[:, L.PEAK_TRACTION : L.PEAK_TRACTION + 4].copy(),
-            "slip_distance": state[:, L.SLIP_DISTANCE].copy(),
-            "wheel_voltages": state[:, L.VOLTAGE : L.VOLTAGE + 4].copy(),
-            "time": state[:, L.TIME].copy(),
+            "true_pose": sim.true_pose,
+            "odometry_pose": sim.odometry_pose,
+            "deflection": sim.deflection,
+            "measured_speed": sim.measured_speed,
+            "measured_curvature": sim.measured_curvature,
+            "traction_usage": sim.traction_usage,
+            "slip_distance": sim.slip_distance,
+            "wheel_voltages": sim.wheel_voltages,
+            "time": sim.time,
         }
-
-
-def wrap_angle(angle: float | FloatArray) -> float | FloatArray:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi

@@ -19,8 +19,8 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling, RobotBatch
+from cfr_gym.envs.observations import ObservationLayout
 from cfr_gym.model.parameters import RobotParams
-from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
 RENDER_MODES = ("human", "rgb_array")
@@ -37,6 +37,7 @@ class Task:
 
     terms: tuple[str, ...] = ()
     batch: RobotBatch
+    layout: ObservationLayout
     obs: NDArray[np.float32]
     reward: FloatArray
     success: NDArray[np.bool_]
@@ -137,6 +138,11 @@ class PublishedFacts:
         """Duration of one step [s]."""
         return self._batch.step_seconds
 
+    @property
+    def observation_layout(self) -> ObservationLayout:
+        """The observation's named entries: ``layout.index("x")`` is where x sits; for policies."""
+        return self._task.layout
+
 
 class CFRBaseEnv(PublishedFacts, gym.Env):
     """One robot: a batch of one behind the Gymnasium API. Concrete envs document themselves."""
@@ -207,8 +213,8 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         return obs[0]
 
     def _record_trail(self) -> None:
-        pose = self._batch.state[0]
-        self._trail.append((float(pose[0]), float(pose[1])))
+        x, y, _ = self._batch.sim.true_pose[0]
+        self._trail.append((float(x), float(y)))
 
     # ------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
@@ -219,22 +225,24 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode, render_fps=self._batch.control_hz)
-        state = self._batch.state[0]
-        pose = (float(state[L.X]), float(state[L.Y]), float(state[L.PHI]))
+        sim = self._batch.sim
+        pose = (float(sim.true_pose[0, 0]), float(sim.true_pose[0, 1]), float(sim.true_pose[0, 2]))
         extras = self._task.render_extras(0)
         half = extras.pop("view_half_width", 3.5)
         home = extras.pop("view_center", (0.0, 0.0))
         self._view = follow_view(pose[:2], home if self._view is None else self._view, half)
+        deflection = sim.deflection[0]
+        odometry = sim.odometry_pose[0]
         scene = RenderScene(
             pose=pose,
-            deflection=(float(state[L.DELTA_F]), float(state[L.DELTA_R])),
+            deflection=(float(deflection[0]), float(deflection[1])),
             frame=self.robot_params.frame,
-            odometry_pose=(float(state[L.ODO_X]), float(state[L.ODO_Y]), float(state[L.ODO_PHI])),
+            odometry_pose=(float(odometry[0]), float(odometry[1]), float(odometry[2])),
             trail_xy=np.array(self._trail),
             text=(
-                f"t = {state[L.TIME]:.2f} s",
-                f"u = {state[L.MEASURED_U]:.3f} m/s",
-                f"c = {state[L.MEASURED_C]:.2f} 1/m",
+                f"t = {sim.time[0]:.2f} s",
+                f"u = {sim.measured_speed[0]:.3f} m/s",
+                f"c = {sim.measured_curvature[0]:.2f} 1/m",
             ),
             view_center=self._view,
             view_half_width=half,
@@ -377,6 +385,18 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
             self._task.reset_one(int(i), self._rngs[i], {})
         self._task.observe_reset(indices)
         self._elapsed[indices] = 0
+
+    def current_observations(self) -> Any:
+        """The observations of the last step or reset, ``(N, ...)``."""
+        return self._task.observations()
+
+    def current_rewards(self) -> FloatArray:
+        """The rewards of the last step, ``(N,)``."""
+        return self._task.reward.copy()
+
+    def current_success(self) -> NDArray[np.bool_]:
+        """Whether each sub-env's last step met its success condition, ``(N,)``."""
+        return self._task.success.copy()
 
     def _facts(self) -> dict[str, Any]:
         facts: dict[str, Any] = {"is_success": self._task.success.copy()}

@@ -11,10 +11,15 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from cfr_gym.envs import kernel_tools
 from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
 from cfr_gym.envs.core import RobotBatch
 from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
-from cfr_gym.sim import layout as L
+from cfr_gym.envs.kernel_tools import action_change, weigh_terms
+from cfr_gym.envs.observations import document_observation, parking_layout
+from cfr_gym.model import angles
+from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
+from cfr_gym.sim import readers as R
 
 FloatArray = NDArray[np.float64]
 
@@ -26,15 +31,15 @@ _U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR, _STOP 
 ERR_POSITION, ERR_HEADING, ERR_SPEED, ERR_ODOMETRY = range(4)
 
 
-@nb.njit(cache=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+#: write offsets of the observation (the previous action comes last, 2 or 4 floats)
+_OBS = parking_layout()
+OBS_X, OBS_Y, OBS_COS, OBS_SIN = (_OBS.index(n) for n in ("x", "y", "cos_heading", "sin_heading"))
+OBS_U, OBS_C, OBS_ACTION = (_OBS.index(n) for n in ("speed", "curvature", "previous_action"))
 
 
 @nb.njit(cache=True)
 def _parking_kernel(
     state: FloatArray,
-    params: FloatArray,
     goals: FloatArray,
     previous_error: FloatArray,
     actions: FloatArray,
@@ -57,66 +62,54 @@ def _parking_kernel(
         gx, gy, gphi = goals[i, 0], goals[i, 1], goals[i, 2]
         cg, sg = math.cos(gphi), math.sin(gphi)
         # what the agent sees: odometry (or the truth, if asked), in the goal frame
-        if observe_true:
-            ox, oy, ophi = s[L.X], s[L.Y], s[L.PHI]
-        else:
-            ox, oy, ophi = s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI]
+        ox, oy, ophi = R.sensed_pose(s, observe_true)
+        u_seen, c_seen = R.measured_speed(s), R.measured_curvature(s)
         dx, dy = ox - gx, oy - gy
-        obs[i, 0] = cg * dx + sg * dy
-        obs[i, 1] = -sg * dx + cg * dy
-        obs[i, 2] = math.cos(ophi - gphi)
-        obs[i, 3] = math.sin(ophi - gphi)
-        obs[i, 4] = s[L.MEASURED_U]
-        obs[i, 5] = s[L.MEASURED_C]
-        world_obs[i, 0] = ox
-        world_obs[i, 1] = oy
-        world_obs[i, 2] = math.cos(ophi)
-        world_obs[i, 3] = math.sin(ophi)
-        world_obs[i, 4] = s[L.MEASURED_U]
-        world_obs[i, 5] = s[L.MEASURED_C]
+        obs[i, OBS_X] = cg * dx + sg * dy
+        obs[i, OBS_Y] = -sg * dx + cg * dy
+        obs[i, OBS_COS] = math.cos(ophi - gphi)
+        obs[i, OBS_SIN] = math.sin(ophi - gphi)
+        obs[i, OBS_U] = u_seen
+        obs[i, OBS_C] = c_seen
+        world_obs[i, OBS_X] = ox
+        world_obs[i, OBS_Y] = oy
+        world_obs[i, OBS_COS] = math.cos(ophi)
+        world_obs[i, OBS_SIN] = math.sin(ophi)
+        world_obs[i, OBS_U] = u_seen
+        world_obs[i, OBS_C] = c_seen
         for j in range(n_act):
-            obs[i, 6 + j] = actions[i, j]
-            world_obs[i, 6 + j] = actions[i, j]
+            obs[i, OBS_ACTION + j] = actions[i, j]
+            world_obs[i, OBS_ACTION + j] = actions[i, j]
         # how it really went: the true pose
-        e = math.hypot(s[L.X] - gx, s[L.Y] - gy)
-        heading_error = _wrap(s[L.PHI] - gphi)
-        r = params[i, L.WHEEL_RADIUS]
-        u_f = 0.5 * r * (s[L.WHEEL_SPEED] + s[L.WHEEL_SPEED + 1])
-        u_r = 0.5 * r * (s[L.WHEEL_SPEED + 2] + s[L.WHEEL_SPEED + 3])
-        speed = 0.5 * (u_f * math.cos(s[L.DELTA_F]) + u_r * math.cos(s[L.DELTA_R]))
+        x, y, phi = R.true_pose(s)
+        e = math.hypot(x - gx, y - gy)
+        heading_error = wrap_angle(phi - gphi)
+        speed = R.true_speed(s)
         errors[i, ERR_POSITION] = e
         errors[i, ERR_HEADING] = heading_error
         errors[i, ERR_SPEED] = speed
-        errors[i, ERR_ODOMETRY] = math.hypot(s[L.ODO_X] - s[L.X], s[L.ODO_Y] - s[L.Y])
+        errors[i, ERR_ODOMETRY] = R.odometry_error(s)
         ok = (
             e <= settings[_TOL_POS]
             and abs(speed) <= settings[_TOL_SPEED]
             and abs(heading_error) <= settings[_TOL_HEADING]
         )
-        out = max(abs(s[L.X]), abs(s[L.Y])) > settings[_ARENA]
+        out = max(abs(x), abs(y)) > settings[_ARENA]
         success[i] = ok
         failure[i] = out and not ok
-        peak = max(max(s[L.PEAK_TRACTION], s[L.PEAK_TRACTION + 1]), max(s[L.PEAK_TRACTION + 2], s[L.PEAK_TRACTION + 3]))
-        change = 0.0
-        for j in range(n_act):
-            change += (actions[i, j] - previous_actions[i, j]) ** 2
         terms[i, 0] = (previous_error[i] - e) / (settings[_U_MAX] * settings[_STEP_S])
         terms[i, 1] = -e / settings[_FAR]
-        gx_err = cg * (s[L.X] - gx) + sg * (s[L.Y] - gy)
-        gy_err = -sg * (s[L.X] - gx) + cg * (s[L.Y] - gy)
+        gx_err = cg * (x - gx) + sg * (y - gy)
+        gy_err = -sg * (x - gx) + cg * (y - gy)
         spread = abs(gx_err) + abs(gy_err) + 0.2 * (1.0 - math.cos(heading_error) + abs(math.sin(heading_error)))
         terms[i, 2] = -math.sqrt(spread + 0.1 * abs(speed) / settings[_U_MAX])
         terms[i, 3] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
         terms[i, 4] = -abs(speed) / settings[_U_MAX] * math.exp(-e / settings[_STOP])
-        terms[i, 5] = -peak
-        terms[i, 6] = -change / n_act
+        terms[i, 5] = -R.peak_traction(s)
+        terms[i, 6] = -action_change(actions, previous_actions, i)
         terms[i, 7] = 1.0 if ok else 0.0
         terms[i, 8] = -1.0 if failure[i] else 0.0
-        total = 0.0
-        for k in range(terms.shape[1]):
-            terms[i, k] *= weights[k]
-            total += terms[i, k]
-        reward[i] = total
+        reward[i] = weigh_terms(terms, weights, i)
         previous_error[i] = e
 
 
@@ -168,7 +161,8 @@ class ParkingTask(Task):
         self.settings = settings
         self.weights = weights
         n, act = batch.num_envs, batch.scaling.action_dim
-        self.obs_dim = 6 + act
+        self.layout = parking_layout(act)
+        self.obs_dim = self.layout.size
         self.goals = np.tile(np.asarray(settings.goal_pose), (n, 1))
         self.previous_error = np.zeros(n)
         self._settings_vec = np.array(
@@ -198,9 +192,17 @@ class ParkingTask(Task):
         robot = self.batch.robot
         reach = self.settings.arena_half_size + 5.0
         c_bound = 2.0 * robot.frame.deflection_stop / (robot.frame.length * math.cos(robot.frame.deflection_stop))
-        act = self.batch.scaling.action_dim
-        low = np.array([-reach, -reach, -1.0, -1.0, -robot.max_speed, -c_bound] + [-1.0] * act, dtype=np.float32)
-        box = spaces.Box(low=low, high=-low, dtype=np.float32)
+        bounds = {
+            "x": (-reach, reach),
+            "y": (-reach, reach),
+            "cos_heading": (-1.0, 1.0),
+            "sin_heading": (-1.0, 1.0),
+            "speed": (-robot.max_speed, robot.max_speed),
+            "curvature": (-c_bound, c_bound),
+            "previous_action": (-1.0, 1.0),
+        }
+        box = self.layout.box(bounds)
+        low = box.low
         if not self.settings.goal_conditioned:
             return box
         goal_reach = max(abs(v) for v in self.settings.goal_pose[:2]) + reach
@@ -249,7 +251,6 @@ class ParkingTask(Task):
         b = self.batch
         _parking_kernel(
             b.state,
-            b.params,
             self.goals,
             self.previous_error,
             actions,
@@ -277,7 +278,6 @@ class ParkingTask(Task):
         errors = np.empty_like(self.errors)
         _parking_kernel(
             b.state,
-            b.params,
             self.goals,
             self.previous_error.copy(),
             zeros,
@@ -381,15 +381,7 @@ class CFRParkingEnv(CFRBaseEnv):
     ``Box(float32)``, from odometry (the true pose only with ``observe_true_pose=True``),
     expressed in the goal frame:
 
-    | index | observation | unit | bounds |
-    |---|---|---|---|
-    | 0 | x of O in the goal frame | m | ±(arena_half_size + 5) |
-    | 1 | y of O in the goal frame | m | ±(arena_half_size + 5) |
-    | 2 | cos(phi - phi_goal) | - | [-1, 1] |
-    | 3 | sin(phi - phi_goal) | - | [-1, 1] |
-    | 4 | measured speed u (sensed wheel speeds) | m/s | ±1.095 |
-    | 5 | measured curvature c (odometry bend, (16)) | 1/m | ±5.79 |
-    | 6-7 | previous action (4 entries in wheel mode) | - | [-1, 1] |
+    {observation_table}
 
     ``CFRParkingGoal-v0`` (:class:`CFRParkingGoalEnv`) is the goal-conditioned form, a ``Dict`` for HER:
     ``observation`` (the table above in world coordinates), ``achieved_goal`` = (x, y, cos phi,
@@ -464,6 +456,9 @@ class CFRParkingEnv(CFRBaseEnv):
     goal_conditioned = False
 
 
+CFRParkingEnv.__doc__ = document_observation(CFRParkingEnv.__doc__, parking_layout())
+
+
 class CFRParkingGoalEnv(CFRParkingEnv):
     """CFRParking-v0 in goal-conditioned form for HER (``CFRParkingGoal-v0``); see :class:`CFRParkingEnv`.
 
@@ -502,3 +497,15 @@ class CFRParkingGoalVectorEnv(CFRParkingVectorEnv):
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
         """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
         return self._task.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]
+
+
+#: what the kernels above inline from other modules: a change there must recompile them
+_INLINED_SOURCES = R.source_fingerprint(angles, kernel_tools)
+
+
+@nb.njit(cache=True)
+def _compiled_sources() -> int:
+    return _INLINED_SOURCES
+
+
+R.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)

@@ -11,11 +11,16 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from cfr_gym.envs import kernel_tools
 from cfr_gym.envs.config import PathRewardWeights, from_mapping
 from cfr_gym.envs.core import RobotBatch
 from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
+from cfr_gym.envs.kernel_tools import action_change, weigh_terms
+from cfr_gym.envs.observations import document_observation, path_layout
+from cfr_gym.model import angles
+from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
 from cfr_gym.paths import Path, make_path
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import readers as R
 
 FloatArray = NDArray[np.float64]
 
@@ -32,9 +37,12 @@ _U_MAX, _STEP_S, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = range(5)
 ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = range(6)
 
 
-@nb.njit(cache=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+#: write offsets of the observation (the previous action comes last, 2 or 4 floats)
+_OBS = path_layout()
+OBS_LATERAL, OBS_SIN, OBS_COS = (_OBS.index(n) for n in ("lateral_error", "sin_heading_error", "cos_heading_error"))
+OBS_ALONG, OBS_S, OBS_KAPPA = (_OBS.index(n) for n in ("along_error", "arc_length", "path_curvature"))
+OBS_PREVIEW, OBS_U, OBS_C = (_OBS.index(n) for n in ("preview", "speed", "curvature"))
+OBS_S_DES, OBS_ACTION = _OBS.index("s_des"), _OBS.index("previous_action")
 
 
 @nb.njit(cache=True)
@@ -108,76 +116,64 @@ def _path_kernel(
     errors: FloatArray,
 ) -> None:
     """Path errors, observation, reward terms and episode ends of every robot after a step."""
-    n_act = actions.shape[1]
     n_preview = preview.shape[0]
     for i in range(state.shape[0]):
         st, table, size = state[i], tables[i], sizes[i]
         s_des = s_des_of[i]
         length = table[size - 1, _S]
+        elapsed = R.elapsed_time(st)
         # what the agent sees: the path relative to the odometry pose (or the truth, if asked)
-        if observe_true:
-            ox, oy, ophi = st[L.X], st[L.Y], st[L.PHI]
-        else:
-            ox, oy, ophi = st[L.ODO_X], st[L.ODO_Y], st[L.ODO_PHI]
+        ox, oy, ophi = R.sensed_pose(st, observe_true)
         s_obs = _nearest(table, size, ox, oy, s_seen[i], settings[_WINDOW])
         s_seen[i] = s_obs
         xs, ys, hs, ks = _interpolate(table, size, s_obs)
-        s_ref = min(s_start[i] + s_des * st[L.TIME], length)
-        obs[i, 0] = -math.sin(hs) * (ox - xs) + math.cos(hs) * (oy - ys)
-        heading_seen = _wrap(ophi - hs)
-        obs[i, 1] = math.sin(heading_seen)
-        obs[i, 2] = math.cos(heading_seen)
-        obs[i, 3] = min(max(s_obs - s_ref, -ALONG_ERROR_CLIP), ALONG_ERROR_CLIP)
-        obs[i, 4] = s_obs
-        obs[i, 5] = ks
+        s_ref = min(s_start[i] + s_des * elapsed, length)
+        obs[i, OBS_LATERAL] = -math.sin(hs) * (ox - xs) + math.cos(hs) * (oy - ys)
+        heading_seen = wrap_angle(ophi - hs)
+        obs[i, OBS_SIN] = math.sin(heading_seen)
+        obs[i, OBS_COS] = math.cos(heading_seen)
+        obs[i, OBS_ALONG] = min(max(s_obs - s_ref, -ALONG_ERROR_CLIP), ALONG_ERROR_CLIP)
+        obs[i, OBS_S] = s_obs
+        obs[i, OBS_KAPPA] = ks
         cphi, sphi = math.cos(ophi), math.sin(ophi)
         for k in range(n_preview):
             px, py, _, _ = _interpolate(table, size, s_obs + preview[k])
-            obs[i, 6 + 2 * k] = cphi * (px - ox) + sphi * (py - oy)
-            obs[i, 7 + 2 * k] = -sphi * (px - ox) + cphi * (py - oy)
-        base = 6 + 2 * n_preview
-        obs[i, base] = st[L.MEASURED_U]
-        obs[i, base + 1] = st[L.MEASURED_C]
-        obs[i, base + 2] = s_des
-        for j in range(n_act):
-            obs[i, base + 3 + j] = actions[i, j]
+            obs[i, OBS_PREVIEW + 2 * k] = cphi * (px - ox) + sphi * (py - oy)
+            obs[i, OBS_PREVIEW + 1 + 2 * k] = -sphi * (px - ox) + cphi * (py - oy)
+        u_seen = R.measured_speed(st)
+        obs[i, OBS_U] = u_seen
+        obs[i, OBS_C] = R.measured_curvature(st)
+        obs[i, OBS_S_DES] = s_des
+        for j in range(actions.shape[1]):
+            obs[i, OBS_ACTION + j] = actions[i, j]
         # how it really went: the true pose against the path
+        x, y, phi = R.true_pose(st)
         s_prev = s_true[i]
-        s_now = _nearest(table, size, st[L.X], st[L.Y], s_prev, settings[_WINDOW])
+        s_now = _nearest(table, size, x, y, s_prev, settings[_WINDOW])
         s_true[i] = s_now
         xt, yt, ht, _ = _interpolate(table, size, s_now)
-        lateral = -math.sin(ht) * (st[L.X] - xt) + math.cos(ht) * (st[L.Y] - yt)
-        heading_error = _wrap(st[L.PHI] - ht)
+        lateral = -math.sin(ht) * (x - xt) + math.cos(ht) * (y - yt)
+        heading_error = wrap_angle(phi - ht)
         errors[i, ERR_LATERAL] = lateral
         errors[i, ERR_HEADING] = heading_error
         errors[i, ERR_ALONG] = s_now - s_ref
         errors[i, ERR_S] = s_now
         errors[i, ERR_S_REF] = s_ref
-        errors[i, ERR_ODOMETRY] = math.hypot(st[L.ODO_X] - st[L.X], st[L.ODO_Y] - st[L.Y])
+        errors[i, ERR_ODOMETRY] = R.odometry_error(st)
         done = s_now >= length - END_TOLERANCE
         lost = abs(lateral) > settings[_LATERAL_LIMIT]
         success[i] = done and not lost
         failure[i] = lost
-        out_of_time[i] = st[L.TIME] > time_budget[i]
-        peak = max(
-            max(st[L.PEAK_TRACTION], st[L.PEAK_TRACTION + 1]), max(st[L.PEAK_TRACTION + 2], st[L.PEAK_TRACTION + 3])
-        )
-        change = 0.0
-        for j in range(n_act):
-            change += (actions[i, j] - previous_actions[i, j]) ** 2
+        out_of_time[i] = elapsed > time_budget[i]
         terms[i, 0] = min((s_now - s_prev) / (s_des * settings[_STEP_S]), 1.0)  # no gain in outrunning s_des
         terms[i, 1] = -abs(lateral) / settings[_CROSS_SCALE]
         terms[i, 2] = -abs(heading_error) / math.pi
-        terms[i, 3] = -abs(st[L.MEASURED_U] - s_des) / settings[_U_MAX]
-        terms[i, 4] = -peak
-        terms[i, 5] = -change / n_act
+        terms[i, 3] = -abs(u_seen - s_des) / settings[_U_MAX]
+        terms[i, 4] = -R.peak_traction(st)
+        terms[i, 5] = -action_change(actions, previous_actions, i)
         terms[i, 6] = 1.0 if success[i] else 0.0
         terms[i, 7] = -1.0 if failure[i] else 0.0
-        total = 0.0
-        for k in range(terms.shape[1]):
-            terms[i, k] *= weights[k]
-            total += terms[i, k]
-        reward[i] = total
+        reward[i] = weigh_terms(terms, weights, i)
 
 
 @dataclass(frozen=True)
@@ -246,7 +242,8 @@ class PathTask(Task):
         for i in range(n):
             self._load(i, probe)
         self.preview = np.asarray(PREVIEW_DISTANCES)
-        self.obs_dim = 6 + 2 * len(PREVIEW_DISTANCES) + 3 + act
+        self.layout = path_layout(act)
+        self.obs_dim = self.layout.size
         self.s_start = np.zeros(n)
         self.s_seen = np.zeros(n)
         self.s_true = np.zeros(n)
@@ -279,14 +276,21 @@ class PathTask(Task):
         robot, s = self.batch.robot, self.settings
         c_bound = 2.0 * robot.frame.deflection_stop / (robot.frame.length * math.cos(robot.frame.deflection_stop))
         reach = max(PREVIEW_DISTANCES) + s.lateral_limit + 1.0
-        act = self.batch.scaling.action_dim
-        low = [-(s.lateral_limit + 1.0), -1.0, -1.0, -ALONG_ERROR_CLIP, 0.0, -robot.frame.c_max]
-        high = [s.lateral_limit + 1.0, 1.0, 1.0, ALONG_ERROR_CLIP, self.length_bound, robot.frame.c_max]
-        low += [-reach] * (2 * len(PREVIEW_DISTANCES)) + [-robot.max_speed, -c_bound, 0.0] + [-1.0] * act
-        high += (
-            [reach] * (2 * len(PREVIEW_DISTANCES)) + [robot.max_speed, c_bound, self.batch.scaling.u_max] + [1.0] * act
+        return self.layout.box(
+            {
+                "lateral_error": (-(s.lateral_limit + 1.0), s.lateral_limit + 1.0),
+                "sin_heading_error": (-1.0, 1.0),
+                "cos_heading_error": (-1.0, 1.0),
+                "along_error": (-ALONG_ERROR_CLIP, ALONG_ERROR_CLIP),
+                "arc_length": (0.0, self.length_bound),
+                "path_curvature": (-robot.frame.c_max, robot.frame.c_max),
+                "preview": (-reach, reach),
+                "speed": (-robot.max_speed, robot.max_speed),
+                "curvature": (-c_bound, c_bound),
+                "s_des": (0.0, self.batch.scaling.u_max),
+                "previous_action": (-1.0, 1.0),
+            }
         )
-        return spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
 
     # ------------------------------------------------------------------- reset
     def _draw_start_on(self, path: Path, rng: np.random.Generator) -> FloatArray:
@@ -440,19 +444,7 @@ class CFRPathFollowEnv(CFRBaseEnv):
     point" is the point nearest the robot, searched near the previous one (within 3 x the
     distance the robot can cover in a step), so progress never jumps where a path crosses itself:
 
-    | index | observation | unit | bounds |
-    |---|---|---|---|
-    | 0 | signed lateral error (+ = robot left of the path) | m | ±(lateral_limit + 1) |
-    | 1 | sin(heading error) | - | [-1, 1] |
-    | 2 | cos(heading error) | - | [-1, 1] |
-    | 3 | along-path error s - s_ref, s_ref = s_start + s_des t (clipped, as documented, to ±2 m) | m | ±2 |
-    | 4 | arc length s of the path point | m | [0, path length] |
-    | 5 | path curvature at s | 1/m | ±c_max |
-    | 6-15 | preview: path points 0.2 ... 1.0 m ahead, (x, y) in the robot frame | m | ±(2 + lateral_limit) |
-    | 16 | measured speed u | m/s | ±1.095 |
-    | 17 | measured curvature c | 1/m | ±5.79 |
-    | 18 | desired path speed s_des | m/s | [0, u_max] |
-    | 19-20 | previous action (4 entries in wheel mode) | - | [-1, 1] |
+    {observation_table}
 
     The reset ``info`` carries the path (``info["path"]``, a ``cfr_gym.paths.Path``, and
     ``info["path_spec"]``); with it, ``path.pose_from_errors(s, lateral, heading_error)`` recovers
@@ -520,6 +512,9 @@ class CFRPathFollowEnv(CFRBaseEnv):
         return self._task.fixed_path  # type: ignore[attr-defined]
 
 
+CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_layout())
+
+
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
 
@@ -533,3 +528,15 @@ class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
     def path(self) -> Path | None:
         """The env's fixed path, published for policies; None with ``path="random"`` (see the reset info)."""
         return self._task.fixed_path  # type: ignore[attr-defined]
+
+
+#: what the kernels above inline from other modules: a change there must recompile them
+_INLINED_SOURCES = R.source_fingerprint(angles, kernel_tools)
+
+
+@nb.njit(cache=True)
+def _compiled_sources() -> int:
+    return _INLINED_SOURCES
+
+
+R.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)

@@ -55,12 +55,12 @@ class CFRSB3VecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         env = self.vector_env
-        task = env._task
         assert self._actions is not None, "step_async() first"
         terminated, truncated = env.advance(np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1))
         dones = terminated | truncated
-        obs = task.observations()
-        rewards = task.reward.astype(np.float32)
+        obs = env.current_observations()
+        rewards = env.current_rewards().astype(np.float32)
+        success = env.current_success()
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
             indices = np.flatnonzero(dones)
@@ -68,10 +68,10 @@ class CFRSB3VecEnv(VecEnv):
                 infos[i] = {
                     "terminal_observation": _row(obs, i),
                     "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                    "is_success": bool(task.success[i]),
+                    "is_success": bool(success[i]),
                 }
             env.restart(indices)
-            fresh = task.observations()
+            fresh = env.current_observations()
             obs = _assign_rows(obs, fresh, indices)
         return obs, rewards, dones, infos
 

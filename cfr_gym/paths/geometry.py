@@ -34,6 +34,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cfr_gym.model.angles import wrap_angle
+
 FloatArray = NDArray[np.float64]
 FloatOrArray = float | FloatArray
 
@@ -49,13 +51,6 @@ _S_TOLERANCE = 1e-9
 
 # How far apart the end and the start of a closed path may be [m].
 _CLOSURE_TOLERANCE = 1e-6
-
-
-def wrap_angle(angle: ArrayLike) -> FloatOrArray:
-    """Wrap ``angle`` [rad] to (-pi, pi] (so that +pi and -pi both map to +pi)."""
-    a = np.asarray(angle, dtype=np.float64)
-    wrapped = math.pi - np.mod(math.pi - a, 2.0 * math.pi)
-    return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
 class FrenetErrors(NamedTuple):

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.sim import layout as L
+from cfr_gym.sim.readers import discard_stale_kernels, source_fingerprint
 
 FloatArray = NDArray[np.float64]
 
@@ -359,6 +360,10 @@ def _advance_robot(
     s[L.SLIP_DISTANCE] = slip_distance
     s[L.DISTANCE] = distance
     s[L.TIME] += ticks * dt
+    # the true speed of O along the chord, from the true wheel speeds (what success tests judge)
+    true_u_f = 0.5 * r * (omega[0] + omega[1])
+    true_u_r = 0.5 * r * (omega[2] + omega[3])
+    s[L.TRUE_SPEED] = 0.5 * (true_u_f * math.cos(defl[0]) + true_u_r * math.cos(defl[3]))
     # what the robot measures: u from sensed wheel speeds, c from the odometry bend (16)
     u_f = 0.5 * r * (sensed[0] + sensed[1])
     u_r = 0.5 * r * (sensed[2] + sensed[3])
@@ -413,3 +418,15 @@ def first_invalid_command(mode: int, commands: FloatArray, params: FloatArray) -
                 if not (abs(commands[i, w]) <= params[i, L.MAX_WHEEL_SPEED]):
                     return i, w
     return -1, -1
+
+
+#: the layout these kernels were compiled against
+_INLINED_SOURCES = source_fingerprint()
+
+
+@nb.njit(cache=True)
+def _compiled_sources() -> int:
+    return _INLINED_SOURCES
+
+
+discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)

@@ -6,7 +6,12 @@ loop serves one robot and a thousand alike and each robot's data sits in one cac
 * ``state[N, STATE_SIZE]``: everything that evolves;
 * ``params[N, PARAM_SIZE]``: each robot's constants, including its exactly discretised wheel loops.
 
-Module-level integers are compile-time constants to numba.
+Module-level integers are compile-time constants to numba. Only code inside ``cfr_gym.sim``
+reads these columns; everything above the simulator reads the state through
+:mod:`cfr_gym.sim.readers` (compiled code) or :class:`~cfr_gym.sim.CFRSimulator`'s properties.
+Compiled code freezes these constants when it is compiled and numba's on-disk cache does not see
+a change here, so :data:`cfr_gym.sim.readers.LAYOUT_FINGERPRINT` hashes this file and every
+cached kernel checks it at import (see :func:`cfr_gym.sim.readers.discard_stale_kernels`).
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ MEASURED_U = 53  # speed of O from sensed wheel speeds [m/s]
 MEASURED_C = 54  # curvature from the odometry deflection (16) [1/m]
 TIME = 55  # simulated time [s]
 DISTANCE = 56  # distance travelled by O [m]
-STATE_SIZE = 57
+TRUE_SPEED = 57  # true speed of O along the chord at the end of the last advance [m/s]
+STATE_SIZE = 58
 
 # --- params: frame
 LENGTH, HALF_TRACK, WHEEL_RADIUS, STIFFNESS = 0, 1, 2, 3

@@ -222,11 +222,7 @@ class CFRSimulator:
     @property
     def true_speed(self) -> FloatArray:
         """True speed of O along the chord, ``(N,)`` [m/s]: ``(u_f cos delta_f + u_r cos delta_r) / 2``."""
-        r = self._params[:, L.WHEEL_RADIUS]
-        w = self._state[:, L.WHEEL_SPEED : L.WHEEL_SPEED + 4]
-        u_f = 0.5 * r * (w[:, 0] + w[:, 1])
-        u_r = 0.5 * r * (w[:, 2] + w[:, 3])
-        return 0.5 * (u_f * np.cos(self._state[:, L.DELTA_F]) + u_r * np.cos(self._state[:, L.DELTA_R]))
+        return self._columns(L.TRUE_SPEED, 1)[:, 0]
 
     @property
     def odometry_pose(self) -> FloatArray:
@@ -298,22 +294,21 @@ class CFRSimulator:
         """Path length of O since reset, ``(N,)`` [m]."""
         return self._columns(L.DISTANCE, 1)[:, 0]
 
-    def state_view(self) -> FloatArray:
-        """The raw state rows, read-only and without a copy (see :mod:`cfr_gym.sim.layout`).
+    @property
+    def odometry_error(self) -> FloatArray:
+        """Distance between the odometry and the true position of O, ``(N,)`` [m]."""
+        return np.hypot(self._state[:, L.ODO_X] - self._state[:, L.X], self._state[:, L.ODO_Y] - self._state[:, L.Y])
 
-        For compiled code that reads many columns at once (the environments' task kernels).
+    def state_view(self) -> FloatArray:
+        """The state rows, read-only and without a copy, for compiled code.
+
+        Compiled code reads a row only through :mod:`cfr_gym.sim.readers` (the envs' task
+        kernels do); the columns themselves are the simulator's own business.
         """
         view = self._state.view()
         view.setflags(write=False)
         return view
 
     def state_array(self) -> FloatArray:
-        """A copy of the raw state rows (see :mod:`cfr_gym.sim.layout`), for checkpoints and tests."""
+        """A copy of the raw state rows, for checkpoints and tests."""
         return self._state.copy()
-
-    def set_state_array(self, state: ArrayLike) -> None:
-        """Restore raw state rows saved by :meth:`state_array`."""
-        arr = np.asarray(state, dtype=np.float64)
-        if arr.shape != self._state.shape or not np.all(np.isfinite(arr)):
-            raise ValueError(f"state must be a finite array of shape {self._state.shape}")
-        self._state[:] = arr

@@ -1,0 +1,28 @@
+"""Pieces every task kernel shares, compiled inline: the action-change cost and the weighted reward."""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@nb.njit(inline="always")
+def action_change(actions: FloatArray, previous: FloatArray, i: int) -> float:
+    """Mean squared change of robot ``i``'s action since the last step (action units, [-1, 1])."""
+    change = 0.0
+    for j in range(actions.shape[1]):
+        change += (actions[i, j] - previous[i, j]) ** 2
+    return change / actions.shape[1]
+
+
+@nb.njit(inline="always")
+def weigh_terms(terms: FloatArray, weights: FloatArray, i: int) -> float:
+    """Weigh robot ``i``'s reward terms in place; returns their sum, the reward."""
+    total = 0.0
+    for k in range(terms.shape[1]):
+        terms[i, k] *= weights[k]
+        total += terms[i, k]
+    return total
