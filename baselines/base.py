@@ -21,7 +21,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling
-from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]

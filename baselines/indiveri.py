@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over, wrap
+from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over
+from cfr_gym.model.angles import wrap_angle as wrap
 
 #: the thesis's chapter VI gains
 THESIS_GAINS = {"k1": 0.3, "k2": 2.0, "k3": 2.9, "k_u": 0.75, "k_c": 0.25, "u_max": 0.3}

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over, wrap
+from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over
+from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.paths import Path
 
 VARIANTS = ("thesis",)
