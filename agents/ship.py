@@ -15,25 +15,26 @@ from pathlib import Path
 
 import yaml
 
-from cfr_gym.agents.registry import SHIPPED_DIR
-from cfr_gym.evaluation.benchmark import PARKING_COLUMNS, PATH_COLUMNS, run_benchmark, summarise, summary_markdown
+from cfr_gym.evaluation.array_policy import shipped_dir
+from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown
 from cfr_gym.evaluation.policies import PolicySpec, parse_policies
 from cfr_gym.evaluation.scenarios import suite
+from cfr_gym.tasks import task_named, task_of
 
 
 def ship(run: Path, name: str, baseline: str, workers: int = 2) -> Path:
     """Copy ``run/policy`` to the shipped folder ``name`` and write its MODEL_CARD.md; returns the folder."""
-    target = SHIPPED_DIR / name
+    target = shipped_dir() / name
     if target.exists():
         shutil.rmtree(target)
     shutil.copytree(run / "policy", target)
     config = yaml.safe_load((run / "config.yml").read_text())
     manifest = json.loads((target / "manifest.json").read_text())
-    task = "parking" if manifest["env"].startswith("CFRParking") else "path"
+    task = task_of(manifest["env"]).name
     scenarios = [s for s in suite("standard") if s.task == task]
     policies = [PolicySpec(name, "shipped", name, (task,)), *parse_policies(baseline, [])]
     summary = summarise(run_benchmark(scenarios, policies, workers=workers, progress=False))
-    columns = PARKING_COLUMNS if task == "parking" else PATH_COLUMNS
+    columns = task_named(task).columns
     table = summary_markdown(summary, "Standard suite").split("\n", 2)[2]
     command = (
         f"cfr-gym train --env {config['env_id']} --algo {config['algo']} --timesteps {config['n_timesteps']} "
@@ -67,7 +68,7 @@ Columns: {", ".join(c[1] for c in columns)}.
 
 ```python
 import gymnasium as gym
-from cfr_gym.agents.safe_io import load_policy
+from cfr_gym.evaluation.array_policy import load_policy
 
 env = gym.make("{manifest["env"]}")
 policy = load_policy("agents/shipped/{name}", env)

@@ -18,6 +18,8 @@ from typing import Any
 
 import yaml
 
+from cfr_gym.tasks import task_of
+
 HYPERPARAMS = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
 #: keys of an rl-zoo section that are not algorithm arguments
@@ -134,7 +136,10 @@ def train(
     if her:
         if algo == "ppo":
             raise ValueError("HER needs an off-policy algorithm: use --algo sac or td3")
-        env_id = env_id.replace("CFRParking-v0", "CFRParkingGoal-v0")
+        goal_id = task_of(env_id).goal_env_id
+        if goal_id is None:
+            raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v0 has)")
+        env_id = goal_id
     config = load_config(env_id, algo, config_file)
     if timesteps is not None:
         config.n_timesteps = int(timesteps)

@@ -25,11 +25,18 @@ from cfr_gym.baselines.tracking import TrajectoryTracker
 PARKING_POLICIES = {"indiveri": IndiveriParking, "signed_polar_parking": SignedPolarParking, "aicardi": AicardiParking}
 PATH_POLICIES = {"signed_polar": SignedPolarPathFollower, "pure_pursuit": PurePursuit, "stanley": Stanley}
 POLICIES = {**PARKING_POLICIES, **PATH_POLICIES, "zero": ZeroPolicy}
+#: the task (``cfr_gym.tasks``) each policy serves; None: every task
+POLICY_TASKS: dict[str, str | None] = {
+    **dict.fromkeys(PARKING_POLICIES, "parking"),
+    **dict.fromkeys(PATH_POLICIES, "path"),
+    "zero": None,
+}
 
 __all__ = [
     "PARKING_POLICIES",
     "PATH_POLICIES",
     "POLICIES",
+    "POLICY_TASKS",
     "AicardiParking",
     "BasePolicy",
     "DynamicExtension",

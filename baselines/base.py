@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling
+from cfr_gym.envs.observations import ObservationLayout
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]
@@ -34,12 +35,14 @@ class EnvFacts:
         scaling: how actions map to (u, c) or wheel speeds.
         robot: the nominal robot parameters.
         step_seconds: [s] duration of one env step.
+        layout: the observation's named entries (read ``obs[:, layout.index("x")]``, no magic numbers).
         path: the env's fixed path (path following with a non-random path), else None.
     """
 
     scaling: ActionScaling
     robot: RobotParams
     step_seconds: float
+    layout: ObservationLayout
     path: Any = None
 
 
@@ -52,13 +55,14 @@ def env_facts(env: Any) -> EnvFacts:
         get = lambda name: getattr(inner, name)  # noqa: E731
     try:
         scaling, robot, step = get("action_scaling"), get("robot_params"), get("step_seconds")
+        layout = get("observation_layout")
     except AttributeError as exc:
         raise ValueError(f"{type(env).__name__} is not a cfr-gym env (it publishes no action_scaling)") from exc
     try:
         path = get("path")
     except AttributeError:
         path = None
-    return EnvFacts(scaling, robot, float(step), path)
+    return EnvFacts(scaling, robot, float(step), layout, path)
 
 
 def sin_over(x: FloatArray) -> FloatArray:
@@ -139,6 +143,15 @@ class BasePolicy:
         self._reset_infos: dict[int, dict[str, Any]] = {}
         #: how many commands had their curvature saturated at c_max (the env refuses more)
         self.saturated_steps = 0
+
+    def read(self, obs: FloatArray, name: str) -> FloatArray:
+        """Observation entry ``name`` of every row of ``obs`` (a block of entries as ``(N, size)``)."""
+        piece = self.facts.layout.slice(name)
+        return obs[:, piece.start] if piece.stop == piece.start + 1 else obs[:, piece]
+
+    def heading(self, obs: FloatArray, sin_name: str, cos_name: str) -> FloatArray:
+        """The angle [rad] an observation gives as its sine and cosine entries."""
+        return np.arctan2(self.read(obs, sin_name), self.read(obs, cos_name))
 
     @property
     def dt(self) -> float:

@@ -33,11 +33,12 @@ class PurePursuit(BasePolicy):
             )
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        px, py = obs[:, 6:16:2], obs[:, 7:16:2]
+        preview = self.read(obs, "preview")
+        px, py = preview[:, 0::2], preview[:, 1::2]
         x = np.array([np.interp(self.lookahead, _PREVIEW, row) for row in px])
         y = np.array([np.interp(self.lookahead, _PREVIEW, row) for row in py])
         c = 2.0 * y / np.maximum(x * x + y * y, 1e-9)
-        return obs[:, 18].copy(), c
+        return self.read(obs, "s_des").copy(), c
 
 
 class Stanley(BasePolicy):
@@ -55,10 +56,11 @@ class Stanley(BasePolicy):
         self.wheelbase = self.facts.robot.frame.length
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        lateral, heading = obs[:, 0], np.arctan2(obs[:, 1], obs[:, 2])
-        u = obs[:, 18]
+        lateral = self.read(obs, "lateral_error")
+        heading = self.heading(obs, "sin_heading_error", "cos_heading_error")
+        u = self.read(obs, "s_des")
         delta = np.clip(-heading - np.arctan(self.k * lateral / (np.abs(u) + self.v_soft)), -1.4, 1.4)
-        c = obs[:, 5] + np.tan(delta) / self.wheelbase
+        c = self.read(obs, "path_curvature") + np.tan(delta) / self.wheelbase
         return u.copy(), c
 
 
@@ -84,7 +86,9 @@ class AicardiParking(BasePolicy):
         self.u_max = self.speed_limit(u_max)
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        e, theta, alpha = parking_polar(obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2]))
+        e, theta, alpha = parking_polar(
+            self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
+        )
         u = np.clip(self.gamma * np.cos(alpha) * e, -self.u_max, self.u_max)
         omega = self.k * alpha + self.gamma * np.cos(alpha) * sin_over(alpha) * (alpha + self.h * theta)
         c = omega / np.where(np.abs(u) < 1e-6, np.copysign(1e-6, u), u)

@@ -122,7 +122,7 @@ class IndiveriParking(BasePolicy):
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(u_d, c_d, e)`` of (34) and (26) from goal-frame observations, before the guards."""
-        x, y, phi = obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2])
+        x, y, phi = self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
         e, theta, alpha = parking_polar(x, y, phi)
         u_d = np.minimum(self.k1 * e, self.u_max)
         safe_e = np.maximum(e, 1e-9)
@@ -133,11 +133,11 @@ class IndiveriParking(BasePolicy):
         self.in_region[mask] = False
         self.stopped[mask] = False
         u_d, c_d = self._guarded(obs)
-        self.extension.start(mask, u_d, c_d, obs[:, 4], obs[:, 5])
+        self.extension.start(mask, u_d, c_d, self.read(obs, "speed"), self.read(obs, "curvature"))
 
     def _guarded(self, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
         u_d, c_d, _ = self.desired(obs)
-        x, y = obs[:, 0], obs[:, 1]
+        x, y = self.read(obs, "x"), self.read(obs, "y")
         if self.region:
             low, high, half = REGION
             self.in_region |= (x >= low) & (x <= high) & (np.abs(y) <= half)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any
 
@@ -120,7 +119,8 @@ class SignedPolarParking(BasePolicy):
 
     def polar(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(e, theta, alpha)`` of the goal-frame observation."""
-        return signed_polar(obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2]))
+        heading = self.heading(obs, "sin_heading", "cos_heading")
+        return signed_polar(self.read(obs, "x"), self.read(obs, "y"), heading)
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(u_d, c_d)`` of the law, before the extension."""
@@ -137,14 +137,15 @@ class SignedPolarParking(BasePolicy):
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         self.stopped[mask] = False
-        if not self.allow_reverse and np.any(mask & (obs[:, 0] > 0.0)):
-            x = float(obs[np.flatnonzero(mask & (obs[:, 0] > 0.0))[0], 0])
+        ahead = mask & (self.read(obs, "x") > 0.0)
+        if not self.allow_reverse and np.any(ahead):
+            x = float(self.read(obs, "x")[np.flatnonzero(ahead)[0]])
             raise ValueError(
                 "SignedPolarParking drives forward only from a start behind the goal (x < 0 in the goal frame); "
                 f"this start has x = {x:.3f} m. Use allow_reverse=True to park it in reverse."
             )
         u_d, c_d = self.desired(obs)
-        self.extension.start(mask, u_d, c_d, obs[:, 4], obs[:, 5])
+        self.extension.start(mask, u_d, c_d, self.read(obs, "speed"), self.read(obs, "curvature"))
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         u_d, c_d = self.desired(obs)
@@ -247,22 +248,27 @@ class SignedPolarPathFollower(BasePolicy):
     def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The odometry pose recovered from the observation and the path (see CFRPathFollow-v0)."""
         xs, ys, phis = (np.empty(self.num_envs) for _ in range(3))
+        arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
+        heading = self.heading(obs, "sin_heading_error", "cos_heading_error")
         for i, path in enumerate(self.paths):
             assert path is not None
-            s = float(np.clip(obs[i, 4], 0.0, path.length))
-            xs[i], ys[i], phis[i] = path.pose_from_errors(s, float(obs[i, 0]), math.atan2(obs[i, 1], obs[i, 2]))
+            s = float(np.clip(arc[i], 0.0, path.length))
+            xs[i], ys[i], phis[i] = path.pose_from_errors(s, float(lateral[i]), float(heading[i]))
         return xs, ys, phis
 
     def _s_des(self, obs: FloatArray) -> FloatArray:
-        return np.full(self.num_envs, self.s_des_override) if self.s_des_override is not None else obs[:, 18]
+        return (
+            np.full(self.num_envs, self.s_des_override) if self.s_des_override is not None else self.read(obs, "s_des")
+        )
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
+        arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
         for i in np.flatnonzero(mask):
             self.paths[i] = self._path_of(int(i))
-            lead = max(self.min_lead, abs(float(obs[i, 0])))
-            self.s_ref[i] = min(float(obs[i, 4]) + lead, self.paths[i].length)  # type: ignore[union-attr]
+            lead = max(self.min_lead, abs(float(lateral[i])))
+            self.s_ref[i] = min(float(arc[i]) + lead, self.paths[i].length)  # type: ignore[union-attr]
         u_d, c_d = self._law(obs, advance=False)
-        self.extension.start(mask, u_d, c_d, obs[:, 4 + 12], obs[:, 5 + 12])
+        self.extension.start(mask, u_d, c_d, self.read(obs, "speed"), self.read(obs, "curvature"))
 
     def reference_speed(self, e: FloatArray, theta: FloatArray, s_des: FloatArray) -> FloatArray:
         """``s' = s_des - k4 e theta / sin(theta)`` [m/s] (70)."""

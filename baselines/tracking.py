@@ -22,11 +22,10 @@ class TrajectoryTracker(BasePolicy):
     even when the trajectory starts elsewhere, and converge to it exponentially.
 
     Args:
-        env: any cfr-gym env in motion mode (the measured u and c are read at observation
-            indices ``speed_index`` and ``speed_index + 1``: 4 for parking, 16 for path following).
+        env: any cfr-gym env in motion mode (the measured u and c are read from the observation
+            entries ``speed`` and ``curvature`` every cfr-gym task has).
         trajectory: ``t [s] -> (u_t [m/s], c_t [1/m])``, t counted from the episode start.
         k_u, k_c: extension gains [1/s] (thesis: 0.75, 0.25).
-        speed_index: where the measured speed sits in the observation (default: from the env).
     """
 
     def __init__(
@@ -35,15 +34,12 @@ class TrajectoryTracker(BasePolicy):
         trajectory: Trajectory,
         k_u: float = 0.75,
         k_c: float = 0.25,
-        speed_index: int | None = None,
     ) -> None:
         super().__init__(env)
         if not callable(trajectory):
             raise ValueError("trajectory must be a callable t -> (u, c)")
         self.trajectory = trajectory
         self.extension = DynamicExtension(k_u, k_c)
-        dim = int(np.prod(env.observation_space.shape)) if hasattr(env, "observation_space") else 0
-        self.speed_index = speed_index if speed_index is not None else (16 if dim > 12 else 4)
         self.elapsed = np.zeros(0)
 
     def _allocate(self, n: int) -> None:
@@ -57,7 +53,7 @@ class TrajectoryTracker(BasePolicy):
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         self.elapsed[mask] = 0.0
         u_t, c_t = self._targets()
-        self.extension.start(mask, u_t, c_t, obs[:, self.speed_index], obs[:, self.speed_index + 1])
+        self.extension.start(mask, u_t, c_t, self.read(obs, "speed"), self.read(obs, "curvature"))
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         self.elapsed = np.where(fresh, 0.0, self.elapsed + self.dt)

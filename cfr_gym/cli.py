@@ -69,8 +69,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown
     from cfr_gym.evaluation.policies import parse_policies
     from cfr_gym.evaluation.scenarios import suite
+    from cfr_gym.tasks import task_of
 
-    task = "parking" if args.env.startswith("CFRParking") else "path"
+    task = task_of(args.env).name
     scenarios = [s for s in suite(args.suite) if s.task == task]
     episodes = run_benchmark(scenarios, parse_policies(args.policy, []), workers=args.workers, progress=False)
     print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}"))

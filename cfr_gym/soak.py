@@ -105,11 +105,12 @@ def soak(env_id: str, policy_name: str, steps: int, num_envs: int = 256, seed: i
 
 def run_soak(steps: int, seed: int = 0) -> list[SoakResult]:
     """The whole soak: random actions and the thesis controllers, on both envs' vector envs."""
+    from cfr_gym.tasks import TASKS
+
     return [
-        soak("CFRParking-v0", "random", steps, seed=seed),
-        soak("CFRPathFollow-v0", "random", steps, seed=seed, path="random"),
-        soak("CFRParking-v0", "indiveri", steps, seed=seed),
-        soak("CFRPathFollow-v0", "signed_polar", steps, seed=seed, path="circle"),
+        soak(task.env_id, policy, steps, seed=seed, **dict(kwargs))
+        for task in TASKS.values()
+        for policy, kwargs in task.soak_runs
     ]
 
 

@@ -13,10 +13,10 @@ import cfr_gym  # noqa: F401
 
 pytest.importorskip("stable_baselines3")
 
-from cfr_gym.agents.registry import shipped_policies
 from cfr_gym.agents.safe_io import export_policy, load_policy
 from cfr_gym.agents.train import load_config, train
 from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.array_policy import shipped_policies
 
 
 @pytest.mark.parametrize(

@@ -278,7 +278,7 @@ plt.xlabel("t [s]"); plt.ylabel("speed / step"); plt.legend(fontsize=7); plt.gri
 import os
 from pathlib import Path
 from IPython.display import Markdown, Image, display
-from cfr_gym.agents.registry import shipped_policies
+from cfr_gym.evaluation.array_policy import shipped_policies
 from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown, write_outputs
 from cfr_gym.evaluation.policies import parse_policies
 from cfr_gym.evaluation.scenarios import suite

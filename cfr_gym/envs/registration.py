@@ -4,24 +4,21 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-PARKING_STEPS = 1200  # 60 s at the default 20 Hz
-PATH_STEPS = 2400  # 120 s at the default 20 Hz; the env also truncates on its own time budget
+from cfr_gym.tasks import TASKS
 
 
 def register_envs() -> None:
-    """Register CFRParking-v0, CFRParkingGoal-v0 and CFRPathFollow-v0 (idempotent)."""
-    specs = [
-        ("CFRParking-v0", "parking:CFRParkingEnv", "parking:CFRParkingVectorEnv", PARKING_STEPS, {}),
-        ("CFRParkingGoal-v0", "parking:CFRParkingGoalEnv", "parking:CFRParkingGoalVectorEnv", PARKING_STEPS, {}),
-        ("CFRPathFollow-v0", "path_follow:CFRPathFollowEnv", "path_follow:CFRPathFollowVectorEnv", PATH_STEPS, {}),
-    ]  # fmt: skip
-    for env_id, entry, vector_entry, steps, kwargs in specs:
-        if env_id in registry:
-            continue
-        register(
-            id=env_id,
-            entry_point=f"cfr_gym.envs.{entry}",
-            vector_entry_point=f"cfr_gym.envs.{vector_entry}",
-            max_episode_steps=steps,
-            kwargs=kwargs,
-        )
+    """Register every id of the task table (:mod:`cfr_gym.tasks`); idempotent."""
+    for task in TASKS.values():
+        forms = [(task.env_id, task.env_class, task.vector_class)]
+        if task.goal_env_id is not None:
+            forms.append((task.goal_env_id, task.goal_env_class, task.goal_vector_class))
+        for env_id, single, vector in forms:
+            if env_id in registry:
+                continue
+            register(
+                id=env_id,
+                entry_point=f"{task.module}:{single}",
+                vector_entry_point=f"{task.module}:{vector}",
+                max_episode_steps=task.max_episode_steps,
+            )

@@ -21,33 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from cfr_gym.evaluation.metrics import aggregate, parking_metrics, path_metrics
+from cfr_gym.evaluation.metrics import aggregate
 from cfr_gym.evaluation.policies import PolicySpec
 from cfr_gym.evaluation.runner import run_episode
 from cfr_gym.evaluation.scenarios import SUITE_VERSION, Scenario
+from cfr_gym.tasks import TASKS, task_named
 
 RESULTS_SCHEMA = "cfr-gym-benchmark/1"
 TRAJECTORY_POINTS = 400
-
-#: summary columns: metric, heading, scale, format
-PARKING_COLUMNS = (
-    ("success", "success rate", 1.0, "{:.2f}"),
-    ("final_position_error", "final error [cm]", 100.0, "{:.2f}"),
-    ("final_heading_error", "final heading [deg]", 180.0 / math.pi, "{:.1f}"),
-    ("time_to_success", "time to goal [s]", 1.0, "{:.1f}"),
-    ("path_length", "path [m]", 1.0, "{:.2f}"),
-    ("reversals", "reversals", 1.0, "{:.1f}"),
-    ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
-)
-PATH_COLUMNS = (
-    ("success", "completed", 1.0, "{:.2f}"),
-    ("rms_cross_track", "RMS cross-track [mm]", 1000.0, "{:.2f}"),
-    ("max_cross_track", "max [mm]", 1000.0, "{:.2f}"),
-    ("cvar90_cross_track", "CVaR90 [mm]", 1000.0, "{:.2f}"),
-    ("time_to_converge", "converge [s]", 1.0, "{:.1f}"),
-    ("speed_tracking_error", "speed error [m/s]", 1.0, "{:.3f}"),
-    ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
-)
 
 
 @dataclass(frozen=True)
@@ -72,17 +53,14 @@ def run_job(job: Job) -> dict[str, Any] | None:
     options = {"start_pose": list(scenario.start_pose)} if scenario.start_pose is not None else None
     started = time.perf_counter()
     record = run_episode(env, policy, seed=scenario.seed, options=options, max_steps=steps)
-    if scenario.task == "parking":
-        metrics = parking_metrics(record)
-    else:
-        metrics = path_metrics(record, s_des=float(record.reset_info["s_des"]))
+    metrics = task_named(scenario.task).metrics_function()(record)
     pose = record.info["true_pose"]
     keep = np.linspace(0, pose.shape[0] - 1, min(TRAJECTORY_POINTS, pose.shape[0])).astype(int)
     extra: dict[str, Any] = {}
-    if scenario.task == "path":
+    if "path" in record.reset_info:
         path = record.reset_info["path"]
         extra["path_xy"] = np.column_stack([path.x, path.y])[:: max(1, path.x.size // 400)].tolist()
-    else:
+    if "goal_pose" in record.reset_info:
         extra["goal_pose"] = list(record.reset_info["goal_pose"])
     return {
         "scenario": scenario.name,
@@ -170,7 +148,7 @@ def versions() -> dict[str, str]:
 def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Aggregates per task and policy: ``{task: {policy: {metric: {mean, std, n, ci_low, ci_high}}}}``."""
     out: dict[str, dict[str, Any]] = {}
-    for task in ("parking", "path"):
+    for task in TASKS:
         rows = [e for e in episodes if e["task"] == task]
         labels = list(dict.fromkeys(e["policy"] for e in rows))
         if labels:
@@ -181,10 +159,11 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
     """The aggregates as markdown tables: mean (95 % CI) per metric."""
     lines = [f"# {title}", ""]
-    for task, columns in (("parking", PARKING_COLUMNS), ("path", PATH_COLUMNS)):
+    for task, spec in TASKS.items():
         if task not in summary:
             continue
-        lines += [f"## {'Parking' if task == 'parking' else 'Path following'}", ""]
+        columns = spec.columns
+        lines += [f"## {spec.title}", ""]
         lines.append("| policy | episodes | " + " | ".join(c[1] for c in columns) + " |")
         lines.append("|---|---:|" + "---:|" * len(columns))
         for label, metrics in summary[task].items():

@@ -54,9 +54,14 @@ def parking_metrics(record: EpisodeRecord) -> dict[str, float]:
     return metrics
 
 
-def path_metrics(record: EpisodeRecord, s_des: float, settle: float = 2.0) -> dict[str, float]:
-    """Metrics of a CFRPathFollow-v0 episode; "after convergence" = from ``settle`` s after |lateral| < 2 cm."""
+def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: float = 2.0) -> dict[str, float]:
+    """Metrics of a CFRPathFollow-v0 episode; "after convergence" = from ``settle`` s after |lateral| < 2 cm.
+
+    ``s_des`` [m/s] defaults to the episode's, from its reset info.
+    """
     info, dt = record.info, record.step_seconds
+    if s_des is None:
+        s_des = float(record.reset_info["s_des"])
     lateral = np.abs(info["lateral_error"][1:])
     heading = np.abs(info["heading_error"][1:])
     speed = info["measured_speed"][1:]

@@ -55,12 +55,13 @@ def plot_trajectories(episodes: list[dict[str, Any]], folder: Path) -> list[Path
 def plot_metric_bars(summary: dict[str, dict[str, Any]], folder: Path) -> list[Path]:
     """Bar charts of the key metrics per task (mean with 95 % CI)."""
     plt = _pyplot()
-    from cfr_gym.evaluation.benchmark import PARKING_COLUMNS, PATH_COLUMNS
+    from cfr_gym.tasks import TASKS
 
     written = []
-    for task, columns in (("parking", PARKING_COLUMNS), ("path", PATH_COLUMNS)):
+    for task, spec in TASKS.items():
         if task not in summary:
             continue
+        columns = spec.columns
         labels = list(summary[task])
         fig, axes = plt.subplots(1, len(columns), figsize=(2.6 * len(columns), 3.2), dpi=90)
         for ax, (key, title, scale, _) in zip(axes, columns, strict=True):

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cfr_gym.tasks import TASKS, task_of
+
 SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
 
 
@@ -32,7 +34,7 @@ class PolicySpec:
 
             return POLICIES[self.target](env)
         if self.kind == "shipped":
-            from cfr_gym.agents.registry import shipped_loader
+            from cfr_gym.evaluation.array_policy import shipped_loader
 
             return shipped_loader(self.target)(env)
         return load_sb3_model(self.target, self.label)
@@ -53,27 +55,22 @@ def load_sb3_model(path: str, label: str) -> Any:
 
 
 def baseline_tasks() -> dict[str, tuple[str, ...]]:
-    from cfr_gym.baselines import PARKING_POLICIES, PATH_POLICIES
+    """Baseline name -> the tasks it serves (``zero`` serves every task)."""
+    from cfr_gym.baselines import POLICY_TASKS
 
-    tasks: dict[str, tuple[str, ...]] = {name: ("parking",) for name in PARKING_POLICIES}
-    tasks.update({name: ("path",) for name in PATH_POLICIES})
-    tasks["zero"] = ("parking", "path")
-    return tasks
+    return {name: tuple(TASKS) if task is None else (task,) for name, task in POLICY_TASKS.items()}
 
 
 def available_policies() -> dict[str, PolicySpec]:
     """Every policy known by name."""
     specs = {name: PolicySpec(name, "baseline", name, t) for name, t in baseline_tasks().items()}
-    try:
-        from cfr_gym.agents.registry import shipped_policies
-    except ImportError:
-        return specs
     import json
+
+    from cfr_gym.evaluation.array_policy import shipped_policies
 
     for name, folder in shipped_policies().items():
         manifest = json.loads((folder / "manifest.json").read_text())
-        task = "parking" if manifest.get("env", "").startswith("CFRParking") else "path"
-        specs[name] = PolicySpec(name, "shipped", name, (task,))
+        specs[name] = PolicySpec(name, "shipped", name, (task_of(manifest.get("env", "")).name,))
     return specs
 
 
@@ -87,7 +84,7 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
             label, path = (part.strip() for part in item.split("=", 1))
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
-            specs.append(PolicySpec(label, "sb3", path, ("parking", "path")))
+            specs.append(PolicySpec(label, "sb3", path, tuple(TASKS)))
         elif item in known:
             specs.append(known[item])
         else:
@@ -97,6 +94,6 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
 
 def default_policy_names() -> list[str]:
     """The thesis controllers, the shipped agents and the do-nothing floor."""
-    names = ["indiveri", "signed_polar_parking", "signed_polar"]
+    names = [name for task in TASKS.values() for name in task.thesis_policies]
     names += [n for n, s in available_policies().items() if s.kind == "shipped"]
     return [*names, "zero"]

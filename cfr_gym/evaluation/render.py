@@ -7,8 +7,9 @@ from pathlib import Path
 import gymnasium as gym
 
 from cfr_gym.evaluation.policies import parse_policies
+from cfr_gym.tasks import TASKS
 
-DEFAULT_POLICY = {"CFRParking-v0": "indiveri", "CFRPathFollow-v0": "signed_polar"}
+DEFAULT_POLICY = {task.env_id: task.render_policy for task in TASKS.values()}
 
 
 def render_episode(

@@ -26,8 +26,10 @@ from typing import Any
 import numpy as np
 
 from cfr_gym.paths import make_path
+from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, task_of
 
-ENV_IDS = ("CFRParking-v0", "CFRPathFollow-v0")
+#: the ids a scenario may name: each task's plain form
+ENV_IDS = tuple(task.env_id for task in TASKS.values())
 FIELDS = ("name", "env", "env_kwargs", "start_pose", "max_seconds", "seed")
 SUITE_VERSION = "1"
 
@@ -54,8 +56,8 @@ class Scenario:
 
     @property
     def task(self) -> str:
-        """ "parking" or "path"."""
-        return "parking" if self.env == "CFRParking-v0" else "path"
+        """The name of its task in :mod:`cfr_gym.tasks` ("parking", "path")."""
+        return task_of(self.env).name
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -135,9 +137,9 @@ def thesis_suite() -> list[Scenario]:
     for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
         for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
             name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
-            scenarios.append(Scenario(name, "CFRParking-v0", {}, _polar_start(3.0, theta0, phi0), 60.0, 0))
+            scenarios.append(Scenario(name, PARKING.env_id, {}, _polar_start(3.0, theta0, phi0), 60.0, 0))
     for path in ("line", "sine", "circle"):
-        scenarios.append(Scenario(f"path-{path}", "CFRPathFollow-v0", {"path": path, "s_des": 0.1}, None, 120.0, 0))
+        scenarios.append(Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0))
     return scenarios
 
 
@@ -152,7 +154,7 @@ def standard_suite() -> list[Scenario]:
             rng.uniform(-math.pi, math.pi),
         )
         start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
-        scenarios.append(Scenario(f"park-{k:02d}", "CFRParking-v0", {}, start, 60.0, k))
+        scenarios.append(Scenario(f"park-{k:02d}", PARKING.env_id, {}, start, 60.0, k))
     for path in ("line", "sine", "circle", "random"):
         geometry = None if path == "random" else make_path(path)
         for s_des in (0.05, 0.1, 0.2):
@@ -166,7 +168,7 @@ def standard_suite() -> list[Scenario]:
                 length = 6.3 if geometry is None else geometry.length
                 seconds = 1.5 * length / s_des + 10.0
                 name = f"path-{path}-{s_des:.2f}-offset{offset:+.2f}"
-                scenarios.append(Scenario(name, "CFRPathFollow-v0", kwargs, start, seconds, 100 + k))
+                scenarios.append(Scenario(name, PATH_FOLLOWING.env_id, kwargs, start, seconds, 100 + k))
     return scenarios
 
 

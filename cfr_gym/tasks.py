@@ -1,0 +1,142 @@
+"""The table of tasks: one row per task, read by registration, the benchmark, the CLI and the agents.
+
+Adding a task is its env module (``cfr_gym/envs/<task>.py``: the task object, the single and
+vector env classes) plus one :class:`TaskSpec` row here. This module imports nothing from
+cfr-gym, so every layer may read it; what lives in higher layers (the metrics function) is named
+by its import path and loaded on use.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+#: a summary column: metric key, heading, scale applied to the mean, format
+Column = tuple[str, str, float, str]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task and everything the package knows about it.
+
+    Attributes:
+        name: short name used in scenario suites, tables and results ("parking", "path").
+        title: heading of its tables.
+        env_id: its Gymnasium id.
+        goal_env_id: the goal-conditioned (HER) form's id, or None.
+        module: the env module; ``<module>:<class>`` entry points below.
+        env_class, vector_class: the single and native vector env classes.
+        goal_env_class, goal_vector_class: the same for the goal-conditioned form.
+        max_episode_steps: the registered time limit [steps at the default 20 Hz].
+        metrics: ``module:function`` computing an episode's metrics from its record.
+        columns: the benchmark summary's columns.
+        thesis_policies: the thesis's laws for this task (benchmark defaults, baseline names).
+        render_policy: the policy ``cfr-gym render`` shows by default.
+        soak_runs: what ``cfr-gym soak`` runs on it: (policy, env keyword arguments) pairs.
+    """
+
+    name: str
+    title: str
+    env_id: str
+    goal_env_id: str | None
+    module: str
+    env_class: str
+    vector_class: str
+    goal_env_class: str | None
+    goal_vector_class: str | None
+    max_episode_steps: int
+    metrics: str
+    columns: tuple[Column, ...]
+    thesis_policies: tuple[str, ...]
+    render_policy: str
+    soak_runs: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+
+    @property
+    def env_ids(self) -> tuple[str, ...]:
+        """Its ids, the plain form first."""
+        return (self.env_id,) if self.goal_env_id is None else (self.env_id, self.goal_env_id)
+
+    def metrics_function(self) -> Callable[[Any], dict[str, float]]:
+        """The function ``EpisodeRecord -> {metric: value}`` of this task."""
+        module, _, function = self.metrics.partition(":")
+        return getattr(importlib.import_module(module), function)  # type: ignore[no-any-return]
+
+
+PARKING = TaskSpec(
+    name="parking",
+    title="Parking",
+    env_id="CFRParking-v0",
+    goal_env_id="CFRParkingGoal-v0",
+    module="cfr_gym.envs.parking",
+    env_class="CFRParkingEnv",
+    vector_class="CFRParkingVectorEnv",
+    goal_env_class="CFRParkingGoalEnv",
+    goal_vector_class="CFRParkingGoalVectorEnv",
+    max_episode_steps=1200,  # 60 s at the default 20 Hz
+    metrics="cfr_gym.evaluation.metrics:parking_metrics",
+    columns=(
+        ("success", "success rate", 1.0, "{:.2f}"),
+        ("final_position_error", "final error [cm]", 100.0, "{:.2f}"),
+        ("final_heading_error", "final heading [deg]", 180.0 / math.pi, "{:.1f}"),
+        ("time_to_success", "time to goal [s]", 1.0, "{:.1f}"),
+        ("path_length", "path [m]", 1.0, "{:.2f}"),
+        ("reversals", "reversals", 1.0, "{:.1f}"),
+        ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
+    ),
+    thesis_policies=("indiveri", "signed_polar_parking"),
+    render_policy="indiveri",
+    soak_runs=(("random", ()), ("indiveri", ())),
+)
+
+PATH_FOLLOWING = TaskSpec(
+    name="path",
+    title="Path following",
+    env_id="CFRPathFollow-v0",
+    goal_env_id=None,
+    module="cfr_gym.envs.path_follow",
+    env_class="CFRPathFollowEnv",
+    vector_class="CFRPathFollowVectorEnv",
+    goal_env_class=None,
+    goal_vector_class=None,
+    max_episode_steps=2400,  # 120 s at the default 20 Hz; the env also truncates on its own time budget
+    metrics="cfr_gym.evaluation.metrics:path_metrics",
+    columns=(
+        ("success", "completed", 1.0, "{:.2f}"),
+        ("rms_cross_track", "RMS cross-track [mm]", 1000.0, "{:.2f}"),
+        ("max_cross_track", "max [mm]", 1000.0, "{:.2f}"),
+        ("cvar90_cross_track", "CVaR90 [mm]", 1000.0, "{:.2f}"),
+        ("time_to_converge", "converge [s]", 1.0, "{:.1f}"),
+        ("speed_tracking_error", "speed error [m/s]", 1.0, "{:.3f}"),
+        ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
+    ),
+    thesis_policies=("signed_polar",),
+    render_policy="signed_polar",
+    soak_runs=(("random", (("path", "random"),)), ("signed_polar", (("path", "circle"),))),
+)
+
+#: every task by name, in table order
+TASKS: dict[str, TaskSpec] = {task.name: task for task in (PARKING, PATH_FOLLOWING)}
+
+
+def all_env_ids() -> tuple[str, ...]:
+    """Every registered id, task by task."""
+    return tuple(env_id for task in TASKS.values() for env_id in task.env_ids)
+
+
+def task_of(env_id: str) -> TaskSpec:
+    """The task of ``env_id`` (plain or goal-conditioned); an unknown id raises ``ValueError`` listing the known."""
+    for task in TASKS.values():
+        if env_id in task.env_ids:
+            return task
+    raise ValueError(f"unknown env id {env_id!r}; cfr-gym's ids are {list(all_env_ids())}")
+
+
+def task_named(name: str) -> TaskSpec:
+    """The task called ``name``; an unknown name raises ``ValueError`` listing the known."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; tasks: {list(TASKS)}") from None
