@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.envs.core import ActionScaling
 from cfr_gym.envs.observations import ObservationLayout
+from cfr_gym.envs.robot_batch import ActionScaling
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]

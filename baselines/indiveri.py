@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any
 
@@ -155,8 +154,3 @@ class IndiveriParking(BasePolicy):
         u_a, c_a = self.extension.step(u_d, c_d, self.dt, fresh)
         self.extension.hold(self.stopped, np.zeros_like(u_a), np.zeros_like(c_a))
         return self.extension.u, self.extension.c
-
-
-def time_to_settle(k1: float) -> float:
-    """Time [s] for e to shrink 100-fold at rate k1 (e' = -k1 e once u is unsaturated)."""
-    return math.log(100.0) / k1

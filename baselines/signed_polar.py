@@ -175,7 +175,7 @@ class SignedPolarPathFollower(BasePolicy):
     ``-(alpha + k3 theta) phi_s'`` to V', which the thesis's derivation (it has no ``phi_s'`` in
     theta') neglects: exact on straight paths only.
 
-    ``variant="thesis"`` is the law as published. No corrected variant ships: the neglected term's
+    This is the law as published. No corrected variant ships: the neglected term's
     ``theta`` part cannot be cancelled through the heading channel without a ``1/alpha``
     singularity, and cancelling its ``alpha`` part alone (dropping the ``s' c_path`` feedforward)
     tracked the 1 m circle eight times worse (2.3 mm vs 0.3 mm RMS) without making V' <= 0; see

@@ -160,7 +160,7 @@ def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
 
 
 def test_the_shipped_parking_policy_parks_from_thesis_starts():
-    from cfr_gym.baselines.report import polar_start
+    from cfr_gym.evaluation.thesis_report import polar_start
 
     folder = shipped_policies()["ppo_parking"]
     env = gym.make("CFRParking-v0")

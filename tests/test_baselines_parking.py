@@ -10,9 +10,9 @@ import pytest
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines import AicardiParking, IndiveriParking, SignedPolarParking
 from cfr_gym.baselines.indiveri import lyapunov_22, parking_polar
-from cfr_gym.baselines.report import curvature_chatter, polar_start, thesis_parking_runs
 from cfr_gym.baselines.signed_polar import lyapunov_63, signed_polar
 from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.thesis_report import curvature_chatter, polar_start, thesis_parking_runs
 from cfr_gym.sim import SimConfig
 
 # ideal kinematics: wheels turn at their set-points, exact encoders, the bend follows c at once

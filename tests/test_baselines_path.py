@@ -8,9 +8,9 @@ import pytest
 
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines import PurePursuit, SignedPolarPathFollower, Stanley, TrajectoryTracker
-from cfr_gym.baselines.report import converged_rms, neglected_term_size, path_run
 from cfr_gym.baselines.signed_polar import lyapunov_63
 from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.thesis_report import converged_rms, neglected_term_size, path_run
 from cfr_gym.sim import SimConfig
 
 #: stated bounds on the RMS cross-track error after convergence at s_des = 0.1 m/s [m]

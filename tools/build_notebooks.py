@@ -65,7 +65,7 @@ plt.figure(figsize=(5, 5)); plt.imshow(env.render()); plt.axis("off");""",
         ),
         (
             "code",
-            """from cfr_gym.evaluation.figures import plot_paths
+            """from cfr_gym.evaluation.episode_figures import plot_paths
 plot_paths({"thesis (Indiveri)": thesis, "random": random_run});""",
         ),
         (
@@ -89,9 +89,9 @@ print(f"completed={run.success}, RMS lateral after 10 s: {1000 * np.sqrt(np.mean
             SETUP
             + """
 from cfr_gym.baselines import IndiveriParking
-from cfr_gym.baselines.report import polar_start, THESIS_PHI0, THESIS_THETA0
+from cfr_gym.evaluation.thesis_report import polar_start, THESIS_PHI0, THESIS_THETA0
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.figures import plot_paths, plot_parking_run
+from cfr_gym.evaluation.episode_figures import plot_paths, plot_parking_run
 from cfr_gym.sim import SimConfig""",
         ),
         ("md", "## Figures 17-18: e0 = 3 m, four headings, four bearings"),
@@ -158,7 +158,7 @@ for ax, (t, frame) in zip(axes, frames.items()):
             + """
 from cfr_gym.baselines import PurePursuit, SignedPolarPathFollower, Stanley
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.figures import plot_paths""",
+from cfr_gym.evaluation.episode_figures import plot_paths""",
         ),
         (
             "code",
@@ -177,7 +177,7 @@ from cfr_gym.evaluation.figures import plot_paths""",
         ),
         (
             "code",
-            """from cfr_gym.baselines.report import neglected_term_size
+            """from cfr_gym.evaluation.thesis_report import neglected_term_size
 for shape in ("line", "sine", "circle"):
     print(f"{shape}: mean |frame-rotation term of V'| the thesis neglects = {neglected_term_size(shape):.2e}")""",
         ),

@@ -13,10 +13,10 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
 from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
-from cfr_gym.envs.core import RobotBatch
-from cfr_gym.envs.front import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
+from cfr_gym.envs.env_base import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
 from cfr_gym.envs.kernel_tools import action_change, weigh_terms
 from cfr_gym.envs.observations import document_observation, parking_layout
+from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
 from cfr_gym.sim import readers as R

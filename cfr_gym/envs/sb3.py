@@ -21,12 +21,12 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-import cfr_gym  # noqa: F401  (registers the ids)
-from cfr_gym.envs.front import CFRBaseVectorEnv
+from cfr_gym.envs.env_base import CFRBaseVectorEnv
+from cfr_gym.envs.registration import register_envs
 
 
 class CFRSB3VecEnv(VecEnv):
-    """SB3 ``VecEnv`` over a :class:`~cfr_gym.envs.front.CFRBaseVectorEnv`'s batch (same-step autoreset).
+    """SB3 ``VecEnv`` over a :class:`~cfr_gym.envs.env_base.CFRBaseVectorEnv`'s batch (same-step autoreset).
 
     Args:
         vector_env: a native vector env, e.g. ``gym.make_vec(id, n, vectorization_mode="vector_entry_point")``.
@@ -125,6 +125,7 @@ def make_sb3_vec_env(
     With ``monitor=True`` it is wrapped in ``VecMonitor`` (episode returns and lengths, and
     ``is_success`` for SB3's success-rate logging).
     """
+    register_envs()
     vector_env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     venv: VecEnv = CFRSB3VecEnv(vector_env)
     if seed is not None:

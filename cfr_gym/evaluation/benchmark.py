@@ -211,7 +211,7 @@ def write_outputs(
     markdown = summary_markdown(summary, f"cfr-gym benchmark: suite {suite_name!r}")
     (out_dir / "summary.md").write_text(markdown + "\n")
     if plots:
-        from cfr_gym.evaluation.plots import plot_metric_bars, plot_trajectories
+        from cfr_gym.evaluation.benchmark_plots import plot_metric_bars, plot_trajectories
 
         plot_trajectories(episodes, out_dir / "trajectories")
         plot_metric_bars(summary, out_dir)

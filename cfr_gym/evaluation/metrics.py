@@ -54,6 +54,31 @@ def parking_metrics(record: EpisodeRecord) -> dict[str, float]:
     return metrics
 
 
+def converged_rms(record: EpisodeRecord, settle: float = 2.0) -> tuple[float, float, float]:
+    """(time to converge [s], RMS and max |cross-track error| [m] from ``settle`` [s] after it).
+
+    Converged = the first step with |lateral error| below 2 cm; inf and NaN when it never is,
+    NaN when the episode ends within ``settle`` of it. The benchmark's path metrics and the
+    chapter VI report both use this one definition.
+    """
+    lateral = np.abs(record.info["lateral_error"][1:])
+    first, start = _convergence(lateral, settle, record.step_seconds)
+    if first is None:
+        return math.inf, math.nan, math.nan
+    tail = lateral[start:]
+    if tail.size == 0:
+        return first * record.step_seconds, math.nan, math.nan
+    return first * record.step_seconds, float(np.sqrt(np.mean(tail**2))), float(tail.max())
+
+
+def _convergence(lateral: np.ndarray, settle: float, dt: float) -> tuple[int | None, int]:
+    """(first step with |lateral| < 2 cm or None, the step ``settle`` [s] later, or the end if never)."""
+    inside = np.flatnonzero(lateral < CONVERGED)
+    if inside.size == 0:
+        return None, lateral.size
+    return int(inside[0]), int(inside[0] + settle / dt)
+
+
 def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: float = 2.0) -> dict[str, float]:
     """Metrics of a CFRPathFollow-v0 episode; "after convergence" = from ``settle`` s after |lateral| < 2 cm.
 
@@ -65,16 +90,14 @@ def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: floa
     lateral = np.abs(info["lateral_error"][1:])
     heading = np.abs(info["heading_error"][1:])
     speed = info["measured_speed"][1:]
-    inside = np.flatnonzero(lateral < CONVERGED)
-    converged = inside.size > 0
-    start = int(inside[0] + settle / dt) if converged else lateral.size
+    first, start = _convergence(lateral, settle, dt)
     tail = lateral[start:]
     worst = np.sort(tail)[-max(1, tail.size // 10) :] if tail.size else np.array([math.nan])
     length = float(record.reset_info["path"].length) if "path" in record.reset_info else math.nan
     metrics = {
         "success": float(record.success),
         "completion": float(min(1.0, info["s"][-1] / length)) if length == length else math.nan,
-        "time_to_converge": float(inside[0] * dt) if converged else math.nan,
+        "time_to_converge": float(first * dt) if first is not None else math.nan,
         "rms_cross_track": float(np.sqrt(np.mean(tail**2))) if tail.size else math.nan,
         "max_cross_track": float(tail.max()) if tail.size else math.nan,
         "cvar90_cross_track": float(np.mean(worst)),

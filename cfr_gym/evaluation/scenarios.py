@@ -127,7 +127,8 @@ def load_scenarios(path: str | FilePath) -> list[Scenario]:
     return scenarios
 
 
-def _polar_start(e0: float, theta0: float, phi0: float) -> tuple[float, float, float]:
+def polar_start(e0: float, theta0: float, phi0: float) -> tuple[float, float, float]:
+    """Start pose (x [m], y [m], phi [rad]) with the goal (the origin) at polar (e0 [m], theta0 [rad]) from O (12)."""
     return (-e0 * math.cos(theta0), -e0 * math.sin(theta0), phi0)
 
 
@@ -137,7 +138,7 @@ def thesis_suite() -> list[Scenario]:
     for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
         for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
             name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
-            scenarios.append(Scenario(name, PARKING.env_id, {}, _polar_start(3.0, theta0, phi0), 60.0, 0))
+            scenarios.append(Scenario(name, PARKING.env_id, {}, polar_start(3.0, theta0, phi0), 60.0, 0))
     for path in ("line", "sine", "circle"):
         scenarios.append(Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0))
     return scenarios

@@ -59,11 +59,6 @@ def deflection_from_curvature(c: ArrayLike, length: float) -> FloatArray:
     return np.copysign(psi, c_arr)
 
 
-def max_curvature(frame: FrameParams) -> float:
-    """``c_max = 2 psi_max / (l cos psi_max)`` [1/m]: the curvature bound of (16)."""
-    return frame.c_max
-
-
 def axle_motion_from_command(
     u: ArrayLike, c: ArrayLike, psi_rate: ArrayLike, frame: FrameParams
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

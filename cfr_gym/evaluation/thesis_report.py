@@ -1,6 +1,6 @@
 """Reproduce chapter VI with the reference policies and print the figures as markdown.
 
-    python -m cfr_gym.baselines.report > docs/baselines.md
+    python -m cfr_gym.evaluation.thesis_report > docs/baselines.md
 
 Every number in docs/baselines.md comes from this module; the tests check the same behaviour
 with stated bounds.
@@ -18,6 +18,8 @@ import cfr_gym  # noqa: F401
 from cfr_gym.baselines.indiveri import IndiveriParking
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
 from cfr_gym.evaluation import EpisodeRecord, run_episode
+from cfr_gym.evaluation.metrics import converged_rms
+from cfr_gym.evaluation.scenarios import polar_start
 
 #: the figure 17-18 starts: e0 = 3 m, phi0 in {0, pi/2, pi, 3 pi/2}, theta0 in {pi/4, 3pi/4, 5pi/4, 7pi/4}
 THESIS_PHI0 = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2)
@@ -57,11 +59,6 @@ PATH_HEADER = (
 )
 
 
-def polar_start(e0: float, theta0: float, phi0: float) -> list[float]:
-    """Start pose [x, y, phi] with the goal at polar (e0, theta0) from the robot (12)."""
-    return [-e0 * math.cos(theta0), -e0 * math.sin(theta0), phi0]
-
-
 def parking_env(**kwargs: object) -> gym.Env:
     """CFRParking-v0 that ends at 1.5 cm and 1 cm/s, heading reported but not required."""
     return gym.make("CFRParking-v0", success_position=0.015, success_heading=math.pi, **kwargs)
@@ -93,7 +90,7 @@ def thesis_parking_runs(policy_cls: type = IndiveriParking, **policy_kwargs: obj
         for theta0 in THESIS_THETA0:
             env = parking_env()
             policy = policy_cls(env, **policy_kwargs)
-            record = run_episode(env, policy, seed=0, options={"start_pose": polar_start(3.0, theta0, phi0)})
+            record = run_episode(env, policy, seed=0, options={"start_pose": list(polar_start(3.0, theta0, phi0))})
             runs.append(ParkingRun((phi0, theta0), record, policy.saturated_steps))
     return runs
 
@@ -116,19 +113,6 @@ def path_run(path: str, policy_cls: type = SignedPolarPathFollower, s_des: float
     return run_episode(env, policy, seed=seed), policy
 
 
-def converged_rms(record: EpisodeRecord, threshold: float = 0.02, settle: float = 5.0) -> tuple[float, float, float]:
-    """(time to converge [s], RMS and max |cross-track error| [m] from ``settle`` s after it)."""
-    lateral = np.abs(record.info["lateral_error"][1:])
-    inside = np.flatnonzero(lateral < threshold)
-    if inside.size == 0:
-        return math.inf, math.nan, math.nan
-    start = inside[0]
-    tail = lateral[start + int(settle / record.step_seconds) :]
-    if tail.size == 0:
-        return start * record.step_seconds, math.nan, math.nan
-    return start * record.step_seconds, float(np.sqrt(np.mean(tail**2))), float(tail.max())
-
-
 def print_parking_table(runs: list[ParkingRun]) -> None:
     """Parking runs as a markdown table."""
     print(PARKING_HEADER)
@@ -145,7 +129,7 @@ def print_parking_table(runs: list[ParkingRun]) -> None:
 def main() -> None:
     c_max = gym.make("CFRParking-v0").unwrapped.action_scaling.c_max
     print("# The thesis controllers on the simulator\n")
-    print("Produced by `python -m cfr_gym.baselines.report`. Full simulator (wheel loops, 500-count encoders,")
+    print("Produced by `python -m cfr_gym.evaluation.thesis_report`. Full simulator (wheel loops, 500-count encoders,")
     print("odometry) at 20 Hz unless stated. Thesis figures from chapter VI of Albiston (2003).\n")
     print("## Indiveri-style parking, figures 17-18 starts (e0 = 3 m)\n")
     print("Episodes end at 1.5 cm and 1 cm/s (heading reported, not required).\n")
@@ -161,7 +145,7 @@ def main() -> None:
         for region in (False, True):
             env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi)
             record = run_episode(env, IndiveriParking(env, region=region), seed=0,
-                                 options={"start_pose": polar_start(3.0, theta0, phi0)})  # fmt: skip
+                                 options={"start_pose": list(polar_start(3.0, theta0, phi0))})  # fmt: skip
             flips, rms = curvature_chatter(record, c_max)
             where = f"({theta0 / math.pi:.2g} pi, {phi0 / math.pi:.2g} pi)"
             print(f"| {where} | {'on' if region else 'off'} | {flips:.2f} | {rms:.2f} |")

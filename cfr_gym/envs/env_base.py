@@ -1,6 +1,6 @@
 """The two front-ends over one batch: ``gymnasium.Env`` (N = 1) and the native vector env.
 
-Both drive the same :class:`~cfr_gym.envs.core.RobotBatch` and task object, so a vector env of
+Both drive the same :class:`~cfr_gym.envs.robot_batch.RobotBatch` and task object, so a vector env of
 N robots equals N single envs step for step (same seeds, same numbers, bit for bit).
 """
 
@@ -18,8 +18,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from cfr_gym.envs.core import ActionScaling, RobotBatch
 from cfr_gym.envs.observations import ObservationLayout
+from cfr_gym.envs.robot_batch import ActionScaling, RobotBatch
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]
@@ -169,7 +169,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     # --------------------------------------------------------------- the API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
-        info = self._task.reset_one(0, self.np_random, check_options(options, self._reset_options()))
+        info = self._task.reset_one(0, self.np_random, check_options(options))
         self._task.observe_reset(np.array([0]))
         self._needs_reset = False
         self._view = None
@@ -177,9 +177,6 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         self._record_trail()
         info.update(self._facts_of_first())
         return self._first(self._task.observations()), info
-
-    def _reset_options(self) -> tuple[str, ...]:
-        return RESET_OPTIONS
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -327,7 +324,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        opts = check_options(options, self._reset_options())
+        opts = check_options(options)
         if seed is not None or self._needs_reset:
             self._rngs = [seeding.np_random(s)[0] for s in _seeds(seed, self.num_envs)]
         infos = [self._task.reset_one(i, self._rngs[i], opts) for i in range(self.num_envs)]
@@ -340,9 +337,6 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         for key in infos[0]:
             facts[key] = np.array([info[key] for info in infos])
         return self._task.observations(), batch_info(facts)
-
-    def _reset_options(self) -> tuple[str, ...]:
-        return RESET_OPTIONS
 
     def step(self, actions: Any) -> tuple[Any, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if self._needs_reset:
