@@ -11,7 +11,6 @@ from cfr_gym.model.kinematics import (
     chord_length,
     curvature_from_deflection,
     deflection_from_curvature,
-    max_curvature,
     wheel_speeds_from_axles,
     wheel_speeds_from_command,
 )
@@ -45,7 +44,7 @@ def test_curvature_and_deflection_reject_bad_values():
 
 
 def test_c_max_is_the_curvature_at_psi_max():
-    assert max_curvature(FRAME) == pytest.approx(float(curvature_from_deflection(FRAME.psi_max, FRAME.length)))
+    assert FRAME.c_max == pytest.approx(float(curvature_from_deflection(FRAME.psi_max, FRAME.length)))
     assert float(deflection_from_curvature(FRAME.c_max, FRAME.length)) == pytest.approx(FRAME.psi_max)
 
 
