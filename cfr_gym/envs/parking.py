@@ -20,6 +20,7 @@ from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
 from cfr_gym.sim import readers as R
+from cfr_gym.tasks import PARKING
 
 FloatArray = NDArray[np.float64]
 
@@ -459,7 +460,17 @@ class CFRParkingEnv(CFRBaseEnv):
 CFRParkingEnv.__doc__ = document_observation(CFRParkingEnv.__doc__, parking_layout())
 
 
-class CFRParkingGoalEnv(CFRParkingEnv):
+class GoalConditionedReward:
+    """``compute_reward`` of the goal-conditioned forms (single and vector alike), as HER needs it."""
+
+    _task: ParkingTask
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
+        return self._task.compute_reward(achieved_goal, desired_goal, info)
+
+
+class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
     """CFRParking-v0 in goal-conditioned form for HER (``CFRParkingGoal-v0``); see :class:`CFRParkingEnv`.
 
     Observation: ``Dict(observation, achieved_goal, desired_goal)``; reward: the sparse, vectorised
@@ -467,10 +478,6 @@ class CFRParkingGoalEnv(CFRParkingEnv):
     """
 
     goal_conditioned = True
-
-    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
-        """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
-        return self._task.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]
 
 
 class CFRParkingVectorEnv(CFRBaseVectorEnv):
@@ -480,7 +487,9 @@ class CFRParkingVectorEnv(CFRBaseVectorEnv):
     ``max_episode_steps`` (its own time limit; the registered one by default).
     """
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1200, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = PARKING.max_episode_steps, **kwargs: Any
+    ) -> None:
         options = env_arguments(CFRParkingEnv, kwargs)
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), goal_conditioned=self.goal_conditioned, **options)
@@ -489,14 +498,10 @@ class CFRParkingVectorEnv(CFRBaseVectorEnv):
     goal_conditioned = False
 
 
-class CFRParkingGoalVectorEnv(CFRParkingVectorEnv):
+class CFRParkingGoalVectorEnv(GoalConditionedReward, CFRParkingVectorEnv):
     """``num_envs`` CFRParkingGoal-v0 robots on one batched simulator."""
 
     goal_conditioned = True
-
-    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
-        """0 where the achieved goal meets all three success tolerances, else -1; vectorised."""
-        return self._task.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]
 
 
 #: what the kernels above inline from other modules: a change there must recompile them

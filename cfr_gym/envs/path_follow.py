@@ -21,6 +21,7 @@ from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
 from cfr_gym.paths import Path, make_path
 from cfr_gym.sim import readers as R
+from cfr_gym.tasks import PATH_FOLLOWING
 
 FloatArray = NDArray[np.float64]
 
@@ -518,7 +519,9 @@ CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_l
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 2400, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = PATH_FOLLOWING.max_episode_steps, **kwargs: Any
+    ) -> None:
         options = env_arguments(CFRPathFollowEnv, kwargs)
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), **options)
