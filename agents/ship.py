@@ -1,6 +1,6 @@
 """Ship a trained run: copy its safe policy into ``agents/shipped/<name>/`` and write its model card.
 
-    python -m cfr_gym.agents.ship runs/CFRParking-v0_ppo_s0 ppo_parking --baseline indiveri
+    python -m cfr_gym.agents.ship runs/CFRParking-v0_ppo_1 ppo_parking --baseline indiveri
 
 The card quotes the training command, seed, steps and wall time, and the standard-suite figures
 of the policy beside the thesis controller, measured here by the benchmark.

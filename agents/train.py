@@ -2,7 +2,9 @@
 
     cfr-gym train --env CFRParking-v0 --algo ppo --timesteps 2000000 --seed 0
 
-One run folder ``runs/<env>_<algo>_s<seed>/`` holds everything: ``model.zip`` (SB3),
+One run folder ``runs/<env>_<algo>_<n>/`` holds everything (``n`` numbers the runs of that env and
+algorithm from 1, as rl-zoo3 does, so a new run never replaces an earlier one's model,
+statistics, config or TensorBoard logs): ``model.zip`` (SB3),
 ``vecnormalize.pkl``, ``config.yml`` (the resolved hyperparameters), TensorBoard logs, the
 EvalCallback's ``best_model.zip`` and ``evaluations.npz``, and ``policy/`` (the model exported
 as a safe shipped policy: arrays and a manifest).
@@ -114,6 +116,25 @@ def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -
     return ExportBest()
 
 
+def next_run_folder(out_dir: str | Path, env_id: str, algo: str) -> Path:
+    """``out_dir/<env>_<algo>_<n>`` with ``n`` one more than the highest existing run (1 for the first)."""
+    parent = Path(out_dir)
+    prefix = f"{env_id}_{algo}_"
+    numbers = [int(p.name[len(prefix) :]) for p in parent.glob(prefix + "*") if p.name[len(prefix) :].isdigit()]
+    return parent / f"{prefix}{max(numbers, default=0) + 1}"
+
+
+def _claim_run_folder(out_dir: str | Path, env_id: str, algo: str) -> Path:
+    """A new, empty run folder (the next number; a run started at the same moment takes the one after)."""
+    while True:
+        run = next_run_folder(out_dir, env_id, algo)
+        try:
+            run.mkdir(parents=True)  # exist_ok=False: never two runs in one folder
+            return run
+        except FileExistsError:
+            continue
+
+
 def train(
     env_id: str,
     algo: str,
@@ -126,7 +147,7 @@ def train(
     eval_every: int = 100_000,
     progress_bar: bool = True,
 ) -> Path:
-    """Train ``algo`` on ``env_id``; returns the run folder."""
+    """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`)."""
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -144,8 +165,7 @@ def train(
     if timesteps is not None:
         config.n_timesteps = int(timesteps)
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
-    run = Path(out_dir) / f"{env_id}_{algo}_s{seed}"
-    run.mkdir(parents=True, exist_ok=True)
+    run = _claim_run_folder(out_dir, env_id, algo)
     venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
     eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_kwargs)
     if config.normalize:

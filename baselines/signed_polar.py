@@ -291,8 +291,11 @@ class SignedPolarPathFollower(BasePolicy):
         cos_alpha = np.where(np.abs(cos_alpha) < 0.05, np.copysign(0.05, cos_alpha), cos_alpha)
         # the reference point may not outrun the robot: keep u of (66) within u_max, so e' = -k1 e holds
         s_fastest = np.maximum((self.facts.scaling.u_max * np.abs(cos_alpha) + self.k1 * e) / np.cos(theta), 0.0)
-        s_dot = np.clip(self.reference_speed(e, theta, s_des), 0.0, s_fastest)
         inside = np.abs(e) <= self.epsilon
+        # inside the guard (75) u = s' holds e near -epsilon, so (70)'s -k4 e would run the reference
+        # point (and the robot with it) k4 epsilon too fast for good (20 % at 0.1 m/s): take s' = s_des
+        s_law = np.where(inside, s_des, self.reference_speed(e, theta, s_des))
+        s_dot = np.clip(s_law, 0.0, s_fastest)
         e_eval = np.where(inside, np.where(e < 0, -self.epsilon, self.epsilon), e)
         u = np.where(inside, s_dot, (s_dot * np.cos(theta) - self.k1 * e) / cos_alpha)  # (66), (75)
         c2 = _heading_rate(e_eval, theta, alpha, u, s_dot, self.k2, self.k3)

@@ -31,19 +31,28 @@ def _manoeuvre(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cfr_gym.evaluation.benchmark import run_benchmark, write_outputs
+    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, ResultsFolder, run_benchmark, write_outputs
     from cfr_gym.evaluation.policies import default_policy_names, parse_policies
     from cfr_gym.evaluation.scenarios import load_scenarios, suite
 
+    folder = ResultsFolder(Path(args.out), force=args.force, resume=args.resume)  # before anything runs
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
         scenarios, name = suite(args.suite), args.suite
     policies = parse_policies(args.policies, default_policy_names())
-    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
-    markdown = write_outputs(Path(args.out), name, 0, episodes, scenarios, plots=not args.no_plots)
+    try:
+        episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
+                                 on_episode=folder.append, finished=folder.finished)  # fmt: skip
+    except BenchmarkInterrupted as stop:
+        write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
+                      planned=stop.planned, overwrite=True)  # fmt: skip
+        print(f"\ninterrupted: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ "
+              f"(results.json says complete: false); run again with --resume to finish", file=sys.stderr)  # fmt: skip
+        return 130
+    markdown = write_outputs(folder.folder, name, 0, episodes, scenarios, plots=not args.no_plots, overwrite=True)
     print(markdown)
-    print(f"\nresults.json, summary.md and plots in {args.out}/")
+    print(f"\nresults.json, summary.md, {folder.episodes_file.name} and plots in {args.out}/")
     return 0
 
 
@@ -71,9 +80,19 @@ def _evaluate(args: argparse.Namespace) -> int:
     from cfr_gym.evaluation.scenarios import suite
     from cfr_gym.tasks import task_of
 
-    task = task_of(args.env).name
-    scenarios = [s for s in suite(args.suite) if s.task == task]
-    episodes = run_benchmark(scenarios, parse_policies(args.policy, []), workers=args.workers, progress=False)
+    task = task_of(args.env)  # an id outside cfr-gym raises ValueError listing cfr-gym's
+    if args.env != task.env_id:
+        raise ValueError(
+            f"--env {args.env}: the suites' scenarios run on {task.env_id}; evaluate a policy for {args.env} "
+            f"with a scenario file or on {task.env_id}"
+        )
+    scenarios = [s for s in suite(args.suite) if s.task == task.name]
+    policies = parse_policies(args.policy, [])
+    misfits = [p.label for p in policies if task.name not in p.tasks]
+    if misfits:
+        raise ValueError(f"policy {misfits[0]!r} does not serve {args.env} (task {task.name!r})")
+    # run_benchmark refuses a plan with no episode (e.g. an SB3 model whose spaces fit none of them)
+    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=False)
     print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}"))
     return 0
 
@@ -111,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rerun = bench.add_mutually_exclusive_group()
+    rerun.add_argument("--force", action="store_true", help="overwrite an earlier benchmark in --out")
+    rerun.add_argument("--resume", action="store_true", help="continue an interrupted benchmark in --out")
     bench.set_defaults(func=_benchmark)
 
     render = sub.add_parser("render", help="render one episode of a policy to a GIF")

@@ -123,7 +123,7 @@ PATH_ENTRIES = (
         "m",
         "±2",
     ),
-    ObsEntry("arc_length", "arc length s of the path point", "m", "[0, path length]"),
+    ObsEntry("arc_length", "arc length s of the path point (paths are at most 100 m long)", "m", "[0, 100]"),
     ObsEntry("path_curvature", "path curvature at s", "1/m", "±c_max"),
     ObsEntry(
         "preview",

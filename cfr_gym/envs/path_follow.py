@@ -28,6 +28,9 @@ PATH_TERMS = ("progress", "cross_track", "heading", "speed", "traction", "smooth
 PREVIEW_DISTANCES = (0.2, 0.4, 0.6, 0.8, 1.0)  # [m] ahead of the nearest point
 ALONG_ERROR_CLIP = 2.0  # [m]
 END_TOLERANCE = 0.02  # [m] short of the path's end counts as its end
+#: [m] the longest path the env takes: the arc-length observation's bound, the same for every path
+#: (so a model trained on one path loads against any other)
+MAX_PATH_LENGTH = 100.0
 
 # table columns (cfr_gym.paths.Path.table)
 _S, _X, _Y, _H, _K = range(5)
@@ -161,7 +164,9 @@ def _path_kernel(
         errors[i, ERR_S_REF] = s_ref
         errors[i, ERR_ODOMETRY] = R.odometry_error(st)
         done = s_now >= length - END_TOLERANCE
-        lost = abs(lateral) > settings[_LATERAL_LIMIT]
+        # the distance from the path, not the lateral error alone: past either end of the path the
+        # projection sticks to the end point, where the lateral error stays small however far it goes
+        lost = math.hypot(x - xt, y - yt) > settings[_LATERAL_LIMIT]
         success[i] = done and not lost
         failure[i] = lost
         out_of_time[i] = elapsed > time_budget[i]
@@ -174,6 +179,36 @@ def _path_kernel(
         terms[i, 6] = 1.0 if success[i] else 0.0
         terms[i, 7] = -1.0 if failure[i] else 0.0
         reward[i] = weigh_terms(terms, weights, i)
+
+
+def start_arc_length(path: Path, pose: FloatArray, lateral_limit: float) -> float:
+    """Arc length [m] where an episode from ``pose`` = (x [m], y [m], phi [rad]) starts on ``path``.
+
+    Every place where the path passes near the start (each local minimum of the distance along
+    the path) within ``lateral_limit`` [m] is a candidate; the earliest one whose tangent the start
+    heading does not face away from (within 90 deg) wins, else the earliest. So a start just behind
+    a closed path's start point begins its lap, not its end, and a start near a crossing begins on
+    the branch it faces, not on whichever branch happens to be a millimetre nearer. A start farther
+    than ``lateral_limit`` from every point of the path (e.g. beyond its end) raises ``ValueError``.
+    """
+    px, py, phi = (float(v) for v in pose)
+    d = np.hypot(path.x - px, path.y - py)
+    lower_left = np.concatenate(([True], d[1:] <= d[:-1]))
+    lower_right = np.concatenate((d[:-1] <= d[1:], [True]))
+    candidates = []
+    for k in np.flatnonzero(lower_left & lower_right & (d < lateral_limit + path.spacing)):
+        s = path.nearest((px, py), s_hint=float(path.s[k]), window=2.0 * path.spacing)
+        near = path.position(s)
+        distance = math.hypot(px - float(near[0]), py - float(near[1]))
+        if distance < lateral_limit:
+            facing = abs(angles.wrap_angle(phi - float(path.heading_at(s)))) <= math.pi / 2
+            candidates.append((not facing, s))
+    if not candidates:
+        raise ValueError(
+            f"start_pose must lie within lateral_limit = {lateral_limit:g} m of the path (distance to its "
+            f"nearest point), got {float(d.min()):.4g} m away"
+        )
+    return float(min(candidates)[1])
 
 
 @dataclass(frozen=True)
@@ -233,7 +268,6 @@ class PathTask(Task):
         else:
             probe = make_path(path, c_max=c_max)
             self.fixed_path = probe
-        self.length_bound = probe.length
         n, act = batch.num_envs, batch.scaling.action_dim
         self.paths: list[Path] = [probe] * n
         rows = probe.table().shape[0]
@@ -262,6 +296,8 @@ class PathTask(Task):
         self.errors = np.zeros((n, 6))
 
     def _load(self, index: int, path: Path) -> None:
+        if path.length > MAX_PATH_LENGTH:
+            raise ValueError(f"path must be at most {MAX_PATH_LENGTH:g} m long, got {path.length:.4g} m")
         table = path.table()
         if table.shape[0] > self.tables.shape[1]:
             grown = np.zeros((self.tables.shape[0], table.shape[0], 5))
@@ -282,7 +318,7 @@ class PathTask(Task):
                 "sin_heading_error": (-1.0, 1.0),
                 "cos_heading_error": (-1.0, 1.0),
                 "along_error": (-ALONG_ERROR_CLIP, ALONG_ERROR_CLIP),
-                "arc_length": (0.0, self.length_bound),
+                "arc_length": (0.0, MAX_PATH_LENGTH),
                 "path_curvature": (-robot.frame.c_max, robot.frame.c_max),
                 "preview": (-reach, reach),
                 "speed": (-robot.max_speed, robot.max_speed),
@@ -307,13 +343,7 @@ class PathTask(Task):
         path = self.paths[index]
         pose = requested_start(options)
         if pose is not None:
-            s0 = path.nearest(pose[:2])
-            lateral = path.frenet_errors(pose[0], pose[1], pose[2], s0).lateral
-            if abs(lateral) >= self.settings.lateral_limit:
-                raise ValueError(
-                    f"start_pose must lie within lateral_limit = {self.settings.lateral_limit:g} m of the path, "
-                    f"got {abs(lateral):.3g} m away"
-                )
+            s0 = start_arc_length(path, pose, self.settings.lateral_limit)
         else:
             pose = self._draw_start_on(path, rng)
             s0 = 0.0
@@ -432,7 +462,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
     desired speed ``s_des`` from an offset start. Paths: ``"line"`` (5 m), ``"sine"`` (amplitude
     0.25 m, wavelength 3 m, 6 m along), ``"circle"`` (radius 1 m, one lap), ``"random"`` (a new
     seeded smooth 6 m path at every reset, |curvature| <= 0.6 c_max), a dict such as
-    ``{"type": "waypoints", "points": [[x, y], ...]}`` (a cubic spline) or a ``cfr_gym.paths.Path``.
+    ``{"type": "waypoints", "points": [[x, y], ...]}`` (a cubic spline) or a ``cfr_gym.paths.Path``,
+    at most 100 m long (the arc-length observation's bound, the same for every path).
     ``s_des`` may be a ``(low, high)`` range, drawn at every reset (the observation carries it).
 
     ## Action Space
@@ -463,16 +494,20 @@ class CFRPathFollowEnv(CFRBaseEnv):
     | traction | -(peak traction usage of the step) | 0.005 |
     | smoothness | -mean squared change of the action | 0.005 |
     | success | 1 at the path's end | 10 |
-    | failure | -1 when the lateral error passes lateral_limit | 10 |
+    | failure | -1 when the distance from the path passes lateral_limit | 10 |
 
     ## Starting State
     At rest at the path's start, offset sideways by up to ``start_lateral`` (0.2 m) and turned by
     up to ``start_heading`` (0.4 rad), uniformly; or ``options={"start_pose": [x, y, phi]}``
-    (within ``lateral_limit`` of the path; s then starts at its nearest point).
+    (within ``lateral_limit`` of the path's nearest point, else ``ValueError``; s then starts where
+    the path passes nearest, the earliest such place the start heading does not face away from, so
+    a start just behind a closed path's start begins its lap and a start at a crossing takes the
+    branch it faces).
 
     ## Episode End
     Terminated in success when the true nearest point is within 2 cm of the path's end, or in
-    failure when the true lateral error exceeds ``lateral_limit`` (0.5 m). Truncated when the
+    failure when the true distance from the path (to its nearest point; beyond either end of the
+    path that is the distance to the end, not the lateral error) exceeds ``lateral_limit`` (0.5 m). Truncated when the
     episode's time budget, 1.5 x (remaining length / s_des) + 10 s, runs out (the default paths
     at 0.1 m/s: 85-110 s), and by the registered limit of 2400 steps (120 s at 20 Hz; pass
     ``max_episode_steps`` for slower speeds).

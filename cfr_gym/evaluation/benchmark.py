@@ -2,8 +2,30 @@
 
     cfr-gym benchmark --suite thesis --out benchmark_out
 
-writes ``results.json`` (every episode's metrics, the suite, versions and seed), ``summary.md``
-and PNG plots (trajectories per scenario, metric bars), and prints the summary table.
+Everything is checked before the first episode runs: the output folder (writable, and not
+holding an earlier benchmark unless ``--force`` or ``--resume``), every scenario's env and its
+``env_kwargs`` and start, and every policy against every env it will meet. Each finished episode
+is appended to ``episodes.jsonl`` as it completes, so an interrupted run (Ctrl-C, a crash) keeps
+what finished and ``--resume`` runs only what is missing. At the end come ``results.json``,
+``summary.md`` and PNG plots (trajectories per scenario, metric bars), and the summary table.
+
+``results.json`` is strict JSON (no ``NaN`` or ``Infinity``: a metric without a value, e.g. the
+time to success of an episode that never succeeded, is ``null``), schema ``cfr-gym-benchmark/2``:
+
+* ``schema``, ``suite``, ``suite_version``, ``seed``: what was run;
+* ``complete``: true when every planned episode ran, false for an interrupted run;
+* ``episodes_planned``, ``episodes_done``: how many of the fitting (scenario, policy) pairs;
+* ``versions``: the versions of what produced the numbers (cfr_gym, python, numpy, ...);
+* ``scenarios``: the scenarios as their files write them (name, env, env_kwargs, start_pose,
+  max_seconds, seed);
+* ``episodes``: one object per episode: ``scenario``, ``task``, ``policy`` (the table label),
+  ``metrics`` ({name: number or null}), ``steps``, ``wall_seconds``;
+* ``aggregates``: ``{task: {policy: {metric: {mean, std, n, ci_low, ci_high}}}}`` (null where no
+  episode had a value).
+
+``episodes.jsonl`` holds one JSON object per line: an episode as in ``results.json`` plus its
+``trajectory`` (up to 400 true (x, y) points), ``path_xy`` / ``goal_pose`` and ``job`` (the
+scenario and policy it ran, which ``--resume`` matches).
 """
 
 from __future__ import annotations
@@ -12,9 +34,11 @@ import json
 import math
 import multiprocessing
 import platform
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,8 +51,12 @@ from cfr_gym.evaluation.runner import run_episode
 from cfr_gym.evaluation.scenarios import SUITE_VERSION, Scenario
 from cfr_gym.tasks import TASKS, task_named
 
-RESULTS_SCHEMA = "cfr-gym-benchmark/1"
+RESULTS_SCHEMA = "cfr-gym-benchmark/2"
 TRAJECTORY_POINTS = 400
+EPISODES_FILE = "episodes.jsonl"
+#: what a benchmark writes into its folder (``--force`` removes these before a new run)
+OUTPUT_FILES = ("results.json", "summary.md", EPISODES_FILE)
+OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png")
 
 
 @dataclass(frozen=True)
@@ -36,23 +64,71 @@ class Job:
     scenario: Scenario
     policy: PolicySpec
 
+    def key(self) -> dict[str, Any]:
+        """What identifies the job in ``episodes.jsonl`` (``--resume`` matches it)."""
+        return {
+            "scenario": self.scenario.to_dict(),
+            "policy": {"label": self.policy.label, "kind": self.policy.kind, "target": self.policy.target},
+        }
 
-def run_job(job: Job) -> dict[str, Any] | None:
-    """One episode of one policy on one scenario; None if the policy does not fit the env."""
+
+class BenchmarkInterrupted(Exception):
+    """Ctrl-C during a benchmark: ``episodes`` holds the finished ones (in job order), of ``planned``."""
+
+    def __init__(self, episodes: list[dict[str, Any]], planned: int) -> None:
+        super().__init__(f"interrupted after {len(episodes)} of {planned} episodes")
+        self.episodes = episodes
+        self.planned = planned
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None, so it serialises as strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.floating | np.integer):
+        return strict_json(value.item())
+    return value
+
+
+def dumps(value: Any, **kwargs: Any) -> str:
+    """Strict JSON text of ``value`` (NaN and infinities as null)."""
+    return json.dumps(strict_json(value), allow_nan=False, **kwargs)
+
+
+def _make_env(scenario: Scenario) -> Any:
+    """The scenario's env; its ``max_seconds`` is the time limit (it replaces the registered one)."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    scenario = job.scenario
     env = gym.make(scenario.env, **scenario.env_kwargs)
     steps = math.ceil(scenario.max_seconds / env.unwrapped.step_seconds)
-    policy = job.policy.build(env)
+    env.close()
+    return gym.make(scenario.env, max_episode_steps=steps, **scenario.env_kwargs), steps
+
+
+def _reset_options(scenario: Scenario) -> dict[str, Any] | None:
+    return {"start_pose": list(scenario.start_pose)} if scenario.start_pose is not None else None
+
+
+def _fits(policy: Any, env: Any) -> bool:
     space = getattr(policy, "observation_space", None)
-    if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):
+    return space is None or tuple(space.shape) == tuple(env.observation_space.shape)
+
+
+def run_job(job: Job) -> dict[str, Any] | None:
+    """One episode of one policy on one scenario; None if the policy does not fit the env."""
+    scenario = job.scenario
+    env, steps = _make_env(scenario)
+    policy = job.policy.build(env)
+    if not _fits(policy, env):
         return None
-    options = {"start_pose": list(scenario.start_pose)} if scenario.start_pose is not None else None
     started = time.perf_counter()
-    record = run_episode(env, policy, seed=scenario.seed, options=options, max_steps=steps)
+    record = run_episode(env, policy, seed=scenario.seed, options=_reset_options(scenario), max_steps=steps)
     metrics = task_named(scenario.task).metrics_function()(record)
     pose = record.info["true_pose"]
     keep = np.linspace(0, pose.shape[0] - 1, min(TRAJECTORY_POINTS, pose.shape[0])).astype(int)
@@ -61,7 +137,7 @@ def run_job(job: Job) -> dict[str, Any] | None:
         path = record.reset_info["path"]
         extra["path_xy"] = np.column_stack([path.x, path.y])[:: max(1, path.x.size // 400)].tolist()
     if "goal_pose" in record.reset_info:
-        extra["goal_pose"] = list(record.reset_info["goal_pose"])
+        extra["goal_pose"] = [float(v) for v in record.reset_info["goal_pose"]]
     return {
         "scenario": scenario.name,
         "task": scenario.task,
@@ -72,6 +148,67 @@ def run_job(job: Job) -> dict[str, Any] | None:
         "trajectory": pose[keep, :2].tolist(),
         **extra,
     }
+
+
+def plan_jobs(scenarios: list[Scenario], policies: list[PolicySpec]) -> list[Job]:
+    """Every (scenario, policy) pair that fits, checked before any episode runs.
+
+    Each scenario's env is built with its ``env_kwargs`` and reset with its seed and start, and
+    every policy is built against every env it will meet; anything refused raises ``ValueError``
+    naming the scenario or policy. An SB3 model whose observation space differs from a
+    scenario's is left out of that scenario (as a parking policy is left out of a path scenario).
+    An empty plan raises ``ValueError``.
+    """
+    if not scenarios:
+        raise ValueError("no scenarios to run")
+    if not policies:
+        raise ValueError("no policies to run")
+    jobs = []
+    built: dict[tuple[str, str, str], bool] = {}
+    for scenario in scenarios:
+        wanted = [p for p in policies if scenario.task in p.tasks]
+        if not wanted:
+            continue
+        try:
+            env, _ = _make_env(scenario)
+            env.reset(seed=scenario.seed, options=_reset_options(scenario))
+        except Exception as exc:  # any refusal of the env or its start names the scenario
+            raise ValueError(
+                f"scenario {scenario.name!r} ({scenario.env}, env_kwargs {scenario.env_kwargs}): {exc}"
+            ) from exc
+        env_key = dumps([scenario.env, scenario.env_kwargs], sort_keys=True)
+        for spec in wanted:
+            key = (spec.label, spec.target, env_key)
+            if key not in built:
+                try:
+                    built[key] = _fits(spec.build(env), env)
+                except Exception as exc:  # a policy that cannot serve this env
+                    raise ValueError(f"policy {spec.label!r} on scenario {scenario.name!r}: {exc}") from exc
+            if built[key]:
+                jobs.append(Job(scenario, spec))
+        env.close()
+    if not jobs:
+        names = sorted({p.label for p in policies})
+        tasks = sorted({s.task for s in scenarios})
+        raise ValueError(f"no episode to run: policies {names} fit none of the scenarios (tasks {tasks})")
+    return jobs
+
+
+def _ignore_interrupt() -> None:
+    """Workers leave Ctrl-C to the main process, which stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> None:
+    """Cancel what is queued and end the running workers now (their episodes are lost, the rest kept)."""
+    for future in futures:
+        future.cancel()
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
 
 
 class Progress:
@@ -100,24 +237,66 @@ def run_benchmark(
     policies: list[PolicySpec],
     workers: int = 1,
     progress: bool = True,
+    on_episode: Callable[[Job, dict[str, Any]], None] | None = None,
+    finished: dict[str, dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Every fitting (scenario, policy) pair; episodes in scenario-then-policy order."""
-    jobs = [Job(s, p) for s in scenarios for p in policies if s.task in p.tasks]
-    bar = Progress(len(jobs), progress)
+    """Every fitting (scenario, policy) pair; episodes in scenario-then-policy order.
+
+    Args:
+        scenarios, policies: what to run; checked first (:func:`plan_jobs`).
+        workers: processes (1: in this process).
+        progress: a progress bar on a terminal.
+        on_episode: called with each finished job and its episode as it completes (in completion
+            order), e.g. to append it to ``episodes.jsonl``.
+        finished: episodes already run, by ``dumps(job.key(), sort_keys=True)`` (``--resume``): not run again.
+
+    Raises:
+        BenchmarkInterrupted: on Ctrl-C, with the episodes finished so far (queued jobs cancelled,
+            running workers stopped).
+    """
+    jobs = plan_jobs(scenarios, policies)
+    finished = finished or {}
     results: list[dict[str, Any] | None] = [None] * len(jobs)
-    if workers <= 1:
-        for i, job in enumerate(jobs):
-            results[i] = run_job(job)
-            bar.update(f"{job.scenario.name} {job.policy.label}")
+    todo = []
+    for i, job in enumerate(jobs):
+        earlier = finished.get(dumps(job.key(), sort_keys=True))
+        if earlier is not None:
+            results[i] = earlier
+        else:
+            todo.append(i)
+    bar = Progress(len(todo), progress)
+
+    def done(i: int, episode: dict[str, Any] | None) -> None:
+        results[i] = episode
+        if episode is not None and on_episode is not None:
+            on_episode(jobs[i], episode)
+        bar.update(f"{jobs[i].scenario.name} {jobs[i].policy.label}")
+
+    def kept() -> list[dict[str, Any]]:
+        return [r for r in results if r is not None]
+
+    if workers <= 1 or len(todo) <= 1:
+        try:
+            for i in todo:
+                done(i, run_job(jobs[i]))
+        except KeyboardInterrupt:
+            raise BenchmarkInterrupted(kept(), len(jobs)) from None
     else:
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_ignore_interrupt)
+        futures: dict[Future[Any], int] = {}
+        try:
+            futures = {pool.submit(run_job, jobs[i]): i for i in todo}
             for future in as_completed(futures):
-                i = futures[future]
-                results[i] = future.result()
-                bar.update(f"{jobs[i].scenario.name} {jobs[i].policy.label}")
-    return [r for r in results if r is not None]
+                done(futures[future], future.result())
+        except KeyboardInterrupt:
+            _stop_pool(pool, futures)
+            raise BenchmarkInterrupted(kept(), len(jobs)) from None
+        except BaseException:
+            _stop_pool(pool, futures)
+            raise
+        pool.shutdown()
+    return kept()
 
 
 def versions() -> dict[str, str]:
@@ -186,6 +365,72 @@ def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
     return "\n".join(lines)
 
 
+class ResultsFolder:
+    """The benchmark's output folder: checked before the run, episodes appended as they finish.
+
+    Args:
+        folder: the ``--out`` folder (created if missing).
+        force: remove an earlier benchmark's outputs there (results, summary, episodes, plots).
+        resume: continue the earlier benchmark there: its finished episodes are kept and not rerun.
+
+    Without either, a folder that already holds a benchmark raises ``ValueError``; so does a
+    folder that cannot be written (checked by writing a probe file).
+    """
+
+    def __init__(self, folder: Path, force: bool = False, resume: bool = False) -> None:
+        if force and resume:
+            raise ValueError("--force and --resume exclude each other: --force starts afresh, --resume continues")
+        self.folder = Path(folder)
+        self.episodes_file = self.folder / EPISODES_FILE
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ValueError(f"--out {str(self.folder)!r} is a file, not a folder")
+        earlier = [name for name in OUTPUT_FILES if (self.folder / name).exists()]
+        if resume and not self.episodes_file.is_file():
+            raise ValueError(f"--resume: {str(self.folder)!r} holds no {EPISODES_FILE} of an earlier run")
+        if earlier and not (force or resume):
+            raise ValueError(
+                f"--out {str(self.folder)!r} already holds a benchmark ({', '.join(earlier)}); "
+                "pass --force to overwrite it or --resume to continue it"
+            )
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            probe = self.folder / ".cfr-gym-write-test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            raise ValueError(f"--out {str(self.folder)!r} cannot be written: {exc}") from None
+        self.finished: dict[str, dict[str, Any]] = self._read_finished() if resume else {}
+        if force:
+            for name in OUTPUT_FILES:
+                (self.folder / name).unlink(missing_ok=True)
+            for pattern in OUTPUT_PATTERNS:
+                for old in self.folder.glob(pattern):
+                    old.unlink()
+
+    def _read_finished(self) -> dict[str, dict[str, Any]]:
+        finished = {}
+        lines = self.episodes_file.read_text().splitlines()
+        for number, line in enumerate(lines, 1):
+            if not line.strip():
+                continue
+            try:
+                episode = json.loads(line)
+                key = dumps(episode.pop("job"), sort_keys=True)
+            except (json.JSONDecodeError, KeyError, AttributeError):
+                if number == len(lines):
+                    break  # a line cut short by the interruption: that episode runs again
+                raise ValueError(f"--resume: line {number} of {self.episodes_file} is not an episode") from None
+            episode["metrics"] = {k: math.nan if v is None else v for k, v in episode["metrics"].items()}
+            finished[key] = episode
+        return finished
+
+    def append(self, job: Job, episode: dict[str, Any]) -> None:
+        """Add one finished episode to ``episodes.jsonl`` (flushed: it survives an interruption)."""
+        with self.episodes_file.open("a") as file:
+            file.write(dumps({**episode, "job": job.key()}) + "\n")
+            file.flush()
+
+
 def write_outputs(
     out_dir: Path,
     suite_name: str,
@@ -193,8 +438,18 @@ def write_outputs(
     episodes: list[dict[str, Any]],
     scenarios: list[Scenario],
     plots: bool = True,
+    complete: bool = True,
+    planned: int | None = None,
+    overwrite: bool = False,
 ) -> str:
-    """results.json, summary.md and plots in ``out_dir``; returns the summary markdown."""
+    """results.json, summary.md and plots in ``out_dir``; returns the summary markdown.
+
+    ``complete`` is False for an interrupted run (of ``planned`` episodes). An existing
+    ``results.json`` raises ``ValueError`` unless ``overwrite`` (the CLI checks its folder first:
+    :class:`ResultsFolder`).
+    """
+    if (out_dir / "results.json").exists() and not overwrite:
+        raise ValueError(f"{str(out_dir / 'results.json')!r} exists; pass overwrite=True (--force) to replace it")
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarise(episodes)
     results = {
@@ -202,13 +457,19 @@ def write_outputs(
         "suite": suite_name,
         "suite_version": SUITE_VERSION,
         "seed": seed,
+        "complete": bool(complete),
+        "episodes_planned": len(episodes) if planned is None else int(planned),
+        "episodes_done": len(episodes),
         "versions": versions(),
         "scenarios": [s.to_dict() for s in scenarios],
         "episodes": [{k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose")} for e in episodes],
         "aggregates": summary,
     }
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1, allow_nan=True))
-    markdown = summary_markdown(summary, f"cfr-gym benchmark: suite {suite_name!r}")
+    (out_dir / "results.json").write_text(dumps(results, indent=1))
+    title = f"cfr-gym benchmark: suite {suite_name!r}"
+    if not complete:
+        title += f" (interrupted: {len(episodes)} of {results['episodes_planned']} episodes)"
+    markdown = summary_markdown(summary, title)
     (out_dir / "summary.md").write_text(markdown + "\n")
     if plots:
         from cfr_gym.evaluation.benchmark_plots import plot_metric_bars, plot_trajectories

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 from pathlib import Path
@@ -15,6 +16,12 @@ def _pyplot() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def plot_file_name(scenario: str) -> str:
+    """``<slug>-<hash>.png``: readable, and distinct for distinct names ("park 1", "park_1", "park/1")."""
+    slug = re.sub(r"[^A-Za-z0-9_.+-]", "_", scenario)[:60]
+    return f"{slug}-{hashlib.sha256(scenario.encode()).hexdigest()[:8]}.png"
 
 
 def plot_trajectories(episodes: list[dict[str, Any]], folder: Path) -> list[Path]:
@@ -44,7 +51,7 @@ def plot_trajectories(episodes: list[dict[str, Any]], folder: Path) -> list[Path
         ax.set_title(scenario, fontsize=9)
         ax.legend(fontsize=7, loc="best")
         ax.grid(alpha=0.3)
-        path = folder / (re.sub(r"[^A-Za-z0-9_.+-]", "_", scenario) + ".png")
+        path = folder / plot_file_name(scenario)
         fig.tight_layout()
         fig.savefig(path)
         plt.close(fig)

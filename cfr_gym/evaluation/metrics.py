@@ -96,7 +96,10 @@ def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: floa
     length = float(record.reset_info["path"].length) if "path" in record.reset_info else math.nan
     metrics = {
         "success": float(record.success),
-        "completion": float(min(1.0, info["s"][-1] / length)) if length == length else math.nan,
+        # the fraction of the path driven along it: a start part-way along does not count the part skipped
+        "completion": float(np.clip((info["s"][-1] - info["s"][0]) / length, 0.0, 1.0))
+        if length == length
+        else math.nan,
         "time_to_converge": float(first * dt) if first is not None else math.nan,
         "rms_cross_track": float(np.sqrt(np.mean(tail**2))) if tail.size else math.nan,
         "max_cross_track": float(tail.max()) if tail.size else math.nan,

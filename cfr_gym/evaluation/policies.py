@@ -37,7 +37,70 @@ class PolicySpec:
             from cfr_gym.evaluation.array_policy import shipped_loader
 
             return shipped_loader(self.target)(env)
-        return load_sb3_model(self.target, self.label)
+        model = load_sb3_model(self.target, self.label.removesuffix(NORMALISED))
+        statistics = normalisation_file(self.target)
+        return NormalisedModel(model, statistics) if statistics is not None else model
+
+
+#: appended to the table label of an SB3 model run with the observation statistics found beside it
+NORMALISED = " (normalised)"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def _model_file(path: str) -> Path:
+    file = Path(path)
+    return file if file.exists() or file.suffix == ".zip" else Path(path + ".zip")
+
+
+def normalisation_file(path: str) -> Path | None:
+    """The ``vecnormalize.pkl`` beside an SB3 model file (as ``cfr-gym train`` and rl-zoo3 save it), or None.
+
+    A model whose run config beside it (``config.yml``, as ``cfr-gym train`` writes it) says
+    ``normalize: true`` but has no statistics raises ``ValueError``: without them it would run on
+    raw observations it never saw in training, and score as if it had never learned.
+    """
+    folder = _model_file(path).parent
+    statistics = folder / VECNORMALIZE_FILE
+    if statistics.is_file():
+        return statistics
+    config = folder / "config.yml"
+    if config.is_file():
+        import yaml
+
+        try:
+            normalize = (yaml.safe_load(config.read_text()) or {}).get("normalize", False)
+        except (yaml.YAMLError, AttributeError):
+            normalize = False
+        if normalize:
+            raise ValueError(
+                f"model {path!r} was trained with normalize: true ({config}) but {statistics} is missing: "
+                "its observations cannot be normalised as in training"
+            )
+    return None
+
+
+class NormalisedModel:
+    """An SB3 model that sees observations normalised by the ``VecNormalize`` statistics it was trained with.
+
+    The statistics come from ``vecnormalize.pkl``; ``VecNormalize.normalize_obs`` applies them
+    (``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)``), exactly as in training.
+    """
+
+    def __init__(self, model: Any, statistics: Path) -> None:
+        import pickle
+
+        with statistics.open("rb") as file:
+            self.normaliser = pickle.load(file)  # SB3's own format (VecNormalize.load reads it the same way)
+        self.normaliser.training = False
+        self.model = model
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[Any, Any]:
+        normalised = self.normaliser.normalize_obs(observation)
+        return self.model.predict(normalised, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
 def load_sb3_model(path: str, label: str) -> Any:
@@ -75,7 +138,12 @@ def available_policies() -> dict[str, PolicySpec]:
 
 
 def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
-    """``a,b,label=path/to/model.zip`` into specs; an unknown name raises ``ValueError`` listing the known."""
+    """``a,b,label=path/to/model.zip`` into specs; an unknown name raises ``ValueError`` listing the known.
+
+    An SB3 model with ``vecnormalize.pkl`` beside it runs on observations normalised by those
+    statistics and its label gets " (normalised)"; one trained with ``normalize: true`` whose
+    statistics are missing is refused (:func:`normalisation_file`).
+    """
     known = available_policies()
     items = default if not text else [item.strip() for item in text.split(",") if item.strip()]
     specs = []
@@ -84,6 +152,8 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
             label, path = (part.strip() for part in item.split("=", 1))
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
+            if normalisation_file(path) is not None:
+                label += NORMALISED
             specs.append(PolicySpec(label, "sb3", path, tuple(TASKS)))
         elif item in known:
             specs.append(known[item])

@@ -82,6 +82,8 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
         raise ValueError(f"{label}: field 'env' must be one of {list(ENV_IDS)}, got {data['env']!r}")
     if not isinstance(data["env_kwargs"], dict):
         raise ValueError(f"{label}: field 'env_kwargs' must be an object, got {data['env_kwargs']!r}")
+    if "max_episode_steps" in data["env_kwargs"]:
+        raise ValueError(f"{label}: the time limit is the field 'max_seconds', not env_kwargs['max_episode_steps']")
     start = data["start_pose"]
     if start is not None:
         try:

@@ -1,0 +1,256 @@
+"""The benchmark keeps its numbers right and its results safe: limits, normalisation, checks, resume, Ctrl-C."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cfr_gym.cli import main
+from cfr_gym.evaluation import benchmark as bench
+from cfr_gym.evaluation import scenario_from_dict
+from cfr_gym.evaluation.benchmark import ResultsFolder, run_benchmark, write_outputs
+from cfr_gym.evaluation.benchmark_plots import plot_trajectories
+from cfr_gym.evaluation.policies import parse_policies
+
+PARK = {"name": "p", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 3,
+        "seed": 0}  # fmt: skip
+
+
+def scenarios(*changes):
+    return [scenario_from_dict({**PARK, "name": f"p{i}", **change}) for i, change in enumerate(changes)]
+
+
+def reject_constants(token):
+    raise ValueError(f"not JSON: {token}")
+
+
+def strict_load(path):
+    """What JSON.parse or jq accept: no NaN, Infinity."""
+    return json.loads(path.read_text(), parse_constant=reject_constants)
+
+
+# ---------------------------------------------------------------- item 2: the scenario's limit wins
+def test_a_scenario_longer_than_the_registered_limit_runs_its_own_length():
+    parking = scenarios({"max_seconds": 90})  # registered: 1200 steps = 60 s
+    path = [scenario_from_dict({**PARK, "name": "line", "env": "CFRPathFollow-v0", "start_pose": None,
+                                "env_kwargs": {"path": "line", "s_des": 0.05}, "max_seconds": 150})]  # fmt: skip
+    episodes = run_benchmark(parking + path, parse_policies("zero", []), progress=False)
+    steps = {e["scenario"]: e["steps"] for e in episodes}
+    assert steps["p0"] == 1800  # 90 s at 20 Hz
+    assert steps["line"] == 3000  # 150 s: the env's own budget at 0.05 m/s is 1.5 * 5 / 0.05 + 10 = 160 s
+
+
+def test_env_kwargs_may_not_set_the_time_limit_behind_max_seconds():
+    with pytest.raises(ValueError, match=r"the time limit is the field 'max_seconds'"):
+        scenario_from_dict({**PARK, "env_kwargs": {"max_episode_steps": 10}})
+
+
+# ---------------------------------------------------------------- item 1: SB3 normalisation
+@pytest.fixture(scope="module")
+def sb3_run(tmp_path_factory):
+    """An (untrained) PPO model saved as ``cfr-gym train`` saves one, with skewed statistics beside it."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    folder = tmp_path_factory.mktemp("run")
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 2, seed=0), norm_obs=True)
+    venv.obs_rms.mean = np.linspace(-1.0, 1.0, venv.observation_space.shape[0])
+    venv.obs_rms.var = np.full(venv.observation_space.shape[0], 0.25)
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0)
+    model.save(folder / "model.zip")
+    venv.save(str(folder / "vecnormalize.pkl"))
+    (folder / "config.yml").write_text("normalize: true\n")
+    return folder, model, venv
+
+
+def test_an_sb3_model_runs_with_the_statistics_beside_it_and_says_so(sb3_run):
+    import gymnasium as gym
+
+    folder, model, venv = sb3_run
+    (spec,) = parse_policies(f"mine={folder / 'model.zip'}", [])
+    assert spec.label == "mine (normalised)"
+    env = gym.make("CFRParking-v0")
+    policy = spec.build(env)
+    obs, _ = env.reset(seed=3)
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    raw, _ = model.predict(obs, deterministic=True)
+    got, _ = policy.predict(obs)
+    assert np.array_equal(got, expected) and not np.allclose(raw, expected)
+
+
+def test_a_model_trained_with_normalisation_is_refused_without_its_statistics(sb3_run, tmp_path):
+    folder, _, _ = sb3_run
+    (tmp_path / "model.zip").write_bytes((folder / "model.zip").read_bytes())
+    (tmp_path / "config.yml").write_text((folder / "config.yml").read_text())
+    with pytest.raises(ValueError, match=r"trained with normalize: true .*/vecnormalize.pkl is missing"):
+        parse_policies(f"mine={tmp_path / 'model.zip'}", [])
+
+
+# ---------------------------------------------------------------- item 8: evaluate validates
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--env", "Pendulum-v1", "--policy", "zero"], r"unknown env id 'Pendulum-v1'"),
+        (["--env", "CFRParkingGoal-v0", "--policy", "zero"], r"the suites' scenarios run on CFRParking-v0"),
+        (["--env", "CFRPathFollow-v0", "--policy", "indiveri"], r"policy 'indiveri' does not serve CFRPathFollow-v0"),
+    ],
+)
+def test_evaluate_refuses_what_it_cannot_evaluate(argv, message, capsys):
+    with pytest.raises(ValueError, match=message):
+        main(["evaluate", "--suite", "quick", "--workers", "1", *argv])
+    assert "| policy |" not in capsys.readouterr().out
+
+
+def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
+    folder, _, _ = sb3_run  # a parking model: its spaces fit no path scenario
+    path = [scenario_from_dict({**PARK, "env": "CFRPathFollow-v0", "start_pose": None, "env_kwargs": {}})]
+    with pytest.raises(ValueError, match=r"no episode to run"):
+        run_benchmark(path, parse_policies(f"mine={folder / 'model.zip'}", []), progress=False)
+
+
+# ---------------------------------------------------------------- item 10: checked first, kept as they finish
+def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
+    ran = []
+    monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
+    bad = scenarios({}, {}, {"env_kwargs": {"succes_position": 0.01}})
+    with pytest.raises(ValueError, match=r"scenario 'p2' \(CFRParking-v0.*succes_position"):
+        run_benchmark(bad, parse_policies("zero", []), progress=False)
+    assert ran == []
+
+
+def test_a_bad_start_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
+    ran = []
+    monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
+    far = {"env": "CFRPathFollow-v0", "env_kwargs": {"path": "line"}, "start_pose": [1000.0, 0.0, 0.0]}
+    with pytest.raises(ValueError, match=r"scenario 'p1'.*start_pose must lie within"):
+        run_benchmark(scenarios({}, far), parse_policies("zero", []), progress=False)
+    assert ran == []
+
+
+def test_an_existing_or_unwritable_out_is_refused_before_anything_runs(tmp_path):
+    (tmp_path / "results.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"already holds a benchmark \(results.json\); pass --force"):
+        main(["benchmark", "--suite", "quick", "--out", str(tmp_path), "--no-progress"])
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ValueError, match=r"is a file, not a folder"):
+        main(["benchmark", "--suite", "quick", "--out", str(tmp_path / "file"), "--no-progress"])
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        with pytest.raises(ValueError, match=r"cannot be written"):
+            ResultsFolder(locked / "out")
+
+
+def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch):
+    runs = scenarios({}, {}, {}, {})
+    policies = parse_policies("zero", [])
+    real = bench.run_job
+    count = []
+
+    def interrupted_after_two(job):
+        if len(count) == 2:
+            raise KeyboardInterrupt
+        count.append(job)
+        return real(job)
+
+    monkeypatch.setattr(bench, "run_job", interrupted_after_two)
+    folder = ResultsFolder(tmp_path)
+    with pytest.raises(bench.BenchmarkInterrupted) as stop:
+        run_benchmark(runs, policies, progress=False, on_episode=folder.append)
+    write_outputs(tmp_path, "mine", 0, stop.value.episodes, runs, plots=False, complete=False,
+                  planned=stop.value.planned, overwrite=True)  # fmt: skip
+    assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 2
+    results = strict_load(tmp_path / "results.json")
+    assert results["complete"] is False and results["episodes_done"] == 2 and results["episodes_planned"] == 4
+
+    monkeypatch.setattr(bench, "run_job", real)
+    with pytest.raises(ValueError, match="--force to overwrite it or --resume"):
+        ResultsFolder(tmp_path)
+    resumed = ResultsFolder(tmp_path, resume=True)
+    assert len(resumed.finished) == 2
+    count.clear()
+    monkeypatch.setattr(bench, "run_job", lambda job: count.append(job) or real(job))
+    episodes = run_benchmark(runs, policies, progress=False, on_episode=resumed.append, finished=resumed.finished)
+    assert [job.scenario.name for job in count] == ["p2", "p3"]  # only what was missing
+    assert [e["scenario"] for e in episodes] == ["p0", "p1", "p2", "p3"]
+    write_outputs(tmp_path, "mine", 0, episodes, runs, plots=False, overwrite=True)
+    assert strict_load(tmp_path / "results.json")["complete"] is True
+
+
+# ---------------------------------------------------------------- item 11: Ctrl-C
+def test_ctrl_c_stops_a_parallel_benchmark_promptly_and_keeps_what_finished(tmp_path):
+    file = tmp_path / "s.json"
+    file.write_text(json.dumps([{**PARK, "name": f"p{i}", "max_seconds": 20} for i in range(40)]))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "cfr_gym.cli", "benchmark", "--scenarios", str(file), "--policies", "indiveri",
+               "--workers", "2", "--out", str(out), "--no-progress", "--no-plots"]  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    episodes = out / "episodes.jsonl"
+    deadline = time.monotonic() + 120
+    while not (episodes.is_file() and episodes.read_text().count("\n") >= 2) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signal.SIGINT)
+    sent = time.monotonic()
+    _, stderr = process.communicate(timeout=60)
+    assert time.monotonic() - sent < 10
+    assert process.returncode == 130
+    assert "Traceback" not in stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("interrupted: ") and "--resume" in lines[0]
+    kept = len(episodes.read_text().splitlines())
+    assert 2 <= kept < 40
+    results = strict_load(out / "results.json")
+    assert results["complete"] is False and results["episodes_done"] == kept
+
+
+# ---------------------------------------------------------------- item 12: no silent overwrite
+def test_force_replaces_an_earlier_benchmark_and_its_plots(tmp_path):
+    argv = ["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
+            "--no-progress"]  # fmt: skip
+    stale = tmp_path / "trajectories" / "old-scenario.png"
+    stale.parent.mkdir()
+    stale.write_bytes(b"")
+    (tmp_path / "results.json").write_text("{}")
+    assert main([*argv, "--force"]) == 0
+    assert not stale.exists() and strict_load(tmp_path / "results.json")["complete"] is True
+
+
+def test_training_runs_are_numbered_and_never_replace_an_earlier_one(tmp_path):
+    from cfr_gym.agents.train import _claim_run_folder, next_run_folder
+
+    assert next_run_folder(tmp_path, "CFRParking-v0", "ppo").name == "CFRParking-v0_ppo_1"
+    first = _claim_run_folder(tmp_path, "CFRParking-v0", "ppo")
+    (first / "model.zip").write_text("first")
+    second = _claim_run_folder(tmp_path, "CFRParking-v0", "ppo")
+    assert (first.name, second.name) == ("CFRParking-v0_ppo_1", "CFRParking-v0_ppo_2")
+    assert (first / "model.zip").read_text() == "first" and not any(second.iterdir())
+    assert next_run_folder(tmp_path, "CFRParking-v0", "sac").name == "CFRParking-v0_sac_1"
+
+
+# ---------------------------------------------------------------- item 13: plot names
+def test_plot_names_of_different_scenarios_never_collide(tmp_path):
+    episode = {"metrics": {"success": 0.0}, "policy": "zero", "trajectory": [[0.0, 0.0], [1.0, 1.0]]}
+    names = ["park 1", "park_1", "park/1"]
+    written = plot_trajectories([{**episode, "scenario": n} for n in names], tmp_path)
+    assert len({p.name for p in written}) == 3 and all(p.is_file() for p in written)
+    assert all(p.name.startswith("park_1-") for p in written)
+
+
+# ---------------------------------------------------------------- item 14: strict JSON
+def test_results_json_is_strict_json_with_null_for_missing_values(tmp_path):
+    episodes = run_benchmark(scenarios({}), parse_policies("zero", []), progress=False)
+    assert np.isnan(episodes[0]["metrics"]["time_to_success"])  # never parked: no time to success
+    write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)
+    results = strict_load(tmp_path / "results.json")
+    assert results["episodes"][0]["metrics"]["time_to_success"] is None
+    assert results["aggregates"]["parking"]["zero"]["time_to_success"]["mean"] is None
+    with pytest.raises(ValueError, match=r"results.json' exists; pass overwrite=True"):
+        write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)
