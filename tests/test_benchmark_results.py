@@ -13,7 +13,6 @@ import pytest
 from cfr_gym.cli import main
 from cfr_gym.evaluation import benchmark as bench
 from cfr_gym.evaluation import scenario_from_dict
-from cfr_gym.evaluation.benchmark import ResultsFolder, run_benchmark, write_outputs
 from cfr_gym.evaluation.benchmark_plots import plot_trajectories
 from cfr_gym.evaluation.policies import parse_policies
 
@@ -39,7 +38,7 @@ def test_a_scenario_longer_than_the_registered_limit_runs_its_own_length():
     parking = scenarios({"max_seconds": 90})  # registered: 1200 steps = 60 s
     path = [scenario_from_dict({**PARK, "name": "line", "env": "CFRPathFollow-v0", "start_pose": None,
                                 "env_kwargs": {"path": "line", "s_des": 0.05}, "max_seconds": 150})]  # fmt: skip
-    episodes = run_benchmark(parking + path, parse_policies("zero", []), progress=False)
+    episodes = bench.run_benchmark(parking + path, parse_policies("zero", []), progress=False)
     steps = {e["scenario"]: e["steps"] for e in episodes}
     assert steps["p0"] == 1800  # 90 s at 20 Hz
     assert steps["line"] == 3000  # 150 s: the env's own budget at 0.05 m/s is 1.5 * 5 / 0.05 + 10 = 160 s
@@ -112,7 +111,7 @@ def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
     folder, _, _ = sb3_run  # a parking model: its spaces fit no path scenario
     path = [scenario_from_dict({**PARK, "env": "CFRPathFollow-v0", "start_pose": None, "env_kwargs": {}})]
     with pytest.raises(ValueError, match=r"no episode to run"):
-        run_benchmark(path, parse_policies(f"mine={folder / 'model.zip'}", []), progress=False)
+        bench.run_benchmark(path, parse_policies(f"mine={folder / 'model.zip'}", []), progress=False)
 
 
 # ---------------------------------------------------------------- item 10: checked first, kept as they finish
@@ -121,7 +120,7 @@ def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(
     monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
     bad = scenarios({}, {}, {"env_kwargs": {"succes_position": 0.01}})
     with pytest.raises(ValueError, match=r"scenario 'p2' \(CFRParking-v0.*succes_position"):
-        run_benchmark(bad, parse_policies("zero", []), progress=False)
+        bench.run_benchmark(bad, parse_policies("zero", []), progress=False)
     assert ran == []
 
 
@@ -130,7 +129,7 @@ def test_a_bad_start_in_the_last_scenario_is_found_before_the_first_episode(monk
     monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
     far = {"env": "CFRPathFollow-v0", "env_kwargs": {"path": "line"}, "start_pose": [1000.0, 0.0, 0.0]}
     with pytest.raises(ValueError, match=r"scenario 'p1'.*start_pose must lie within"):
-        run_benchmark(scenarios({}, far), parse_policies("zero", []), progress=False)
+        bench.run_benchmark(scenarios({}, far), parse_policies("zero", []), progress=False)
     assert ran == []
 
 
@@ -145,7 +144,7 @@ def test_an_existing_or_unwritable_out_is_refused_before_anything_runs(tmp_path)
         locked = tmp_path / "locked"
         locked.mkdir(mode=0o500)
         with pytest.raises(ValueError, match=r"cannot be written"):
-            ResultsFolder(locked / "out")
+            bench.ResultsFolder(locked / "out")
 
 
 def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch):
@@ -161,10 +160,10 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
         return real(job)
 
     monkeypatch.setattr(bench, "run_job", interrupted_after_two)
-    folder = ResultsFolder(tmp_path)
+    folder = bench.ResultsFolder(tmp_path)
     with pytest.raises(bench.BenchmarkInterrupted) as stop:
-        run_benchmark(runs, policies, progress=False, on_episode=folder.append)
-    write_outputs(tmp_path, "mine", 0, stop.value.episodes, runs, plots=False, complete=False,
+        bench.run_benchmark(runs, policies, progress=False, on_episode=folder.append)
+    bench.write_outputs(tmp_path, "mine", 0, stop.value.episodes, runs, plots=False, complete=False,
                   planned=stop.value.planned, overwrite=True)  # fmt: skip
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 2
     results = strict_load(tmp_path / "results.json")
@@ -172,15 +171,15 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
 
     monkeypatch.setattr(bench, "run_job", real)
     with pytest.raises(ValueError, match="--force to overwrite it or --resume"):
-        ResultsFolder(tmp_path)
-    resumed = ResultsFolder(tmp_path, resume=True)
+        bench.ResultsFolder(tmp_path)
+    resumed = bench.ResultsFolder(tmp_path, resume=True)
     assert len(resumed.finished) == 2
     count.clear()
     monkeypatch.setattr(bench, "run_job", lambda job: count.append(job) or real(job))
-    episodes = run_benchmark(runs, policies, progress=False, on_episode=resumed.append, finished=resumed.finished)
+    episodes = bench.run_benchmark(runs, policies, progress=False, on_episode=resumed.append, finished=resumed.finished)
     assert [job.scenario.name for job in count] == ["p2", "p3"]  # only what was missing
     assert [e["scenario"] for e in episodes] == ["p0", "p1", "p2", "p3"]
-    write_outputs(tmp_path, "mine", 0, episodes, runs, plots=False, overwrite=True)
+    bench.write_outputs(tmp_path, "mine", 0, episodes, runs, plots=False, overwrite=True)
     assert strict_load(tmp_path / "results.json")["complete"] is True
 
 
@@ -246,11 +245,11 @@ def test_plot_names_of_different_scenarios_never_collide(tmp_path):
 
 # ---------------------------------------------------------------- item 14: strict JSON
 def test_results_json_is_strict_json_with_null_for_missing_values(tmp_path):
-    episodes = run_benchmark(scenarios({}), parse_policies("zero", []), progress=False)
+    episodes = bench.run_benchmark(scenarios({}), parse_policies("zero", []), progress=False)
     assert np.isnan(episodes[0]["metrics"]["time_to_success"])  # never parked: no time to success
-    write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)
+    bench.write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)
     results = strict_load(tmp_path / "results.json")
     assert results["episodes"][0]["metrics"]["time_to_success"] is None
     assert results["aggregates"]["parking"]["zero"]["time_to_success"]["mean"] is None
     with pytest.raises(ValueError, match=r"results.json' exists; pass overwrite=True"):
-        write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)
+        bench.write_outputs(tmp_path, "mine", 0, episodes, scenarios({}), plots=False)

@@ -40,11 +40,11 @@ def test_driving_off_the_start_of_the_path_in_reverse_fails_once_half_a_metre_aw
 def test_reverse_on_random_paths_keeps_the_observation_inside_its_space():
     env = gym.make("CFRPathFollow-v0", path="random")
     space = env.observation_space
-    for seed in range(4):
+    for seed in range(1, 6):  # straight back off the start: the preview once passed its 2.5 m bound here
         obs, _ = env.reset(seed=seed)
         done = False
         while not done:
-            obs, _, terminated, truncated, _ = env.step(np.array([-1.0, 0.3], dtype=np.float32))
+            obs, _, terminated, truncated, _ = env.step(np.array([-1.0, 0.0], dtype=np.float32))
             assert space.contains(obs), np.flatnonzero((obs < space.low) | (obs > space.high))
             done = terminated or truncated
 
