@@ -13,6 +13,10 @@ from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.paths import Path
 
 VARIANTS = ("thesis",)
+#: [m/s] the fastest desired path speed the path follower serves with its default gains and guard:
+#: line, sine and the 1 m circle complete at 0.22 m/s; at 0.24 m/s the sine and the circle stall
+#: (at 0.3 m/s the line too), see :class:`SignedPolarPathFollower`
+MAX_PATH_SPEED = 0.22
 
 
 def signed_polar(
@@ -190,6 +194,17 @@ class SignedPolarPathFollower(BasePolicy):
     law is singular beside the reference point. Guard (75): within ``|e| <= epsilon`` take
     ``c1 = 0`` (u = s') and evaluate the ``1/e`` terms at ``|e| = epsilon`` so they stay bounded.
 
+    Inside the guard ``s' = s_des``: (70)'s ``-k4 e`` with e held near ``-epsilon`` by ``u = s'``
+    would run the reference point, and the robot, ``k4 epsilon`` too fast (0.12 m/s for 0.1 m/s).
+
+    Speeds above ``max_s_des`` (default :data:`MAX_PATH_SPEED` = 0.22 m/s) are refused at the
+    episode's start with a ``ValueError``. The reason: inside the guard the ``1/e`` terms of (67) are
+    evaluated at ``|e| = epsilon``, so their gain on alpha grows as ``u / epsilon``; at 0.24 m/s and
+    more, a bend (or the end of the path) drives the curvature command past c_max, alpha runs
+    towards ±pi/2, the outrun limit ``(u_max |cos alpha| + k1 e) / cos theta`` reaches 0, and with
+    ``s' = 0`` the guard's ``u = s'`` is 0: robot and reference point stop for good (a fixed point,
+    not a slow start). Pass a larger ``max_s_des`` to run it anyway.
+
     The path comes from the reset ``info["path"]`` (pass it with :meth:`reset`) or from the env's
     published ``path`` when it has a fixed one.
     """
@@ -206,6 +221,7 @@ class SignedPolarPathFollower(BasePolicy):
         epsilon: float = 0.1,
         min_lead: float = 0.3,
         s_des: float | None = None,
+        max_s_des: float = MAX_PATH_SPEED,
         variant: str = "thesis",
         dynamic_extension: bool = True,
         on_bad_gains: str = "raise",
@@ -220,6 +236,7 @@ class SignedPolarPathFollower(BasePolicy):
         self.epsilon = positive("epsilon", epsilon)
         self.min_lead = positive("min_lead", min_lead)
         self.s_des_override = None if s_des is None else positive("s_des", s_des)
+        self.max_s_des = positive("max_s_des", max_s_des)
         self.variant = variant
         self.use_extension = bool(dynamic_extension)
         self.extension = DynamicExtension(k_u, k_c)
@@ -262,6 +279,14 @@ class SignedPolarPathFollower(BasePolicy):
         )
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
+        fast = mask & (self._s_des(obs) > self.max_s_des + 1e-9)
+        if np.any(fast):
+            s_des = float(self._s_des(obs)[np.flatnonzero(fast)[0]])
+            raise ValueError(
+                f"SignedPolarPathFollower serves s_des up to max_s_des = {self.max_s_des:g} m/s, got {s_des:g} m/s: "
+                "faster, the guard's 1/epsilon terms drive the curvature past c_max and robot and reference "
+                "point stop for good (see the class docstring)"
+            )
         arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
         for i in np.flatnonzero(mask):
             self.paths[i] = self._path_of(int(i))
