@@ -164,6 +164,100 @@ def main() -> None:
                 term = f"{neglected_term_size(path):.2e}"
             print(f"| {path} | {name} | {record.success} | {t:.1f} | {1000 * rms:.2f} | {1000 * worst:.2f} "
                   f"| {term} |")  # fmt: skip
+    print("\n## The path follower's guard epsilon against the control rate\n")
+    print("Sine at 0.1 m/s, 25 s episodes. The loss of the path at 2 and 5 cm does not go away at 10x the")
+    print("rate (1 kHz: `python -c 'from cfr_gym.evaluation.thesis_report import print_epsilon_sweep as p;")
+    print("p((1000,))'`): it is the theta = atan(Y/X) singularity beside the reference point, not chatter.\n")
+    print_epsilon_sweep()
+    print("\n## Figure 21's region entry and the dynamic extension (77)\n")
+    print("Indiveri parking from theta0 = 5 pi/4, phi0 = 0 (e0 = 3 m); thesis: about 18 s.\n")
+    print_region_entry_table()
+
+
+class MeasuredExtensionIndiveri(IndiveriParking):
+    """Indiveri parking whose extension (42)-(43) restarts from the measured (u, c) at every step.
+
+    The thesis calls u_a and c_a of (77) the actual, measured velocity and curvature; the shipped
+    extension takes the measured values at t = 0 only and integrates its own (u_a, c_a) after.
+    This reading feeds the measurement back: each step's command is
+    ``u_d - (u_d - u_measured) exp(-k_u dt)`` (and the same for c with k_c).
+    """
+
+    def _act(self, obs: np.ndarray, fresh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u_d, c_d = self._guarded(obs)
+        everyone = np.ones(self.num_envs, dtype=bool)
+        self.extension.start(everyone, u_d, c_d, self.read(obs, "speed"), self.read(obs, "curvature"))
+        u_a, c_a = self.extension.step(u_d, c_d, self.dt, ~everyone)
+        self.extension.hold(self.stopped, np.zeros_like(u_a), np.zeros_like(c_a))
+        return self.extension.u, self.extension.c
+
+
+def region_entry_time(policy_cls: type = IndiveriParking, ideal: bool = False, **policy_kwargs: object) -> float:
+    """[s] when the robot enters the 5 cm region from figure 20-21's start (theta0 = 5 pi/4, phi0 = 0)."""
+    from cfr_gym.envs.robot_batch import SimConfig  # the envs publish the settings they take
+
+    config = SimConfig(wheel_dynamics=False, encoder_quantisation=False) if ideal else None
+    env = parking_env(sim_config=config)
+    policy = policy_cls(env, **policy_kwargs)
+    obs, info = env.reset(seed=0, options={"start_pose": list(polar_start(3.0, 5 * math.pi / 4, 0.0))})
+    policy.reset(info)
+    for step in range(int(60.0 / env.unwrapped.step_seconds)):
+        action, _ = policy.predict(obs)
+        if policy.in_region[0]:
+            return step * env.unwrapped.step_seconds
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    return math.nan
+
+
+def print_region_entry_table() -> None:
+    """Figure 21's region entry under the readings of the dynamic extension (77)."""
+    print("| dynamic extension | robot model | enters the 5 cm region [s] |")
+    print("|---|---|---:|")
+    rows = (
+        ("measured (u, c) at t = 0 only, k_u = 0.75, k_c = 0.25 (shipped)", IndiveriParking, {}),
+        ("measured (u, c) fed back every step, k_u = 0.75, k_c = 0.25", MeasuredExtensionIndiveri, {}),
+        ("measured (u, c) at t = 0 only, k_u = k_c = 0.75", IndiveriParking, {"k_c": 0.75}),
+        ("measured (u, c) at t = 0 only, k_u = k_c = 2", IndiveriParking, {"k_u": 2.0, "k_c": 2.0}),
+        ("none: (u_d, c_d) sent directly", IndiveriParking, {"dynamic_extension": False}),
+    )
+    for label, cls, kwargs in rows:
+        full = region_entry_time(cls, **kwargs)
+        ideal = region_entry_time(cls, ideal=True, **kwargs)
+        print(f"| {label} | full simulator | {full:.1f} |")
+        print(f"| {label} | ideal wheels and encoders | {ideal:.1f} |")
+
+
+def epsilon_sweep_row(
+    epsilon: float, control_hz: int, path: str = "sine", seconds: float = 25.0
+) -> tuple[float, float]:
+    """(RMS lateral error from 10 s on [m], share of steps with |theta| > 1 rad) of the path follower."""
+    env = gym.make("CFRPathFollow-v0", path=path, s_des=0.1, control_hz=control_hz,
+                   max_episode_steps=int(seconds * control_hz))  # fmt: skip
+    policy = SignedPolarPathFollower(env, epsilon=epsilon)
+    obs, info = env.reset(seed=0)
+    policy.reset(info)
+    lateral, wide = [], []
+    done = False
+    while not done:
+        action, _ = policy.predict(obs)
+        wide.append(abs(float(policy.last_polar[1][0])) > 1.0)
+        obs, _, terminated, truncated, info = env.step(action)
+        lateral.append(float(info["lateral_error"]))
+        done = terminated or truncated
+    tail = np.array(lateral[10 * control_hz :])
+    return float(np.sqrt(np.mean(tail**2))), float(np.mean(wide))
+
+
+def print_epsilon_sweep(rates: tuple[int, ...] = (20, 200)) -> None:
+    """The guard's epsilon against the control rate, on the sine at 0.1 m/s (25 s episodes)."""
+    print("| control rate [Hz] | epsilon [m] | RMS lateral error from 10 s [mm] | steps with abs(theta) > 1 rad |")
+    print("|---:|---:|---:|---:|")
+    for hz in rates:
+        for epsilon in (0.02, 0.05, 0.1):
+            rms, wide = epsilon_sweep_row(epsilon, hz)
+            print(f"| {hz} | {epsilon:g} | {1000 * rms:.1f} | {100 * wide:.0f} % |")
 
 
 def neglected_term_size(path: str) -> float:
