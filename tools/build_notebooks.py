@@ -290,7 +290,7 @@ print("shipped agents:", sorted(shipped_policies()))""",
             """scenarios = suite(SUITE)
 policies = parse_policies(",".join(["indiveri", "signed_polar", *sorted(shipped_policies())]), [])
 episodes = run_benchmark(scenarios, policies, workers=2, progress=False)
-markdown = write_outputs(Path("benchmark_notebook"), SUITE, 0, episodes, scenarios)
+markdown = write_outputs(Path("benchmark_notebook"), SUITE, 0, episodes, scenarios, overwrite=True)
 display(Markdown(markdown))""",
         ),
         (
