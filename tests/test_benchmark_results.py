@@ -33,7 +33,7 @@ def strict_load(path):
     return json.loads(path.read_text(), parse_constant=reject_constants)
 
 
-# ---------------------------------------------------------------- item 2: the scenario's limit wins
+# ---------------------------------------------------------------- the scenario's limit wins
 def test_a_scenario_longer_than_the_registered_limit_runs_its_own_length():
     parking = scenarios({"max_seconds": 90})  # registered: 1200 steps = 60 s
     path = [scenario_from_dict({**PARK, "name": "line", "env": "CFRPathFollow-v0", "start_pose": None,
@@ -49,7 +49,7 @@ def test_env_kwargs_may_not_set_the_time_limit_behind_max_seconds():
         scenario_from_dict({**PARK, "env_kwargs": {"max_episode_steps": 10}})
 
 
-# ---------------------------------------------------------------- item 1: SB3 normalisation
+# ---------------------------------------------------------------- SB3 normalisation
 @pytest.fixture(scope="module")
 def sb3_run(tmp_path_factory):
     """An (untrained) PPO model saved as ``cfr-gym train`` saves one, with skewed statistics beside it."""
@@ -92,7 +92,7 @@ def test_a_model_trained_with_normalisation_is_refused_without_its_statistics(sb
         parse_policies(f"mine={tmp_path / 'model.zip'}", [])
 
 
-# ---------------------------------------------------------------- item 8: evaluate validates
+# ---------------------------------------------------------------- evaluate validates
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -114,7 +114,7 @@ def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
         bench.run_benchmark(path, parse_policies(f"mine={folder / 'model.zip'}", []), progress=False)
 
 
-# ---------------------------------------------------------------- item 10: checked first, kept as they finish
+# ---------------------------------------------------------------- checked first, kept as they finish
 def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
     ran = []
     monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
@@ -183,7 +183,7 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
     assert strict_load(tmp_path / "results.json")["complete"] is True
 
 
-# ---------------------------------------------------------------- item 11: Ctrl-C
+# ---------------------------------------------------------------- Ctrl-C
 def test_ctrl_c_stops_a_parallel_benchmark_promptly_and_keeps_what_finished(tmp_path):
     file = tmp_path / "s.json"
     file.write_text(json.dumps([{**PARK, "name": f"p{i}", "max_seconds": 20} for i in range(40)]))
@@ -210,7 +210,7 @@ def test_ctrl_c_stops_a_parallel_benchmark_promptly_and_keeps_what_finished(tmp_
     assert results["complete"] is False and results["episodes_done"] == kept
 
 
-# ---------------------------------------------------------------- item 12: no silent overwrite
+# ---------------------------------------------------------------- no silent overwrite
 def test_force_replaces_an_earlier_benchmark_and_its_plots(tmp_path):
     argv = ["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
             "--no-progress"]  # fmt: skip
@@ -234,7 +234,7 @@ def test_training_runs_are_numbered_and_never_replace_an_earlier_one(tmp_path):
     assert next_run_folder(tmp_path, "CFRParking-v0", "sac").name == "CFRParking-v0_sac_1"
 
 
-# ---------------------------------------------------------------- item 13: plot names
+# ---------------------------------------------------------------- plot names
 def test_plot_names_of_different_scenarios_never_collide(tmp_path):
     episode = {"metrics": {"success": 0.0}, "policy": "zero", "trajectory": [[0.0, 0.0], [1.0, 1.0]]}
     names = ["park 1", "park_1", "park/1"]
@@ -243,7 +243,7 @@ def test_plot_names_of_different_scenarios_never_collide(tmp_path):
     assert all(p.name.startswith("park_1-") for p in written)
 
 
-# ---------------------------------------------------------------- item 14: strict JSON
+# ---------------------------------------------------------------- strict JSON
 def test_results_json_is_strict_json_with_null_for_missing_values(tmp_path):
     episodes = bench.run_benchmark(scenarios({}), parse_policies("zero", []), progress=False)
     assert np.isnan(episodes[0]["metrics"]["time_to_success"])  # never parked: no time to success
