@@ -11,6 +11,11 @@ actions in the env's action space.
 | ``signed_polar`` | :class:`SignedPolarPathFollower`, (46)-(76) | CFRPathFollow-v0 |
 | ``pure_pursuit`` | :class:`PurePursuit` | CFRPathFollow-v0 |
 | ``stanley`` | :class:`Stanley` | CFRPathFollow-v0 |
+| ``dubins_track`` | :class:`DubinsTrack`, plan the Dubins path, track it (forward class) | CFRParking-v0 |
+| ``reeds_shepp_track`` | :class:`ReedsSheppTrack`, plan the Reeds-Shepp path, track it (reversing) | CFRParking-v0 |
+| ``mpc_parking`` | :class:`MPCParking`, nonlinear MPC, CasADi + IPOPT (forward class) | CFRParking-v0 |
+| ``mpc_parking_reversing`` | :class:`MPCParking` with ``motion_class="reversing"`` | CFRParking-v0 |
+| ``mpc_path`` | :class:`MPCPath`, nonlinear MPC path following | CFRPathFollow-v0 |
 | ``zero`` | :class:`ZeroPolicy`, the do-nothing floor | any |
 
 :class:`TrajectoryTracker` (45) tracks a given (u_t(t), c_t(t)).
@@ -19,23 +24,54 @@ actions in the env's action space.
 from cfr_gym.baselines.base import BasePolicy, DynamicExtension, EnvFacts, ZeroPolicy, env_facts
 from cfr_gym.baselines.classical import AicardiParking, PurePursuit, Stanley
 from cfr_gym.baselines.indiveri import IndiveriParking
+from cfr_gym.baselines.mpc import MPCParking, MPCParkingReversing, MPCPath
+from cfr_gym.baselines.plan_track import DubinsTrack, PlanTrackParking, ReedsSheppTrack
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower
 from cfr_gym.baselines.tracking import TrajectoryTracker
 
 PARKING_POLICIES = {"indiveri": IndiveriParking, "signed_polar_parking": SignedPolarParking, "aicardi": AicardiParking}
 PATH_POLICIES = {"signed_polar": SignedPolarPathFollower, "pure_pursuit": PurePursuit, "stanley": Stanley}
+# the strong classical peers (they need the optional extra [plan]: OMPL, CasADi)
+PARKING_POLICIES.update(
+    {
+        "dubins_track": DubinsTrack,
+        "reeds_shepp_track": ReedsSheppTrack,
+        "mpc_parking": MPCParking,
+        "mpc_parking_reversing": MPCParkingReversing,
+    }
+)
+PATH_POLICIES["mpc_path"] = MPCPath
+
+#: the motion class of each parking policy: "forward" (cusp-free, the thesis's condition 2) or
+#: "reversing"; the benchmark compares each with the bound of its class
+MOTION_CLASS = {
+    "indiveri": "forward",
+    "aicardi": "reversing",
+    "signed_polar_parking": "reversing",
+    "dubins_track": "forward",
+    "reeds_shepp_track": "reversing",
+    "mpc_parking": "forward",
+    "mpc_parking_reversing": "reversing",
+}
 POLICIES = {**PARKING_POLICIES, **PATH_POLICIES, "zero": ZeroPolicy}
 
 __all__ = [
+    "MOTION_CLASS",
     "PARKING_POLICIES",
     "PATH_POLICIES",
     "POLICIES",
     "AicardiParking",
     "BasePolicy",
+    "DubinsTrack",
     "DynamicExtension",
     "EnvFacts",
     "IndiveriParking",
+    "MPCParking",
+    "MPCParkingReversing",
+    "MPCPath",
+    "PlanTrackParking",
     "PurePursuit",
+    "ReedsSheppTrack",
     "SignedPolarParking",
     "SignedPolarPathFollower",
     "Stanley",

@@ -9,6 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
@@ -131,6 +132,7 @@ class ParkingSettings:
     success_heading: float = math.radians(10.0)
     arena_half_size: float = 5.0
     goal_conditioned: bool = False
+    forward_only: bool = False
 
     def __post_init__(self) -> None:
         goal = tuple(float(v) for v in self.goal_pose)
@@ -150,6 +152,8 @@ class ParkingSettings:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if self.success_heading > math.pi:
             raise ValueError(f"success_heading must lie in (0, pi] rad, got {self.success_heading!r}")
+        if not isinstance(self.forward_only, bool):
+            raise ValueError(f"forward_only must be a bool, got {self.forward_only!r}")
         reach = max(abs(goal[0]), abs(goal[1])) + high
         if not (isinstance(self.arena_half_size, int | float) and self.arena_half_size > reach):
             raise ValueError(
@@ -347,6 +351,24 @@ class ParkingTask(Task):
 _NOT_TASK_ARGS = ("self", "render_mode", "__class__")
 
 
+def forward_only_space(action_mode: str) -> spaces.Box:
+    """The forward-only action space: ``a_u`` in [0, 1] (u in [0, u_max]), ``a_c`` in [-1, 1].
+
+    A Box with low 0 rather than a remapping of [-1, 1]: the published ``action_scaling``
+    (``u = a_u u_max``) stays true, so a forward-only law runs unchanged in either env.
+    """
+    if action_mode != "motion":
+        raise ValueError(f"forward_only=True needs action_mode='motion' (u is an action there), got {action_mode!r}")
+    return spaces.Box(np.array([0.0, -1.0], dtype=np.float32), np.array([1.0, 1.0], dtype=np.float32))
+
+
+def check_forward(actions: Any) -> None:
+    """``ValueError`` if any speed action ``a_u`` is negative (forward-only envs)."""
+    a_u = np.asarray(actions, dtype=np.float64).reshape(-1, 2)[:, 0]
+    if np.any(a_u < 0.0):
+        raise ValueError(f"action[0] (speed) must lie in [0, 1] with forward_only=True, got {float(a_u.min())!r}")
+
+
 def _build(num_envs: int, goal_conditioned: bool, **arguments: Any) -> tuple[RobotBatch, ParkingTask]:
     batch = RobotBatch.from_env_arguments(num_envs, arguments)
     weights = from_mapping(ParkingRewardWeights, arguments.pop("reward_weights"), "reward_weights")
@@ -431,7 +453,9 @@ class CFRParkingEnv(CFRBaseEnv):
     ``gym.make("CFRParking-v0", render_mode=None, control_hz=20, action_mode="motion",
     u_max=0.3, observe_true_pose=False, robot=None, randomisation=None, reward_weights=None,
     goal_pose=(0, 0, 0), start_distance=(1.0, 3.0), success_position=0.02, success_speed=0.01,
-    success_heading=radians(10), arena_half_size=5.0, sim_config=None)``.
+    success_heading=radians(10), arena_half_size=5.0, sim_config=None, forward_only=False)``.
+    ``forward_only=True`` (motion mode only) makes the action space ``Box([0, -1], [1, 1])``: u in
+    [0, u_max], the thesis's cusp-free class; a negative speed action raises ``ValueError``.
     ``randomisation``: a dict or ``RandomisationConfig`` (plant mismatch, encoder counts,
     friction, odometry noise), redrawn at every reset.
 
@@ -456,10 +480,18 @@ class CFRParkingEnv(CFRBaseEnv):
         success_heading: float = math.radians(10.0),
         arena_half_size: float = 5.0,
         sim_config: Any = None,
+        forward_only: bool = False,
     ) -> None:
         options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
         batch, task = _build(1, goal_conditioned=self.goal_conditioned, **options)
         super().__init__(batch, task, render_mode)
+        if task.settings.forward_only:
+            self.action_space = forward_only_space(action_mode)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._task.settings.forward_only:  # type: ignore[attr-defined]
+            check_forward(action)
+        return super().step(action)
 
     goal_conditioned = False
 
@@ -490,6 +522,14 @@ class CFRParkingVectorEnv(CFRBaseVectorEnv):
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), goal_conditioned=self.goal_conditioned, **options)
         super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+        if task.settings.forward_only:
+            self.single_action_space = forward_only_space(options["action_mode"])
+            self.action_space = batch_space(self.single_action_space, num_envs)
+
+    def advance(self, actions: Any) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        if self._task.settings.forward_only:  # type: ignore[attr-defined]
+            check_forward(actions)
+        return super().advance(actions)
 
     goal_conditioned = False
 
