@@ -21,6 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from cfr_gym.evaluation.fair import (
+    UNLIMITED_STEPS,
+    bound_metrics,
+    fair_steps,
+    friction_metrics,
+    motion_class_of,
+    parking_bound_of,
+)
 from cfr_gym.evaluation.metrics import aggregate, parking_metrics, path_metrics
 from cfr_gym.evaluation.policies import PolicySpec
 from cfr_gym.evaluation.runner import run_episode
@@ -38,6 +46,14 @@ PARKING_COLUMNS = (
     ("path_length", "path [m]", 1.0, "{:.2f}"),
     ("reversals", "reversals", 1.0, "{:.1f}"),
     ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
+    # against the bound of the policy's motion class (cfr_gym.evaluation.fair)
+    ("time_ratio", "time / bound", 1.0, "{:.2f}"),
+    ("length_ratio", "path / bound", 1.0, "{:.2f}"),
+    ("score", "score", 1.0, "{:.2f}"),
+    ("slip_distance", "slip [m]", 1.0, "{:.3f}"),
+    ("time_above_friction", "above mu N [s]", 1.0, "{:.1f}"),
+    ("longest_above_friction", "longest [s]", 1.0, "{:.1f}"),
+    ("solve_ms", "solve [ms]", 1.0, "{:.1f}"),
 )
 PATH_COLUMNS = (
     ("success", "completed", 1.0, "{:.2f}"),
@@ -47,6 +63,8 @@ PATH_COLUMNS = (
     ("time_to_converge", "converge [s]", 1.0, "{:.1f}"),
     ("speed_tracking_error", "speed error [m/s]", 1.0, "{:.3f}"),
     ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
+    ("slip_distance", "slip [m]", 1.0, "{:.3f}"),
+    ("solve_ms", "solve [ms]", 1.0, "{:.1f}"),
 )
 
 
@@ -63,9 +81,17 @@ def run_job(job: Job) -> dict[str, Any] | None:
     import cfr_gym  # noqa: F401
 
     scenario = job.scenario
-    env = gym.make(scenario.env, **scenario.env_kwargs)
+    if scenario.task == "parking":  # the fair time limit of the policy's class replaces the env's 60 s
+        env = gym.make(scenario.env, max_episode_steps=UNLIMITED_STEPS, **scenario.env_kwargs)
+    else:
+        env = gym.make(scenario.env, **scenario.env_kwargs)
     steps = math.ceil(scenario.max_seconds / env.unwrapped.step_seconds)
     policy = job.policy.build(env)
+    fair_extra, bound = {}, None
+    if scenario.task == "parking":
+        fair_extra["motion_class"] = motion_class_of(job.policy, policy, env)
+        bound = parking_bound_of(scenario, env, fair_extra["motion_class"])
+        steps = fair_steps(bound, scenario.max_seconds, env.unwrapped.step_seconds)
     space = getattr(policy, "observation_space", None)
     if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):
         return None
@@ -74,8 +100,13 @@ def run_job(job: Job) -> dict[str, Any] | None:
     record = run_episode(env, policy, seed=scenario.seed, options=options, max_steps=steps)
     if scenario.task == "parking":
         metrics = parking_metrics(record)
+        metrics.update(friction_metrics(record))
+        metrics.update(bound_metrics(metrics, bound))
+        if bound is not None:
+            fair_extra["bound_xy"] = bound_path_xy(scenario, bound)
     else:
         metrics = path_metrics(record, s_des=float(record.reset_info["s_des"]))
+    metrics.update(solve_time_of(policy))
     pose = record.info["true_pose"]
     keep = np.linspace(0, pose.shape[0] - 1, min(TRAJECTORY_POINTS, pose.shape[0])).astype(int)
     extra: dict[str, Any] = {}
@@ -93,7 +124,25 @@ def run_job(job: Job) -> dict[str, Any] | None:
         "wall_seconds": time.perf_counter() - started,
         "trajectory": pose[keep, :2].tolist(),
         **extra,
+        **fair_extra,
     }
+
+
+def bound_path_xy(scenario: Scenario, bound: Any, points: int = 200) -> list[list[float]]:
+    """The bound's shortest path (x, y) [m], for the trajectory plots."""
+    from cfr_gym.evaluation.bounds import sample_path
+
+    goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+    path = sample_path(scenario.start_pose, goal, bound.radius, bound.motion_class, max(bound.length / points, 1e-3))
+    return path.poses[:, :2].tolist()
+
+
+def solve_time_of(policy: Any) -> dict[str, float]:
+    """A policy's mean solve time per step [ms] when it records one (``solve_seconds``, the MPC)."""
+    seconds = getattr(policy, "solve_seconds", None)
+    if not seconds:
+        return {}
+    return {"solve_ms": 1000.0 * float(np.mean(seconds)), "solve_ms_max": 1000.0 * float(np.max(seconds))}
 
 
 class Progress:
@@ -178,15 +227,17 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
-    """The aggregates as markdown tables: mean (95 % CI) per metric."""
+def summary_markdown(summary: dict[str, dict[str, Any]], title: str, classes: dict[str, str] | None = None) -> str:
+    """The aggregates as markdown tables: mean (95 % CI) per metric; ``classes``: policy -> motion class."""
+    classes = classes or {}
     lines = [f"# {title}", ""]
     for task, columns in (("parking", PARKING_COLUMNS), ("path", PATH_COLUMNS)):
         if task not in summary:
             continue
         lines += [f"## {'Parking' if task == 'parking' else 'Path following'}", ""]
-        lines.append("| policy | episodes | " + " | ".join(c[1] for c in columns) + " |")
-        lines.append("|---|---:|" + "---:|" * len(columns))
+        with_class = task == "parking" and bool(classes)
+        lines.append("| policy | " + ("class | " if with_class else "") + "episodes | " + " | ".join(c[1] for c in columns) + " |")
+        lines.append("|---|" + ("---|" if with_class else "") + "---:|" + "---:|" * len(columns))
         for label, metrics in summary[task].items():
             cells = []
             for key, _, scale, fmt in columns:
@@ -199,7 +250,8 @@ def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
                     cell += f" ({fmt.format(m['ci_low'] * scale)}-{fmt.format(m['ci_high'] * scale)})"
                 cells.append(cell)
             n = max((m["n"] for m in metrics.values()), default=0)
-            lines.append(f"| {label} | {n} | " + " | ".join(cells) + " |")
+            cls = f"{classes.get(label, '-')} | " if with_class else ""
+            lines.append(f"| {label} | {cls}{n} | " + " | ".join(cells) + " |")
         lines.append("")
     lines.append(
         "Means over episodes, 95 % bootstrap confidence interval in brackets; errors measured on the true pose."
@@ -225,15 +277,55 @@ def write_outputs(
         "seed": seed,
         "versions": versions(),
         "scenarios": [s.to_dict() for s in scenarios],
-        "episodes": [{k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose")} for e in episodes],
+        "episodes": [{k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose", "bound_xy")} for e in episodes],
         "aggregates": summary,
     }
     (out_dir / "results.json").write_text(json.dumps(results, indent=1, allow_nan=True))
-    markdown = summary_markdown(summary, f"cfr-gym benchmark: suite {suite_name!r}")
+    classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
+    markdown = summary_markdown(summary, f"cfr-gym benchmark: suite {suite_name!r}", classes)
+    markdown += score_section(episodes)
     (out_dir / "summary.md").write_text(markdown + "\n")
     if plots:
         from cfr_gym.evaluation.plots import plot_metric_bars, plot_trajectories
 
         plot_trajectories(episodes, out_dir / "trajectories")
         plot_metric_bars(summary, out_dir)
+        review_plots(episodes, out_dir)
     return markdown
+
+
+def score_section(episodes: list[dict[str, Any]]) -> str:
+    """Markdown: IQM of the normalised score with stratified-bootstrap 95 % CIs (rliable), per policy.
+
+    Empty when rliable is not installed or no episode has a score.
+    """
+    try:
+        from cfr_gym.evaluation.statistics import iqm_intervals, score_matrices
+    except ImportError:
+        return ""
+    try:
+        matrices = score_matrices(episodes)
+        intervals = iqm_intervals(matrices, reps=2000) if matrices else {}
+    except ImportError:
+        return ""
+    if not intervals:
+        return ""
+    classes = {e["policy"]: e.get("motion_class", "-") for e in episodes}
+    lines = ["", "", "## Normalised parking score (bound time / time to goal, 0 on failure)", ""]
+    lines += ["| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
+    for name, est in intervals.items():
+        shape = matrices[name].shape
+        lines.append(f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |")
+    return "\n".join(lines)
+
+
+def review_plots(episodes: list[dict[str, Any]], out_dir: Path) -> None:
+    """The Pareto plots, performance profiles and bound overlays (skipped without rliable)."""
+    from cfr_gym.evaluation.review_plots import plot_bound_overlays, plot_pareto, plot_performance_profiles
+
+    plot_pareto(episodes, out_dir)
+    plot_bound_overlays(episodes, out_dir / "bounds")
+    try:
+        plot_performance_profiles(episodes, out_dir)
+    except ImportError:
+        pass

@@ -1,0 +1,89 @@
+"""What makes the parking comparison fair: motion classes, the bound of each class, the fair time limit.
+
+* A policy's **motion class** is what its action set permits: ``"forward"`` (u >= 0, cusp-free:
+  the thesis's condition 2) or ``"reversing"``. The reference policies declare theirs
+  (``cfr_gym.baselines.MOTION_CLASS``); any other policy is forward when its action space has
+  ``low[0] >= 0`` (e.g. trained on ``CFRParking-v0(forward_only=True)``), else reversing.
+* Each episode is compared with the bound of its class (:mod:`cfr_gym.evaluation.bounds`):
+  ``time_ratio = time to goal / minimum time``, ``length_ratio = path length / shortest length``,
+  ``score = minimum time / time to goal`` (0 on failure, see :mod:`cfr_gym.evaluation.statistics`).
+* The episode runs to the fair time limit of the scenario for its class, not a fixed 60 s.
+* Friction: ``time_above_friction`` [s] is the time any wheel asked more than mu N (traction
+  usage > 1), ``longest_above_friction`` [s] its longest unbroken stretch.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cfr_gym.evaluation.bounds import ParkingBound, env_parking_bound
+from cfr_gym.evaluation.runner import EpisodeRecord
+from cfr_gym.evaluation.statistics import normalised_score
+
+#: no time limit of the env's own: the benchmark passes the fair limit to the runner instead
+UNLIMITED_STEPS = 10**7
+
+
+def motion_class_of(spec: Any, policy: Any = None, env: Any = None) -> str:
+    """"forward" or "reversing" for a benchmark policy spec (see the module docstring)."""
+    if getattr(spec, "kind", None) == "baseline":
+        from cfr_gym.baselines import MOTION_CLASS
+
+        if spec.target in MOTION_CLASS:
+            return MOTION_CLASS[spec.target]
+    space = getattr(policy, "action_space", None)
+    if space is None and env is not None:
+        space = env.action_space
+    low = getattr(space, "low", None)
+    return "forward" if low is not None and float(np.asarray(low).reshape(-1)[0]) >= 0.0 else "reversing"
+
+
+def parking_bound_of(scenario: Any, env: Any, motion_class: str) -> ParkingBound | None:
+    """The bound of a parking scenario with a fixed start (None for a random start)."""
+    if scenario.start_pose is None:
+        return None
+    goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+    return env_parking_bound(env, scenario.start_pose, goal, motion_class)
+
+
+def fair_steps(bound: ParkingBound | None, fallback_seconds: float, step_seconds: float) -> int:
+    """Steps of the fair time limit (``fallback_seconds`` [s] without a bound)."""
+    seconds = fallback_seconds if bound is None else bound.time_limit
+    return math.ceil(seconds / step_seconds)
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    best = run = 0
+    for flag in mask:
+        run = run + 1 if flag else 0
+        best = max(best, run)
+    return best
+
+
+def friction_metrics(record: EpisodeRecord) -> dict[str, float]:
+    """``time_above_friction`` and ``longest_above_friction`` [s] of an episode."""
+    usage = record.info["traction_usage"][1:]
+    above = usage.max(axis=1) > 1.0 if usage.size else np.zeros(0, dtype=bool)
+    return {
+        "time_above_friction": float(np.count_nonzero(above) * record.step_seconds),
+        "longest_above_friction": float(_longest_run(above) * record.step_seconds),
+    }
+
+
+def bound_metrics(metrics: dict[str, float], bound: ParkingBound | None) -> dict[str, float]:
+    """The ratio-to-bound metrics of a parking episode's ``metrics`` (NaN without a bound)."""
+    if bound is None:
+        return {k: math.nan for k in ("bound_time", "bound_length", "time_ratio", "length_ratio", "score")}
+    success = bool(metrics["success"])
+    achieved = metrics["time_to_success"]
+    return {
+        "bound_time": bound.time,
+        "bound_length": bound.length,
+        "time_limit": bound.time_limit,
+        "time_ratio": achieved / bound.time if success and bound.time > 0 else math.nan,
+        "length_ratio": metrics["path_length"] / bound.length if bound.length > 0 else math.nan,
+        "score": normalised_score(success, achieved if success else math.inf, bound.time),
+    }

@@ -1,0 +1,141 @@
+"""Aggregates across scenarios and training seeds with ``rliable`` (Agarwal et al., NeurIPS 2021).
+
+The normalised score of a parking episode is
+
+    score = bound time / achieved time   on success,   0 on failure,
+
+where the bound time is the minimum time of the policy's motion class (``bounds.parking_bound``):
+1 is the physical limit, 0.5 is twice as slow, a failure counts as infinitely slow. A score above
+1 would mean the bound was beaten (the tests check it never is, beyond integration error).
+
+Scores are arranged as rliable expects: per policy a ``(runs, tasks)`` matrix, a run being one
+training seed of a learned agent (a deterministic classical law has one run) and a task one
+scenario. Aggregates: the interquartile mean (IQM), stratified-bootstrap confidence intervals
+(with one run per task the bootstrap also resamples the tasks, ``task_bootstrap=True``, else the
+interval would be empty), the probability that policy A beats policy B on a scenario, and score
+distributions (performance profiles).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def _rliable() -> tuple[Any, Any]:
+    try:
+        from rliable import library, metrics
+    except ImportError as exc:  # an optional extra
+        raise ImportError("the aggregates need rliable: pip install 'cfr-gym[plan]'") from exc
+    return library, metrics
+
+
+def normalised_score(success: bool, achieved_time: float, bound_time: float) -> float:
+    """``bound_time / achieved_time`` [-] on success, 0 on failure (times in seconds)."""
+    if not (math.isfinite(bound_time) and bound_time >= 0.0):
+        raise ValueError(f"bound_time must be a finite number >= 0 [s], got {bound_time!r}")
+    if not success:
+        return 0.0
+    if not (math.isfinite(achieved_time) and achieved_time > 0.0):
+        raise ValueError(f"achieved_time of a success must be a finite number > 0 [s], got {achieved_time!r}")
+    return bound_time / achieved_time
+
+
+def _matrix(name: str, scores: Any) -> FloatArray:
+    m = np.asarray(scores, dtype=np.float64)
+    if m.ndim == 1:
+        m = m[None, :]
+    if m.ndim != 2 or m.size == 0 or not np.all(np.isfinite(m)):
+        raise ValueError(f"scores of {name!r} must be a finite (runs, tasks) matrix, got shape {m.shape}")
+    return m
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate and its confidence interval."""
+
+    value: float
+    low: float
+    high: float
+
+
+def iqm(scores: Any) -> float:
+    """Interquartile mean of a ``(runs, tasks)`` score matrix (the mean of the middle 50 %)."""
+    _, metrics = _rliable()
+    return float(metrics.aggregate_iqm(_matrix("scores", scores)))
+
+
+def iqm_intervals(
+    score_dict: Mapping[str, Any], reps: int = 2000, level: float = 0.95, seed: int = 0
+) -> dict[str, Interval]:
+    """IQM with stratified-bootstrap confidence intervals, per policy."""
+    library, metrics = _rliable()
+    out = {}
+    for name, scores in score_dict.items():
+        m = _matrix(name, scores)
+        point, ci = library.get_interval_estimates(
+            {name: m},
+            lambda x: np.array([metrics.aggregate_iqm(x)]),
+            reps=reps,
+            confidence_interval_size=level,
+            task_bootstrap=m.shape[0] == 1,
+            random_state=np.random.RandomState(seed),
+        )
+        out[name] = Interval(float(point[name][0]), float(ci[name][0, 0]), float(ci[name][1, 0]))
+    return out
+
+
+def probability_of_improvement(
+    scores_a: Any, scores_b: Any, reps: int = 2000, level: float = 0.95, seed: int = 0
+) -> Interval:
+    """P(A > B): the probability that A scores above B on a scenario (ties count half), averaged over scenarios."""
+    library, metrics = _rliable()
+    a, b = _matrix("A", scores_a), _matrix("B", scores_b)
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"A and B must be scored on the same scenarios, got {a.shape[1]} and {b.shape[1]}")
+    point, ci = library.get_interval_estimates(
+        {"A,B": (a, b)},
+        lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+        reps=reps,
+        confidence_interval_size=level,
+        task_bootstrap=a.shape[0] == 1 or b.shape[0] == 1,
+        random_state=np.random.RandomState(seed),
+    )
+    return Interval(float(point["A,B"][0]), float(ci["A,B"][0, 0]), float(ci["A,B"][1, 0]))
+
+
+def performance_profiles(
+    score_dict: Mapping[str, Any], taus: Any, reps: int = 500
+) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
+    """Score distributions ``P(score > tau)`` and their bootstrap intervals, per policy (rliable)."""
+    library, _ = _rliable()
+    matrices = {name: _matrix(name, s) for name, s in score_dict.items()}
+    return library.create_performance_profile(matrices, np.asarray(taus, dtype=np.float64), reps=reps)
+
+
+def score_matrices(episodes: list[dict[str, Any]]) -> dict[str, FloatArray]:
+    """``(runs, scenarios)`` score matrices per policy from benchmark episodes that carry a ``score``.
+
+    A run is the ``seed_run`` entry of an episode (0 when absent); scenarios are ordered by name.
+    Policies missing a scenario are left out.
+    """
+    scenarios = sorted({e["scenario"] for e in episodes if "score" in e.get("metrics", {})})
+    by_policy: dict[str, dict[tuple[int, str], float]] = {}
+    for e in episodes:
+        if "score" not in e.get("metrics", {}):
+            continue
+        by_policy.setdefault(e["policy"], {})[(int(e.get("seed_run", 0)), e["scenario"])] = e["metrics"]["score"]
+    out = {}
+    for policy, cells in by_policy.items():
+        runs = sorted({run for run, _ in cells})
+        if any((run, s) not in cells for run in runs for s in scenarios):
+            continue
+        out[policy] = np.array([[cells[(run, s)] for s in scenarios] for run in runs])
+    return out

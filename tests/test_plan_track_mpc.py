@@ -1,0 +1,101 @@
+"""The strong classical peers park and follow: plan-then-track (Dubins, Reeds-Shepp) and nonlinear MPC."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("ompl")
+pytest.importorskip("casadi")
+
+import cfr_gym  # noqa: E402, F401
+from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, ReedsSheppTrack  # noqa: E402
+from cfr_gym.evaluation import run_episode  # noqa: E402
+from cfr_gym.evaluation.bounds import env_parking_bound  # noqa: E402
+from cfr_gym.evaluation.metrics import parking_metrics, path_metrics  # noqa: E402
+
+STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
+
+
+@pytest.mark.parametrize("start", STARTS)
+def test_dubins_track_parks_forward_only_close_to_the_bound(start):
+    env = gym.make("CFRParking-v0")
+    policy = DubinsTrack(env)
+    record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
+    bound = env_parking_bound(env, start, (0, 0, 0), "forward")
+    assert record.success
+    assert record.actions[:, 0].min() >= 0.0  # forward class: never a negative speed
+    assert parking_metrics(record)["reversals"] == 0
+    assert bound.time <= record.duration <= 1.5 * bound.time
+
+
+@pytest.mark.parametrize("start", STARTS)
+def test_reeds_shepp_track_parks_and_reverses_only_where_the_plan_has_cusps(start):
+    env = gym.make("CFRParking-v0")
+    policy = ReedsSheppTrack(env)
+    record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
+    bound = env_parking_bound(env, start, (0, 0, 0), "reversing")
+    assert record.success
+    assert record.duration >= bound.time
+    cusps = len(policy.plans[0]) - 1 if policy.replans[0] == 0 else None
+    if cusps is not None:
+        assert parking_metrics(record)["reversals"] <= cusps + 1  # wheel ripple at a cusp may count once more
+
+
+def test_plan_track_runs_in_the_forward_only_env():
+    env = gym.make("CFRParking-v0", forward_only=True)
+    record = run_episode(env, DubinsTrack(env), seed=0, options={"start_pose": [2.0, 1.0, 2.5]})
+    assert record.success
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"motion_class": "sideways"}, "motion_class"),
+        ({"curvature_margin": 1.5}, "curvature_margin"),
+        ({"law": "magic"}, "law"),
+        ({"k1": 1.0, "k2": 1.0}, "88"),
+    ],
+)
+def test_plan_track_bad_arguments_name_themselves(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        PlanTrackParking(gym.make("CFRParking-v0"), **kwargs)
+
+
+def test_mpc_parks_in_the_reversing_class_and_records_its_solve_times():
+    env = gym.make("CFRParking-v0")
+    policy = MPCParking(env, motion_class="reversing")
+    start = (-1.1386290447255996, -0.3647261390909921, 2.591546388156295)  # the standard suite's park-01
+    record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
+    assert record.success
+    assert len(policy.solve_seconds) == record.steps
+    assert all(s > 0 for s in policy.solve_seconds)
+    assert record.duration >= env_parking_bound(env, start, (0, 0, 0), "reversing").time
+
+
+def test_mpc_forward_class_never_commands_a_negative_speed():
+    env = gym.make("CFRParking-v0")
+    policy = MPCParking(env, motion_class="forward")
+    obs, info = env.reset(seed=0, options={"start_pose": [1.5, 0.5, 2.0]})
+    for _ in range(40):
+        action, _ = policy.predict(obs)
+        assert action[0] >= -1e-6
+        obs, *_ = env.step(action)
+
+
+def test_mpc_follows_the_line_from_an_offset():
+    env = gym.make("CFRPathFollow-v0", path="line", s_des=0.1)
+    policy = MPCPath(env)
+    record = run_episode(env, policy, seed=0, options={"start_pose": [0.0, 0.15, 0.0]}, max_steps=600)
+    metrics = path_metrics(record, s_des=0.1)
+    assert metrics["time_to_converge"] < 10.0
+    assert metrics["rms_cross_track"] < 0.01
+    assert np.mean(policy.solve_seconds) < 0.5
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [({"horizon": 1}, "horizon"), ({"a_max": 0.0}, "a_max"),
+                                              ({"model_dt": 0.01}, "model_dt")])  # fmt: skip
+def test_mpc_bad_arguments_name_themselves(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        MPCParking(gym.make("CFRParking-v0"), **kwargs)

@@ -1,0 +1,77 @@
+"""The rliable aggregation on synthetic scores with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+
+from cfr_gym.evaluation.statistics import (  # noqa: E402
+    iqm,
+    iqm_intervals,
+    normalised_score,
+    performance_profiles,
+    probability_of_improvement,
+    score_matrices,
+)
+
+
+def test_normalised_score_is_bound_over_achieved_and_zero_on_failure():
+    assert normalised_score(True, 20.0, 10.0) == 0.5
+    assert normalised_score(False, 20.0, 10.0) == 0.0
+    with pytest.raises(ValueError, match="bound_time"):
+        normalised_score(True, 20.0, math.nan)
+    with pytest.raises(ValueError, match="achieved_time"):
+        normalised_score(True, 0.0, 10.0)
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    scores = np.arange(100, dtype=float)[None, :]  # one run, 100 tasks: 0 ... 99
+    assert iqm(scores) == pytest.approx(np.mean(np.arange(25, 75)))  # 49.5
+    # outliers in the outer quartiles do not move it
+    wild = scores.copy()
+    wild[0, :10] = -1e6
+    wild[0, -10:] = 1e6
+    assert iqm(wild) == pytest.approx(49.5)
+
+
+def test_iqm_interval_contains_the_value_and_shrinks_with_more_seeds():
+    rng = np.random.default_rng(0)
+    few = rng.normal(0.6, 0.1, (3, 20))
+    many = rng.normal(0.6, 0.1, (30, 20))
+    a, b = iqm_intervals({"few": few, "many": many}, reps=500).values()
+    for est in (a, b):
+        assert est.low <= est.value <= est.high
+        assert est.low < 0.6 < est.high
+    assert (b.high - b.low) < (a.high - a.low)
+
+
+def test_probability_of_improvement_known_cases():
+    a = np.full((5, 10), 0.8)
+    b = np.full((5, 10), 0.4)
+    assert probability_of_improvement(a, b, reps=200).value == pytest.approx(1.0)
+    assert probability_of_improvement(b, a, reps=200).value == pytest.approx(0.0)
+    assert probability_of_improvement(a, a, reps=200).value == pytest.approx(0.5)  # ties count half
+    # A better on 3 of 4 scenarios, by every seed: P = 3/4
+    x = np.array([[1.0, 1.0, 1.0, 0.0]] * 4)
+    y = np.array([[0.5, 0.5, 0.5, 0.5]] * 4)
+    assert probability_of_improvement(x, y, reps=200).value == pytest.approx(0.75)
+
+
+def test_performance_profile_is_the_fraction_above_tau():
+    scores = np.array([[0.1, 0.3, 0.5, 0.7, 0.9]])
+    profiles, _ = performance_profiles({"p": scores}, [0.0, 0.4, 0.8, 1.0], reps=50)
+    assert profiles["p"] == pytest.approx([1.0, 0.6, 0.2, 0.0])
+
+
+def test_score_matrices_arrange_runs_by_scenario():
+    episodes = [
+        {"policy": "a", "scenario": s, "seed_run": r, "metrics": {"score": 10 * r + k}}
+        for r in (0, 1)
+        for k, s in enumerate(["s0", "s1", "s2"])
+    ]
+    episodes.append({"policy": "b", "scenario": "s0", "metrics": {"score": 1.0}})  # incomplete: left out
+    matrices = score_matrices(episodes)
+    assert list(matrices) == ["a"]
+    assert matrices["a"].tolist() == [[0, 1, 2], [10, 11, 12]]
