@@ -17,6 +17,7 @@ tracking law curvature to correct errors without saturating at c_max.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -73,7 +74,7 @@ def split_pieces(poses: FloatArray, direction: FloatArray) -> list[Piece]:
     cuts = np.flatnonzero(np.diff(direction) != 0) + 1
     bounds = [0, *cuts.tolist(), poses.shape[0] - 1]
     pieces = []
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    for a, b in itertools.pairwise(bounds):
         if b <= a:
             continue
         seg = poses[a : b + 1]
@@ -222,7 +223,8 @@ class PlanTrackParking(BasePolicy):
         start = (x, y, phi)
         signs = (1.0,) if self.motion_class == "forward" else (1.0, -1.0)
         sign = min(
-            signs, key=lambda s: shortest_length(start, (-s * self.runway, 0.0, 0.0), self.plan_radius, self.motion_class)
+            signs,
+            key=lambda s: shortest_length(start, (-s * self.runway, 0.0, 0.0), self.plan_radius, self.motion_class),
         )
         path = sample_path(start, (-sign * self.runway, 0.0, 0.0), self.plan_radius, self.motion_class, 0.01)
         poses, direction = path.poses, path.direction

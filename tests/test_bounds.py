@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("ompl")
 
-from cfr_gym.evaluation.bounds import (  # noqa: E402
+from cfr_gym.evaluation.bounds import (
     SETTLING_ALLOWANCE_S,
     TIME_FACTOR,
     fair_time_limit,

@@ -15,12 +15,12 @@ import pytest
 
 pytest.importorskip("ompl")
 
-import cfr_gym  # noqa: E402, F401
-from cfr_gym.baselines import MOTION_CLASS, POLICIES  # noqa: E402
-from cfr_gym.evaluation import run_episode  # noqa: E402
-from cfr_gym.evaluation.bounds import env_parking_bound, shortest_length  # noqa: E402
-from cfr_gym.evaluation.metrics import parking_metrics  # noqa: E402
-from cfr_gym.evaluation.scenarios import standard_suite  # noqa: E402
+import cfr_gym  # noqa: F401
+from cfr_gym.baselines import MOTION_CLASS, POLICIES
+from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.bounds import env_parking_bound, shortest_length
+from cfr_gym.evaluation.metrics import parking_metrics
+from cfr_gym.evaluation.scenarios import standard_suite
 
 TOLERANCE = 0.03
 

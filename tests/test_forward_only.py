@@ -48,7 +48,8 @@ def test_a_forward_only_law_runs_unchanged_in_the_forward_only_env():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "name"), [({"forward_only": 1}, "forward_only"), ({"forward_only": True, "action_mode": "wheels"}, "action_mode")]
+    ("kwargs", "name"),
+    [({"forward_only": 1}, "forward_only"), ({"forward_only": True, "action_mode": "wheels"}, "action_mode")],
 )
 def test_bad_forward_only_arguments_name_themselves(kwargs, name):
     with pytest.raises(ValueError, match=name):

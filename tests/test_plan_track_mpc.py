@@ -9,11 +9,11 @@ import pytest
 pytest.importorskip("ompl")
 pytest.importorskip("casadi")
 
-import cfr_gym  # noqa: E402, F401
-from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, ReedsSheppTrack  # noqa: E402
-from cfr_gym.evaluation import run_episode  # noqa: E402
-from cfr_gym.evaluation.bounds import env_parking_bound  # noqa: E402
-from cfr_gym.evaluation.metrics import parking_metrics, path_metrics  # noqa: E402
+import cfr_gym  # noqa: F401
+from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, ReedsSheppTrack
+from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.bounds import env_parking_bound
+from cfr_gym.evaluation.metrics import parking_metrics, path_metrics
 
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 
@@ -77,7 +77,7 @@ def test_mpc_parks_in_the_reversing_class_and_records_its_solve_times():
 def test_mpc_forward_class_never_commands_a_negative_speed():
     env = gym.make("CFRParking-v0")
     policy = MPCParking(env, motion_class="forward")
-    obs, info = env.reset(seed=0, options={"start_pose": [1.5, 0.5, 2.0]})
+    obs, _ = env.reset(seed=0, options={"start_pose": [1.5, 0.5, 2.0]})
     for _ in range(40):
         action, _ = policy.predict(obs)
         assert action[0] >= -1e-6

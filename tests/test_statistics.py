@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("rliable")
 
-from cfr_gym.evaluation.statistics import (  # noqa: E402
+from cfr_gym.evaluation.statistics import (
     iqm,
     iqm_intervals,
     normalised_score,

@@ -236,7 +236,13 @@ def summary_markdown(summary: dict[str, dict[str, Any]], title: str, classes: di
             continue
         lines += [f"## {'Parking' if task == 'parking' else 'Path following'}", ""]
         with_class = task == "parking" and bool(classes)
-        lines.append("| policy | " + ("class | " if with_class else "") + "episodes | " + " | ".join(c[1] for c in columns) + " |")
+        lines.append(
+            "| policy | "
+            + ("class | " if with_class else "")
+            + "episodes | "
+            + " | ".join(c[1] for c in columns)
+            + " |"
+        )
         lines.append("|---|" + ("---|" if with_class else "") + "---:|" + "---:|" * len(columns))
         for label, metrics in summary[task].items():
             cells = []
@@ -277,7 +283,10 @@ def write_outputs(
         "seed": seed,
         "versions": versions(),
         "scenarios": [s.to_dict() for s in scenarios],
-        "episodes": [{k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose", "bound_xy")} for e in episodes],
+        "episodes": [
+            {k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose", "bound_xy")}
+            for e in episodes
+        ],
         "aggregates": summary,
     }
     (out_dir / "results.json").write_text(json.dumps(results, indent=1, allow_nan=True))
@@ -315,7 +324,9 @@ def score_section(episodes: list[dict[str, Any]]) -> str:
     lines += ["| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
     for name, est in intervals.items():
         shape = matrices[name].shape
-        lines.append(f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |")
+        lines.append(
+            f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |"
+        )
     return "\n".join(lines)
 
 

@@ -28,7 +28,7 @@ UNLIMITED_STEPS = 10**7
 
 
 def motion_class_of(spec: Any, policy: Any = None, env: Any = None) -> str:
-    """"forward" or "reversing" for a benchmark policy spec (see the module docstring)."""
+    """ "forward" or "reversing" for a benchmark policy spec (see the module docstring)."""
     if getattr(spec, "kind", None) == "baseline":
         from cfr_gym.baselines import MOTION_CLASS
 
@@ -42,11 +42,14 @@ def motion_class_of(spec: Any, policy: Any = None, env: Any = None) -> str:
 
 
 def parking_bound_of(scenario: Any, env: Any, motion_class: str) -> ParkingBound | None:
-    """The bound of a parking scenario with a fixed start (None for a random start)."""
+    """The bound of a parking scenario with a fixed start (None for a random start, or without OMPL)."""
     if scenario.start_pose is None:
         return None
     goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
-    return env_parking_bound(env, scenario.start_pose, goal, motion_class)
+    try:
+        return env_parking_bound(env, scenario.start_pose, goal, motion_class)
+    except ImportError:  # the optional extra [plan] is not installed: no ratio-to-bound columns
+        return None
 
 
 def fair_steps(bound: ParkingBound | None, fallback_seconds: float, step_seconds: float) -> int:

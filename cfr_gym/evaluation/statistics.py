@@ -19,6 +19,7 @@ distributions (performance profiles).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +31,8 @@ FloatArray = NDArray[np.float64]
 
 
 def _rliable() -> tuple[Any, Any]:
+    # rliable hands arch a RandomState, which arch deprecates with a FutureWarning on every call
+    warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
     try:
         from rliable import library, metrics
     except ImportError as exc:  # an optional extra
