@@ -52,6 +52,7 @@ MOTION_CLASS = {
     "reeds_shepp_track": "reversing",
     "mpc_parking": "forward",
     "mpc_parking_reversing": "reversing",
+    "zero": "forward",  # u = 0 lies in [0, u_max]
 }
 POLICIES = {**PARKING_POLICIES, **PATH_POLICIES, "zero": ZeroPolicy}
 

@@ -136,7 +136,7 @@ def test_cli_benchmark_prints_the_table(tmp_path, capsys):
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
                  "--no-plots", "--no-progress"]) == 0  # fmt: skip
     out = capsys.readouterr().out
-    assert "| policy | episodes | success rate" in out and "| zero | 2 |" in out
+    assert "| policy | class | episodes | success rate" in out and "| zero | forward | 2 |" in out
     assert (tmp_path / "results.json").is_file()
 
 
