@@ -34,7 +34,7 @@ def test_suites_are_fixed_and_sized_as_documented():
         ({"nmae": "x"}, r"unknown field\(s\) \['nmae'\]"),
         ({"env": "Parking"}, r"field 'env' must be one of \['CFRParking-v0', 'CFRPathFollow-v0'\], got 'Parking'"),
         ({"start_pose": [1, 2]}, r"field 'start_pose' must be null or three finite numbers"),
-        ({"max_seconds": -1}, r"field 'max_seconds' must be a number in \(0, 3600\] s"),
+        ({"max_seconds": -1}, r"field 'max_seconds' must be null or a number in \(0, 3600\] s"),
         ({"seed": 1.5}, r"field 'seed' must be an integer >= 0"),
         ({"env_kwargs": []}, r"field 'env_kwargs' must be an object"),
     ],
@@ -136,7 +136,7 @@ def test_cli_benchmark_prints_the_table(tmp_path, capsys):
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
                  "--no-plots", "--no-progress"]) == 0  # fmt: skip
     out = capsys.readouterr().out
-    assert "| policy | episodes | success rate" in out and "| zero | 2 |" in out
+    assert "| policy | class | episodes | success rate" in out and "| zero | forward | 2 |" in out
     assert (tmp_path / "results.json").is_file()
 
 

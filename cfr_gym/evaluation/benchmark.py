@@ -45,6 +45,13 @@ from typing import Any
 
 import numpy as np
 
+from cfr_gym.evaluation.fair import (
+    UNLIMITED_STEPS,
+    bound_metrics,
+    friction_metrics,
+    motion_class_of,
+    parking_bound_of,
+)
 from cfr_gym.evaluation.metrics import aggregate
 from cfr_gym.evaluation.policies import PolicySpec
 from cfr_gym.evaluation.runner import run_episode
@@ -56,7 +63,7 @@ TRAJECTORY_POINTS = 400
 EPISODES_FILE = "episodes.jsonl"
 #: what a benchmark writes into its folder (``--force`` removes these before a new run)
 OUTPUT_FILES = ("results.json", "summary.md", EPISODES_FILE)
-OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png")
+OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png", "bounds/*.png", "pareto_*.png", "profiles_*.png")
 
 
 @dataclass(frozen=True)
@@ -100,15 +107,23 @@ def dumps(value: Any, **kwargs: Any) -> str:
 
 
 def _make_env(scenario: Scenario) -> Any:
-    """The scenario's env; its ``max_seconds`` is the time limit (it replaces the registered one)."""
+    """The scenario's env, without a time limit of its own: :func:`time_limit_steps` sets the episode's."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    env = gym.make(scenario.env, **scenario.env_kwargs)
-    steps = math.ceil(scenario.max_seconds / env.unwrapped.step_seconds)
-    env.close()
-    return gym.make(scenario.env, max_episode_steps=steps, **scenario.env_kwargs), steps
+    return gym.make(scenario.env, max_episode_steps=UNLIMITED_STEPS, **scenario.env_kwargs)
+
+
+def time_limit_steps(scenario: Scenario, step_seconds: float, bound: Any = None) -> int:
+    """The episode's step limit: the scenario's ``max_seconds`` when it gives one (it wins over everything),
+    else the fair limit of the policy's class (:mod:`cfr_gym.evaluation.fair`, parking), else the task's
+    registered limit."""
+    if scenario.max_seconds is not None:
+        return math.ceil(scenario.max_seconds / step_seconds)
+    if bound is not None:
+        return math.ceil(bound.time_limit / step_seconds)
+    return task_named(scenario.task).max_episode_steps
 
 
 def _reset_options(scenario: Scenario) -> dict[str, Any] | None:
@@ -123,13 +138,25 @@ def _fits(policy: Any, env: Any) -> bool:
 def run_job(job: Job) -> dict[str, Any] | None:
     """One episode of one policy on one scenario; None if the policy does not fit the env."""
     scenario = job.scenario
-    env, steps = _make_env(scenario)
+    env = _make_env(scenario)
     policy = job.policy.build(env)
     if not _fits(policy, env):
         return None
     started = time.perf_counter()
+    fair_extra: dict[str, Any] = {}
+    bound = None
+    if scenario.task == "parking":
+        fair_extra["motion_class"] = motion_class_of(job.policy, policy, env)
+        bound = parking_bound_of(scenario, env, fair_extra["motion_class"])
+    steps = time_limit_steps(scenario, env.unwrapped.step_seconds, bound)
     record = run_episode(env, policy, seed=scenario.seed, options=_reset_options(scenario), max_steps=steps)
     metrics = task_named(scenario.task).metrics_function()(record)
+    if scenario.task == "parking":
+        metrics.update(friction_metrics(record))
+        metrics.update(bound_metrics(metrics, bound))
+        if bound is not None:
+            fair_extra["bound_xy"] = bound_path_xy(scenario, bound)
+    metrics.update(solve_time_of(policy))
     pose = record.info["true_pose"]
     keep = np.linspace(0, pose.shape[0] - 1, min(TRAJECTORY_POINTS, pose.shape[0])).astype(int)
     extra: dict[str, Any] = {}
@@ -147,6 +174,7 @@ def run_job(job: Job) -> dict[str, Any] | None:
         "wall_seconds": time.perf_counter() - started,
         "trajectory": pose[keep, :2].tolist(),
         **extra,
+        **fair_extra,
     }
 
 
@@ -170,7 +198,7 @@ def plan_jobs(scenarios: list[Scenario], policies: list[PolicySpec]) -> list[Job
         if not wanted:
             continue
         try:
-            env, _ = _make_env(scenario)
+            env = _make_env(scenario)
             env.reset(seed=scenario.seed, options=_reset_options(scenario))
         except Exception as exc:  # any refusal of the env or its start names the scenario
             raise ValueError(
@@ -209,6 +237,23 @@ def _stop_pool(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> No
         process.terminate()
     for process in processes:
         process.join(timeout=5)
+
+
+def bound_path_xy(scenario: Scenario, bound: Any, points: int = 200) -> list[list[float]]:
+    """The bound's shortest path (x, y) [m], for the trajectory plots."""
+    from cfr_gym.paths.bounded_curvature import sample_path
+
+    goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+    path = sample_path(scenario.start_pose, goal, bound.radius, bound.motion_class, max(bound.length / points, 1e-3))
+    return path.poses[:, :2].tolist()
+
+
+def solve_time_of(policy: Any) -> dict[str, float]:
+    """A policy's mean solve time per step [ms] when it records one (``solve_seconds``, the MPC)."""
+    seconds = getattr(policy, "solve_seconds", None)
+    if not seconds:
+        return {}
+    return {"solve_ms": 1000.0 * float(np.mean(seconds)), "solve_ms_max": 1000.0 * float(np.max(seconds))}
 
 
 class Progress:
@@ -335,16 +380,24 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
-    """The aggregates as markdown tables: mean (95 % CI) per metric."""
+def summary_markdown(summary: dict[str, dict[str, Any]], title: str, classes: dict[str, str] | None = None) -> str:
+    """The aggregates as markdown tables: mean (95 % CI) per metric; ``classes``: policy -> motion class."""
+    classes = classes or {}
     lines = [f"# {title}", ""]
     for task, spec in TASKS.items():
         if task not in summary:
             continue
         columns = spec.columns
         lines += [f"## {spec.title}", ""]
-        lines.append("| policy | episodes | " + " | ".join(c[1] for c in columns) + " |")
-        lines.append("|---|---:|" + "---:|" * len(columns))
+        with_class = task == "parking" and bool(classes)
+        lines.append(
+            "| policy | "
+            + ("class | " if with_class else "")
+            + "episodes | "
+            + " | ".join(c[1] for c in columns)
+            + " |"
+        )
+        lines.append("|---|" + ("---|" if with_class else "") + "---:|" + "---:|" * len(columns))
         for label, metrics in summary[task].items():
             cells = []
             for key, _, scale, fmt in columns:
@@ -357,7 +410,8 @@ def summary_markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
                     cell += f" ({fmt.format(m['ci_low'] * scale)}-{fmt.format(m['ci_high'] * scale)})"
                 cells.append(cell)
             n = max((m["n"] for m in metrics.values()), default=0)
-            lines.append(f"| {label} | {n} | " + " | ".join(cells) + " |")
+            cls = f"{classes.get(label, '-')} | " if with_class else ""
+            lines.append(f"| {label} | {cls}{n} | " + " | ".join(cells) + " |")
         lines.append("")
     lines.append(
         "Means over episodes, 95 % bootstrap confidence interval in brackets; errors measured on the true pose."
@@ -462,18 +516,63 @@ def write_outputs(
         "episodes_done": len(episodes),
         "versions": versions(),
         "scenarios": [s.to_dict() for s in scenarios],
-        "episodes": [{k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose")} for e in episodes],
+        "episodes": [
+            {k: v for k, v in e.items() if k not in ("trajectory", "path_xy", "goal_pose", "bound_xy")}
+            for e in episodes
+        ],
         "aggregates": summary,
     }
     (out_dir / "results.json").write_text(dumps(results, indent=1))
     title = f"cfr-gym benchmark: suite {suite_name!r}"
     if not complete:
         title += f" (interrupted: {len(episodes)} of {results['episodes_planned']} episodes)"
-    markdown = summary_markdown(summary, title)
+    classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
+    markdown = summary_markdown(summary, title, classes)
+    markdown += score_section(episodes)
     (out_dir / "summary.md").write_text(markdown + "\n")
     if plots:
         from cfr_gym.evaluation.benchmark_plots import plot_metric_bars, plot_trajectories
 
         plot_trajectories(episodes, out_dir / "trajectories")
         plot_metric_bars(summary, out_dir)
+        review_plots(episodes, out_dir)
     return markdown
+
+
+def score_section(episodes: list[dict[str, Any]]) -> str:
+    """Markdown: IQM of the normalised score with stratified-bootstrap 95 % CIs (rliable), per policy.
+
+    Empty when rliable is not installed or no episode has a score.
+    """
+    try:
+        from cfr_gym.evaluation.statistics import iqm_intervals, score_matrices
+    except ImportError:
+        return ""
+    try:
+        matrices = score_matrices(episodes)
+        intervals = iqm_intervals(matrices, reps=2000) if matrices else {}
+    except ImportError:
+        return ""
+    if not intervals:
+        return ""
+    classes = {e["policy"]: e.get("motion_class", "-") for e in episodes}
+    lines = ["", "", "## Normalised parking score (bound time / time to goal, 0 on failure)", ""]
+    lines += ["| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
+    for name, est in intervals.items():
+        shape = matrices[name].shape
+        lines.append(
+            f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |"
+        )
+    return "\n".join(lines)
+
+
+def review_plots(episodes: list[dict[str, Any]], out_dir: Path) -> None:
+    """The Pareto plots, performance profiles and bound overlays (skipped without rliable)."""
+    from cfr_gym.evaluation.review_plots import plot_bound_overlays, plot_pareto, plot_performance_profiles
+
+    plot_pareto(episodes, out_dir)
+    plot_bound_overlays(episodes, out_dir / "bounds")
+    try:
+        plot_performance_profiles(episodes, out_dir)
+    except ImportError:
+        pass

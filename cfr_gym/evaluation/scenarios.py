@@ -31,7 +31,7 @@ from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, task_of
 #: the ids a scenario may name: each task's plain form
 ENV_IDS = tuple(task.env_id for task in TASKS.values())
 FIELDS = ("name", "env", "env_kwargs", "start_pose", "max_seconds", "seed")
-SUITE_VERSION = "1"
+SUITE_VERSION = "2"  # 2: parking scenarios take the fair time limit (max_seconds null)
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,10 @@ class Scenario:
         env: "CFRParking-v0" or "CFRPathFollow-v0".
         env_kwargs: keyword arguments of the env (e.g. ``{"path": "sine", "s_des": 0.1}``).
         start_pose: ``[x, y, phi]`` [m, m, rad], or None for the env's own random start.
-        max_seconds: [s] episode time limit.
+        max_seconds: [s] episode time limit; it wins over every other limit. None (``null`` in a
+            file): the fair limit of the policy's motion class for parking (3 x the bounded-curvature
+            bound + a settling allowance, :mod:`cfr_gym.evaluation.fair`), else the task's
+            registered limit. The built-in parking suites use None.
         seed: reset seed.
     """
 
@@ -51,7 +54,7 @@ class Scenario:
     env: str
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     start_pose: tuple[float, float, float] | None = None
-    max_seconds: float = 60.0
+    max_seconds: float | None = None
     seed: int = 0
 
     @property
@@ -94,12 +97,16 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
             raise ValueError(f"{label}: field 'start_pose' must be null or three finite numbers, got {start!r}")
         start = pose
     seconds = data["max_seconds"]
-    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not 0 < seconds <= 3600:
-        raise ValueError(f"{label}: field 'max_seconds' must be a number in (0, 3600] s, got {seconds!r}")
+    if seconds is not None and (
+        isinstance(seconds, bool) or not isinstance(seconds, int | float) or not 0 < seconds <= 3600
+    ):
+        raise ValueError(f"{label}: field 'max_seconds' must be null or a number in (0, 3600] s, got {seconds!r}")
     seed = data["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"{label}: field 'seed' must be an integer >= 0, got {seed!r}")
-    return Scenario(data["name"], data["env"], dict(data["env_kwargs"]), start, float(seconds), seed)
+    return Scenario(
+        data["name"], data["env"], dict(data["env_kwargs"]), start, None if seconds is None else float(seconds), seed
+    )
 
 
 def load_scenarios(path: str | FilePath) -> list[Scenario]:
@@ -140,7 +147,7 @@ def thesis_suite() -> list[Scenario]:
     for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
         for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
             name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
-            scenarios.append(Scenario(name, PARKING.env_id, {}, polar_start(3.0, theta0, phi0), 60.0, 0))
+            scenarios.append(Scenario(name, PARKING.env_id, {}, polar_start(3.0, theta0, phi0), None, 0))
     for path in ("line", "sine", "circle"):
         scenarios.append(Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0))
     return scenarios
@@ -157,7 +164,7 @@ def standard_suite() -> list[Scenario]:
             rng.uniform(-math.pi, math.pi),
         )
         start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
-        scenarios.append(Scenario(f"park-{k:02d}", PARKING.env_id, {}, start, 60.0, k))
+        scenarios.append(Scenario(f"park-{k:02d}", PARKING.env_id, {}, start, None, k))
     for path in ("line", "sine", "circle", "random"):
         geometry = None if path == "random" else make_path(path)
         for s_des in (0.05, 0.1, 0.2):
