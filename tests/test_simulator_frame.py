@@ -8,7 +8,7 @@ import pytest
 from cfr_gym.model.kinematics import chord_length, deflection_from_curvature, wheel_speeds_from_command
 from cfr_gym.sim import CFRSimulator, SimConfig
 
-IDEAL = SimConfig(wheel_dynamics=False, encoder_quantisation=False)
+IDEAL = SimConfig(wheel_dynamics=False, encoder_quantisation=False, contact="rolling")  # the kinematic model
 
 
 def _bent_robot(c: float, config: SimConfig = IDEAL) -> tuple[CFRSimulator, float]:
@@ -112,14 +112,19 @@ def test_steady_pure_bending_uses_the_traction_of_table_1_case_1(pctr):
     sim.command_wheels(wheel_speeds_from_command(0.3, 1.0, frame)[None, :])
     sim.advance(10)  # the first tick accelerates the wheels from rest; after it the demand is steady
     sim.advance(100)
-    expected = frame.bending_stiffness * psi / (frame.half_track * frame.length) / frame.traction_limit_per_wheel
+    # along the wheel the steering couple of Case 1; across it the centripetal force of the
+    # wheel's quarter of the mass, carried at the wheel's speed round the turn (u c)
+    couple = frame.bending_stiffness * psi / (frame.half_track * frame.length)
+    wheel_speed = frame.wheel_radius * wheel_speeds_from_command(0.3, 1.0, frame)
+    centripetal = frame.mass / 4.0 * wheel_speed * 0.3 * 1.0
+    expected = np.hypot(couple, centripetal) / frame.traction_limit_per_wheel
     np.testing.assert_allclose(sim.traction_usage[0], expected, rtol=1e-9)
 
 
-def test_tightest_turn_at_the_assumed_parameters_exceeds_the_friction_limit(pctr):
-    """A finding, not a wish: with EI = 3 N m^2, 10 kg and mu = 0.6, bending to psi_max takes 1.2 mu N."""
+def test_tightest_turn_at_the_assumed_parameters_keeps_inside_the_friction_limit(pctr):
+    """The defaults are chosen so: EI = 2 N m^2, 12 kg, mu = 0.6 take 0.68 mu N at psi_max and 0.1 m/s."""
     sim, _ = _bent_robot(pctr.frame.c_max)
     sim.command_wheels(wheel_speeds_from_command(0.1, pctr.frame.c_max, pctr.frame)[None, :])
     sim.advance(10)
     sim.advance(10)
-    assert sim.traction_usage[0].max() == pytest.approx(1.22, abs=0.01)
+    assert sim.traction_usage[0].max() == pytest.approx(0.68, abs=0.01)

@@ -59,25 +59,28 @@ class FrameParams:
         length: ``l`` [m], arc length of the frame strip between the axle midpoints (assumed 0.50).
         half_track: ``a`` [m], axle midpoint to each wheel's contact point (assumed 0.20).
         wheel_radius: ``r_w`` [m] (thesis (96): 0.073).
-        bending_stiffness: ``EI`` [N m^2] of the spring-steel strip (assumed 3.0: E = 200 GPa,
-            a strip of about 50 mm x 1.5 mm).
+        bending_stiffness: ``EI`` [N m^2] of the spring-steel strip (assumed 2.0: E = 200 GPa,
+            a strip of about 50 mm x 1.34 mm; chosen with ``mass`` so that steady pure bending at
+            c_max and 0.3 m/s takes at most 0.85 mu N per wheel, see docs/model.md).
         psi_max: largest deflection angle ``psi`` [rad] the steering may command (assumed 0.6,
             giving c_max of about 2.9 1/m; a tighter bound makes the thesis's figure-20 start
             saturate the curvature).
         deflection_stop: [rad] the mechanical limit of either axle's deflection ``delta`` relative
             to the chord (assumed 0.9). Wheel set-points that would bend the frame further make
             the wheels slip instead; the lost motion is reported as slip.
-        mass: [kg] whole robot (assumed 10); each wheel carries a quarter.
+        mass: [kg] whole robot (assumed 12); each wheel carries a quarter, and the mass is lumped
+            at the wheels (a yaw inertia of ``(m/2) a^2`` per axle), so each wheel's contact carries
+            ``m/4`` along and across the wheel.
         friction_coefficient: ``mu`` wheel-ground (assumed 0.6, an indoor floor).
     """
 
     length: float = 0.50
     half_track: float = 0.20
     wheel_radius: float = 0.073
-    bending_stiffness: float = 3.0
+    bending_stiffness: float = 2.0
     psi_max: float = 0.6
     deflection_stop: float = 0.9
-    mass: float = 10.0
+    mass: float = 12.0
     friction_coefficient: float = 0.6
 
     def __post_init__(self) -> None:
@@ -140,6 +143,10 @@ class WheelLoopParams:
             ``k_c_scale`` (assumed 10 rad/s, 0.73 m/s, well above u_max = 0.3 m/s).
         target_overshoot: closed-loop overshoot to a speed step that calibration reproduces
             (thesis ch. V: about 5 %).
+        wheel_inertia: ``J_w`` [kg m^2], rotor, gearbox and wheel inertia reflected at the wheel
+            axle (assumed 0.004: a rotor of about 4e-6 kg m^2 behind a 30:1 gearbox). It does not
+            change the rolling plant (calibrated as a whole); it sets how fast a sliding wheel
+            spins up (see :mod:`cfr_gym.model.motor`).
     """
 
     plant_poles: tuple[float, float, float, float] = (12.6, 13.4, 14.2, 15.0)
@@ -152,6 +159,7 @@ class WheelLoopParams:
     supply_voltage: float = 24.0
     no_load_speed: float = 10.0
     target_overshoot: float = 0.05
+    wheel_inertia: float = 0.004
 
     def __post_init__(self) -> None:
         _per_wheel("WheelLoopParams.plant_poles", self.plant_poles)
@@ -165,7 +173,7 @@ class WheelLoopParams:
                 _positive(f"WheelLoopParams.plant_gains[{name}]", self.plant_gains[i])
         if self.k_c_scale is not None:
             _positive("WheelLoopParams.k_c_scale", self.k_c_scale)
-        for name in ("pi_zero", "filter_cutoff", "supply_voltage", "no_load_speed"):
+        for name in ("pi_zero", "filter_cutoff", "supply_voltage", "no_load_speed", "wheel_inertia"):
             _positive(f"WheelLoopParams.{name}", getattr(self, name))
         if isinstance(self.encoder_counts, bool) or not isinstance(self.encoder_counts, int) or self.encoder_counts < 1:
             raise ValueError(f"WheelLoopParams.encoder_counts must be an integer >= 1, got {self.encoder_counts!r}")

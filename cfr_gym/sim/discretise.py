@@ -14,10 +14,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from cfr_gym.model.motor import motor_model
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
+
+
+CONTACT_MODELS = ("friction", "rolling")
+"""Wheel-ground contact models: physics v2 (friction circle) and v1 (always rolling)."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,9 @@ class SimConfig:
             leave in the bend then persists and the S-shape ``delta_f + delta_r`` drifts).
             Assumed 2.0 1/s, slower than the wheel loops (settling about 0.5 s).
         parallel_threshold: batches of at least this many robots run on all cores.
+        contact: ``"friction"`` (the default, physics v2): each wheel transmits at most mu N,
+            combined along and across the wheel, and slides beyond it; ``"rolling"``: the v1
+            model, wheels always roll and traction is only reported (kept as an ablation).
     """
 
     dt: float = 1e-3
@@ -47,6 +55,7 @@ class SimConfig:
     deflection_rate_limit: float = 1.5
     bend_feedback_gain: float = 2.0
     parallel_threshold: int = 64
+    contact: str = "friction"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.dt, float | int) and 0.0 < self.dt <= 0.01):
@@ -57,6 +66,8 @@ class SimConfig:
             raise ValueError(f"SimConfig.bend_feedback_gain must lie in [0, 50] 1/s, got {self.bend_feedback_gain!r}")
         if not (isinstance(self.parallel_threshold, int) and self.parallel_threshold >= 1):
             raise ValueError(f"SimConfig.parallel_threshold must be an integer >= 1, got {self.parallel_threshold!r}")
+        if self.contact not in CONTACT_MODELS:
+            raise ValueError(f"SimConfig.contact must be one of {CONTACT_MODELS}, got {self.contact!r}")
 
 
 def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:
@@ -121,5 +132,9 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
         row[base + L.K_PROPORTIONAL] = k_c
         row[base + L.K_INTEGRAL] = k_c * wheels.pi_zero
         row[base + L.ODOMETRY_SCALE] = 1.0
+    motor = motor_model(robot)
+    row[L.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
+    row[L.WHEEL_INERTIA] = motor.wheel_inertia
+    row[L.MASS_ALONG] = motor.sliding_mass_along
     row.setflags(write=False)
     return row

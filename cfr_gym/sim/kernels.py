@@ -97,6 +97,8 @@ def _frame_tick(
     ur: float,
     wf: float,
     wr: float,
+    vf: float,
+    vr: float,
     length: float,
     stop: float,
     dt: float,
@@ -111,7 +113,8 @@ def _frame_tick(
 
     ``pose = (x, y, phi, sin phi, cos phi)``, ``defl = (delta_f, sin, cos, delta_r, sin, cos, d)``
     with ``d`` the chord length (carried, since it sits on the critical path);
-    axle speeds ``uf, ur`` [m/s] and axle heading rates ``wf, wr`` [rad/s] are held over the tick.
+    axle speeds ``uf, ur`` [m/s] along each axle's heading, the axle midpoints' sideways (left)
+    slip speeds ``vf, vr`` [m/s] and axle heading rates ``wf, wr`` [rad/s] are held over the tick.
     Returns the new pose and deflections, the chord slip rate [m/s], the speed of O [m/s] and the
     deflection angle lost at the mechanical stop [rad].
 
@@ -122,14 +125,20 @@ def _frame_tick(
     x, y, phi, sphi, cphi = pose
     df, sdf, cdf, dr, sdr, cdr, d = defl
     # explicit midpoint: rates at the start, deflections half a tick on, rates there
-    half_f = 0.5 * dt * (wf - (uf * sdf - ur * sdr) / d)
-    half_r = 0.5 * dt * (wr - (uf * sdf - ur * sdr) / d)
+    # v_P = u (cos delta, sin delta) + v (-sin delta, cos delta) in the chord frame
+    turn0 = (uf * sdf + vf * cdf - ur * sdr - vr * cdr) / d
+    half_f = 0.5 * dt * (wf - turn0)
+    half_r = 0.5 * dt * (wr - turn0)
     sdf_m, cdf_m = _rotate(sdf, cdf, half_f)
     sdr_m, cdr_m = _rotate(sdr, cdr, half_r)
-    phi_rate = (uf * sdf_m - ur * sdr_m) / _chord(df + half_f, dr + half_r, length)  # n . (v_Pf - v_Pr) / d
-    v_t = 0.5 * (uf * cdf_m + ur * cdr_m)  # O' in the chord frame
-    v_n = 0.5 * (uf * sdf_m + ur * sdr_m)
-    along = uf * cdf_m - ur * cdr_m  # t . (v_Pf - v_Pr)
+    nf = uf * sdf_m + vf * cdf_m  # n . v_Pf
+    nr = ur * sdr_m + vr * cdr_m
+    tf = uf * cdf_m - vf * sdf_m  # t . v_Pf
+    tr = ur * cdr_m - vr * sdr_m
+    phi_rate = (nf - nr) / _chord(df + half_f, dr + half_r, length)  # n . (v_Pf - v_Pr) / d
+    v_t = 0.5 * (tf + tr)  # O' in the chord frame
+    v_n = 0.5 * (nf + nr)
+    along = tf - tr  # t . (v_Pf - v_Pr)
     # the pose: exact arc for the chord-frame velocity held while the chord turns by 2h
     h = 0.5 * dt * phi_rate
     sh, ch = _small_sincos(h)
@@ -167,6 +176,49 @@ def deflection_for_curvature(c: float, length: float) -> float:
     return psi if c >= 0.0 else -psi
 
 
+@nb.njit(inline="always", cache=True)
+def _chord_rate_factor(psi: float) -> float:
+    """``(psi cos psi - sin psi) / psi^2``, so that ``d' = l psi' * factor`` in pure bending.
+
+    ``d = l sin(psi)/psi``; near 0 the series ``-psi/3 + psi^3/30`` avoids the 0/0.
+    """
+    if abs(psi) < 1e-3:
+        return psi * (-1.0 / 3.0 + psi * psi * (1.0 / 30.0))
+    return (psi * math.cos(psi) - math.sin(psi)) / (psi * psi)
+
+
+@nb.njit(inline="always", cache=True)
+def _deadband(x: float, width: float) -> float:
+    """``x`` moved towards 0 by ``width``, and 0 within ``width`` of 0 (continuous)."""
+    if x > width:
+        return x - width
+    if x < -width:
+        return x + width
+    return 0.0
+
+
+@nb.njit(inline="always", cache=True)
+def _slide_speed(tx: float, ty: float, cx: float, cy: float) -> float:
+    """Slip speed ``rho`` > 0 solving ``(tx/(rho + cx))^2 + (ty/(rho + cy))^2 = 1``.
+
+    The backward-Euler Coulomb step with different effective masses along and across the
+    wheel: ``sigma_k = t_k rho / (rho + c_k)``. The left side falls and is convex in ``rho``, so
+    Newton from ``rho = 0`` (where it exceeds 1 whenever the contact slides) rises monotonically
+    to the root.
+    """
+    rho = 0.0
+    for _ in range(50):
+        ex = tx / (rho + cx)
+        ey = ty / (rho + cy)
+        h = ex * ex + ey * ey - 1.0
+        dh = -2.0 * (ex * ex / (rho + cx) + ey * ey / (rho + cy))
+        step = h / dh
+        rho -= step
+        if abs(step) <= 1e-13 * (rho + cx):
+            break
+    return rho
+
+
 @nb.njit(cache=True)
 def _advance_robot(
     s: FloatArray,
@@ -188,8 +240,21 @@ def _advance_robot(
     inv_dt = 1.0 / dt
     ei2_l = 2.0 * p[L.STIFFNESS] / length
     inv_two_a = 1.0 / (2.0 * a)
-    qmr = p[L.QUARTER_MASS] * r
+    inv_l = 1.0 / length
+    qm = p[L.QUARTER_MASS]
+    qmr = qm * r
     bend_gain = p[L.BEND_GAIN]
+    # one count of one wheel turns its axle by this much; no deadband for an ideal encoder
+    bend_deadband = r * step * inv_two_a if (quantise and wheel_dynamics) else 0.0
+    friction = p[L.CONTACT_FRICTION] != 0.0
+    limit = p[L.TRACTION_LIMIT]
+    limit2 = limit * limit
+    # a force deficit dF spins the wheel up by r dF / J_w and holds the body back by dF / m_q;
+    # ideal wheels (no wheel dynamics) are speed sources, so the body alone gives way
+    spin_gain = r / p[L.WHEEL_INERTIA] if wheel_dynamics else 0.0
+    m_along = p[L.MASS_ALONG] if wheel_dynamics else qm
+    c_along = dt * limit / m_along
+    c_across = dt * limit / qm
 
     # per-wheel constants and states as local arrays
     wp = np.empty((4, L.WHEEL_PARAM_SIZE))
@@ -205,10 +270,17 @@ def _advance_robot(
     volt = np.zeros(4)
     sensed = np.empty(4)
     setpoint = np.empty(4)
-    true_rate = np.empty(4)
+    dtheta = np.empty(4)
+    omega_new = np.empty(4)
     odo_rate = np.empty(4)
     force = np.empty(4)
     peak = np.zeros(4)
+    fx = np.empty(4)
+    fy = np.empty(4)
+    sx = np.empty(4)
+    sy = np.empty(4)
+    wslip = np.empty(4)
+    vx = np.empty(4)
     for w in range(4):
         theta[w] = s[L.WHEEL_ANGLE + w]
         omega[w] = s[L.WHEEL_SPEED + w]
@@ -218,6 +290,9 @@ def _advance_robot(
         xi[w] = s[L.PI_INTEGRAL + w]
         sensed[w] = s[L.SENSED_SPEED + w]
         setpoint[w] = s[L.SETPOINT + w]
+        sx[w] = s[L.SLIP_ALONG + w]
+        sy[w] = s[L.SLIP_ACROSS + w]
+        wslip[w] = s[L.WHEEL_SLIP_DISTANCE + w]
 
     pose = (s[L.X], s[L.Y], s[L.PHI], math.sin(s[L.PHI]), math.cos(s[L.PHI]))
     defl = (
@@ -238,6 +313,7 @@ def _advance_robot(
     psi_cmd = deflection_for_curvature(command[1], length) if mode == L.MODE_MOTION else psi_ref
     cos_ref = math.cos(psi_ref)
     c_ref = 2.0 * psi_ref / (length * cos_ref)
+    chord_factor = _chord_rate_factor(psi_ref)
     max_dpsi = p[L.PSI_RATE_LIMIT] * dt
 
     slip_distance = s[L.SLIP_DISTANCE]
@@ -251,17 +327,23 @@ def _advance_robot(
                 psi_ref += dpsi
                 cos_ref = math.cos(psi_ref)
                 c_ref = 2.0 * psi_ref / (length * cos_ref)
-            # bend feedback from the odometry deflections: hold pure bending at psi_ref
-            bend_error = psi_ref - 0.5 * (odo_defl[0] - odo_defl[3])
-            s_shape = 0.5 * (odo_defl[0] + odo_defl[3])
+                chord_factor = _chord_rate_factor(psi_ref)
+            # bend feedback from the odometry deflections: hold pure bending at psi_ref, with a
+            # deadband of one count's deflection, so that quantised deflections cannot toggle the
+            # counts of a parked robot
+            bend_error = _deadband(psi_ref - 0.5 * (odo_defl[0] - odo_defl[3]), bend_deadband)
+            s_shape = _deadband(0.5 * (odo_defl[0] + odo_defl[3]), bend_deadband)
             psi_rate = dpsi * inv_dt + bend_gain * bend_error
-            axle_speed = u_cmd / cos_ref  # (19)
             turn = u_cmd * c_ref - bend_gain * s_shape  # (14)
+            # (19) with the chord feedforward: the axle midpoints close in at d' while the frame bends
+            half_chord_rate = 0.5 * length * psi_rate * chord_factor
+            speed_f = (u_cmd + half_chord_rate) / cos_ref
+            speed_r = (u_cmd - half_chord_rate) / cos_ref
             wf_cmd, wr_cmd = turn + psi_rate, turn - psi_rate  # (20)
-            setpoint[0] = (axle_speed - a * wf_cmd) / r  # (21)
-            setpoint[1] = (axle_speed + a * wf_cmd) / r
-            setpoint[2] = (axle_speed - a * wr_cmd) / r
-            setpoint[3] = (axle_speed + a * wr_cmd) / r
+            setpoint[0] = (speed_f - a * wf_cmd) / r  # (21)
+            setpoint[1] = (speed_f + a * wf_cmd) / r
+            setpoint[2] = (speed_r - a * wr_cmd) / r
+            setpoint[3] = (speed_r + a * wr_cmd) / r
         else:
             for w in range(4):
                 setpoint[w] = command[w]
@@ -274,39 +356,94 @@ def _advance_robot(
                 xb[w] = wp[w, L.F_A10] * xa[w] + wp[w, L.F_A11] * xb[w] + wp[w, L.F_B1] * q
                 xa[w] = xa_new
                 err = setpoint[w] - sensed[w]
-                v = wp[w, L.K_PROPORTIONAL] * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
-                # saturation with conditional integration (no wind-up while saturated)
-                if v > vsat:
-                    v = vsat
-                    if err < 0.0:
-                        xi[w] += dt * err
-                elif v < -vsat:
-                    v = -vsat
-                    if err > 0.0:
-                        xi[w] += dt * err
-                else:
-                    xi[w] += dt * err
+                kp = wp[w, L.K_PROPORTIONAL]
+                v_free = kp * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
+                v = min(max(v_free, -vsat), vsat)
+                # back-calculation anti-windup: while saturated the integral is pulled back so that
+                # the PI output tracks the limit, with tracking time K_P / K_I = 1/z
+                xi[w] += dt * (err + (v - v_free) / kp)
                 volt[w] = v
-                dtheta = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
-                omega_new = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
+                dtheta[w] = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
+                omega_new[w] = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
             else:
                 sensed[w] = setpoint[w]
-                dtheta = setpoint[w] * dt
-                omega_new = setpoint[w]
-            force[w] = qmr * (omega_new - omega[w]) * inv_dt
-            omega[w] = omega_new
-            theta[w] += dtheta
+                dtheta[w] = setpoint[w] * dt
+                omega_new[w] = setpoint[w]
+            # the ground force rolling needs to carry this wheel's quarter of the mass along
+            force[w] = qmr * (omega_new[w] - omega[w]) * inv_dt
+
+        # ground force each wheel must give for the frame to roll (wheel frame, forward / left):
+        # inertia of its quarter of the mass plus the beam end loads (9), (10) of the actual bend
+        psi_f, psi_r = defl[0], -defl[3]
+        m_f = ei2_l * (2.0 * psi_f - psi_r)
+        m_r = ei2_l * (2.0 * psi_r - psi_f)
+        fm_f = m_f * inv_two_a
+        fm_r = m_r * inv_two_a
+        lat_f = -0.5 * (m_f - m_r) * inv_l  # the transverse force R of (9), half per wheel
+        rate0, rate1 = r * dtheta[0] * inv_dt, r * dtheta[1] * inv_dt
+        rate2, rate3 = r * dtheta[2] * inv_dt, r * dtheta[3] * inv_dt
+        turn_f = (rate1 - rate0) * inv_two_a
+        turn_r = (rate3 - rate2) * inv_two_a
+        fx[0] = force[0] - fm_f
+        fx[1] = force[1] + fm_f
+        fx[2] = force[2] + fm_r
+        fx[3] = force[3] - fm_r
+        fy[0] = qm * rate0 * turn_f + lat_f  # centripetal force of the wheel's quarter mass
+        fy[1] = qm * rate1 * turn_f + lat_f
+        fy[2] = qm * rate2 * turn_r - lat_f
+        fy[3] = qm * rate3 * turn_r - lat_f
+        for w in range(4):
+            demand = fx[w] * fx[w] + fy[w] * fy[w]
+            peak[w] = max(peak[w], demand)
+            if not friction or (sx[w] == 0.0 and sy[w] == 0.0 and demand <= limit2):
+                continue  # rolling: the wheel follows its plant exactly
+            # backward-Euler Coulomb step of the slip velocity sigma' = -(f_need - f) / m: stick if
+            # the force that stops the slip this tick lies inside the friction circle, else slide at
+            # mu N against the new slip velocity (no chatter, no energy gain)
+            tx = sx[w] - dt * fx[w] / m_along
+            ty = sy[w] - dt * fy[w] / qm
+            gx = m_along * tx * inv_dt
+            gy = qm * ty * inv_dt
+            if gx * gx + gy * gy <= limit2:
+                sx[w], sy[w] = 0.0, 0.0
+                ground_x = -gx
+            else:
+                rho = _slide_speed(tx, ty, c_along, c_across)
+                sx[w] = tx * rho / (rho + c_along)
+                sy[w] = ty * rho / (rho + c_across)
+                ground_x = -limit * sx[w] / rho
+            spin = dt * spin_gain * (fx[w] - ground_x)
+            omega_new[w] += spin
+            dtheta[w] += dt * spin
+
+        for w in range(4):
+            omega[w] = omega_new[w]
+            theta[w] += dtheta[w]
             new_count = math.floor(theta[w] * inv_step) if quantise else theta[w] * inv_step
             odo_rate[w] = (new_count - count[w]) * step * wp[w, L.ODOMETRY_SCALE] * inv_dt
             count[w] = new_count
-            true_rate[w] = dtheta * inv_dt
+            vx[w] = r * dtheta[w] * inv_dt + sx[w]  # the contact moves with the wheel plus its slip
 
-        # the true frame, driven by the true wheel motion over the tick
-        uf = 0.5 * r * (true_rate[0] + true_rate[1])
-        ur = 0.5 * r * (true_rate[2] + true_rate[3])
-        wf = r * (true_rate[1] - true_rate[0]) * inv_two_a
-        wr = r * (true_rate[3] - true_rate[2]) * inv_two_a
-        pose, defl, slip, speed, lost = _frame_tick(pose, defl, uf, ur, wf, wr, length, stop, dt)
+        if friction:
+            # a rigid axle slides sideways as one
+            side_f = 0.5 * (sy[0] + sy[1])
+            side_r = 0.5 * (sy[2] + sy[3])
+            sy[0], sy[1], sy[2], sy[3] = side_f, side_f, side_r, side_r
+            contact_slip = 0.0
+            for w in range(4):
+                slid = dt * math.sqrt(sx[w] * sx[w] + sy[w] * sy[w])
+                wslip[w] += slid
+                contact_slip += slid
+            slip_distance += 0.25 * contact_slip
+        else:
+            side_f, side_r = 0.0, 0.0
+
+        # the true frame, driven by the true motion of the contacts over the tick
+        uf = 0.5 * (vx[0] + vx[1])
+        ur = 0.5 * (vx[2] + vx[3])
+        wf = (vx[1] - vx[0]) * inv_two_a
+        wr = (vx[3] - vx[2]) * inv_two_a
+        pose, defl, slip, speed, lost = _frame_tick(pose, defl, uf, ur, wf, wr, side_f, side_r, length, stop, dt)
         slip_distance += abs(slip) * dt + a * lost
         distance += speed * dt
 
@@ -317,24 +454,7 @@ def _advance_robot(
             ur = 0.5 * r * (odo_rate[2] + odo_rate[3])
             wf = r * (odo_rate[1] - odo_rate[0]) * inv_two_a
             wr = r * (odo_rate[3] - odo_rate[2]) * inv_two_a
-            odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, length, stop, dt)
-
-        # traction demand per wheel: inertia of its quarter of the mass plus the beam couple (9), (10)
-        psi_f, psi_r = defl[0], -defl[3]
-        m_f = ei2_l * (2.0 * psi_f - psi_r)
-        m_r = ei2_l * (2.0 * psi_r - psi_f)
-        lateral = 0.5 * (m_f - m_r) / length
-        fm_f = m_f * inv_two_a
-        fm_r = m_r * inv_two_a
-        lat2 = lateral * lateral
-        f0 = force[0] - fm_f
-        f1 = force[1] + fm_f
-        f2 = force[2] + fm_r
-        f3 = force[3] - fm_r
-        peak[0] = max(peak[0], f0 * f0 + lat2)
-        peak[1] = max(peak[1], f1 * f1 + lat2)
-        peak[2] = max(peak[2], f2 * f2 + lat2)
-        peak[3] = max(peak[3], f3 * f3 + lat2)
+            odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, 0.0, 0.0, length, stop, dt)
 
     for w in range(4):
         s[L.WHEEL_ANGLE + w] = theta[w]
@@ -346,8 +466,11 @@ def _advance_robot(
         s[L.VOLTAGE + w] = volt[w]
         s[L.SENSED_SPEED + w] = sensed[w]
         s[L.SETPOINT + w] = setpoint[w]
+        s[L.SLIP_ALONG + w] = sx[w]
+        s[L.SLIP_ACROSS + w] = sy[w]
+        s[L.WHEEL_SLIP_DISTANCE + w] = wslip[w]
         if ticks > 0:
-            s[L.PEAK_TRACTION + w] = math.sqrt(peak[w]) / p[L.TRACTION_LIMIT]
+            s[L.PEAK_TRACTION + w] = math.sqrt(peak[w]) / limit
     s[L.X], s[L.Y], s[L.PHI] = pose[0], pose[1], pose[2]
     s[L.DELTA_F], s[L.DELTA_R] = defl[0], defl[3]
     s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI] = odo[0], odo[1], odo[2]

@@ -29,12 +29,16 @@ PEAK_TRACTION = 46  # largest traction usage during the last advance (1.0 = at m
 # --- scalars
 PSI_REF = 50  # deflection the set-point generator is steering towards now [rad]
 SLIP_RATE = 51  # wheel slip along the chord, last tick [m/s]
-SLIP_DISTANCE = 52  # accumulated |slip| [m]
+SLIP_DISTANCE = 52  # accumulated |slip| [m]: chord mismatch, stop losses, mean contact slip
 MEASURED_U = 53  # speed of O from sensed wheel speeds [m/s]
 MEASURED_C = 54  # curvature from the odometry deflection (16) [1/m]
 TIME = 55  # simulated time [s]
 DISTANCE = 56  # distance travelled by O [m]
-STATE_SIZE = 57
+# --- contact (physics v2), per wheel blocks of 4 (LF, RF, LR, RR); zero under contact="rolling"
+SLIP_ALONG = 57  # slip velocity of the contact along the wheel, body minus wheel surface [m/s]
+SLIP_ACROSS = 61  # slip velocity of the contact across the wheel (left positive) [m/s]
+WHEEL_SLIP_DISTANCE = 65  # accumulated |slip velocity| of each contact [m]
+STATE_SIZE = 69
 
 # --- params: frame
 LENGTH, HALF_TRACK, WHEEL_RADIUS, STIFFNESS = 0, 1, 2, 3
@@ -47,7 +51,11 @@ P_ANGLE_FROM_SPEED, P_SPEED_DECAY, P_ANGLE_FROM_VOLT, P_SPEED_FROM_VOLT = 0, 1, 
 F_A00, F_A01, F_A10, F_A11, F_B0, F_B1, F_C0, F_C1 = 4, 5, 6, 7, 8, 9, 10, 11
 K_PROPORTIONAL, K_INTEGRAL, ODOMETRY_SCALE = 12, 13, 14
 WHEEL_PARAM_SIZE = 15
-PARAM_SIZE = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE
+# --- params: contact (physics v2), after the wheel blocks
+CONTACT_FRICTION = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE  # 1.0: friction-circle contact; 0.0: rolling (v1)
+WHEEL_INERTIA = CONTACT_FRICTION + 1  # J_w, rotor, gearbox and wheel reflected at the wheel axle [kg m^2]
+MASS_ALONG = CONTACT_FRICTION + 2  # effective mass of a contact sliding along its wheel [kg]
+PARAM_SIZE = CONTACT_FRICTION + 3
 
 # command modes
 MODE_MOTION = 0  # (u, c) commands through the pure-bending set-point generator (16)-(21)

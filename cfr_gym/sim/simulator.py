@@ -280,8 +280,41 @@ class CFRSimulator:
 
     @property
     def traction_usage(self) -> FloatArray:
-        """Peak traction demand over the last advance per wheel / (mu N), ``(N, 4)``; 1.0 = friction limit."""
+        """Peak traction demand over the last advance per wheel / (mu N), ``(N, 4)`` (dimensionless).
+
+        The demand is the ground force rolling would need (inertia plus beam end loads (9), (10));
+        1.0 = at the friction limit. Above 1 the wheel slides (``contact="friction"``) and the
+        ground gives only mu N; under ``contact="rolling"`` the wheel rolls anyway.
+        """
         return self._columns(L.PEAK_TRACTION, 4)
+
+    @property
+    def wheel_slip_velocity(self) -> FloatArray:
+        """Speed of each wheel's contact sliding over the ground in the last tick, ``(N, 4)`` [m/s].
+
+        ``|sigma|`` with ``sigma`` = (along the wheel, across it) of the contact's velocity minus the
+        wheel surface's; 0 while the wheel rolls and always 0 under ``SimConfig(contact="rolling")``.
+        """
+        along = self._state[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
+        across = self._state[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        return np.hypot(along, across)
+
+    @property
+    def wheel_slip_velocity_components(self) -> FloatArray:
+        """Slip velocity of each contact, ``(N, 4, 2)`` = (along the wheel, across it, left positive) [m/s]."""
+        along = self._state[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
+        across = self._state[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        return np.stack([along, across], axis=-1)
+
+    @property
+    def wheel_slip_distance(self) -> FloatArray:
+        """Distance each wheel's contact has slid over the ground since reset, ``(N, 4)`` [m]."""
+        return self._columns(L.WHEEL_SLIP_DISTANCE, 4)
+
+    @property
+    def odometry_error(self) -> FloatArray:
+        """``|odometry position - true position|`` of O, ``(N,)`` [m]."""
+        return np.hypot(self._state[:, L.ODO_X] - self._state[:, L.X], self._state[:, L.ODO_Y] - self._state[:, L.Y])
 
     @property
     def slip_rate(self) -> FloatArray:
@@ -290,7 +323,11 @@ class CFRSimulator:
 
     @property
     def slip_distance(self) -> FloatArray:
-        """Accumulated slip since reset, ``(N,)`` [m]."""
+        """Accumulated slip since reset, ``(N,)`` [m].
+
+        The frame's along-chord mismatch and motion lost at the deflection stop (as in v1), plus
+        the mean of :attr:`wheel_slip_distance` over the four wheels.
+        """
         return self._columns(L.SLIP_DISTANCE, 1)[:, 0]
 
     @property
