@@ -1,0 +1,80 @@
+"""Print the fast simulator's figures beside MuJoCo's for the engine-agreement scenarios.
+
+    python tools/engine_agreement.py                     # all scenarios, mu = 5, 0.6, 0.2, 10 s
+    python tools/engine_agreement.py --duration 6 --scenario turn_c_max_after_cruise --mu 0.2
+    python tools/engine_agreement.py --convergence       # also MuJoCo with finer strip / stiffer contacts
+
+For every scenario and friction coefficient: the pose of O after the run, the final bend
+``psi_m = (delta_f - delta_r)/2`` and S-shape ``beta = (delta_f + delta_r)/2``, the first time a
+contact slides faster than 5 mm/s, the slip distance summed over the four wheels and the largest
+motor voltage, for MuJoCo (``tests/mujoco_robot.py``), the fast model (``SimConfig()``) and its
+rolling ablation (``SimConfig(contact="rolling")``). Needs the ``test`` extra (MuJoCo).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from mujoco_robot import EngineSettings, Trace, run_fast, run_mujoco, standard_scenarios
+
+from cfr_gym.model.wheel_loop import pctr_robot
+
+ONSET_THRESHOLD = 0.005  # [m/s] well above MuJoCo's creep of sticking contacts (below 0.5 mm/s)
+
+
+def _row(label: str, trace: Trace, reference: Trace | None) -> str:
+    pose = trace.pose[-1]
+    d = trace.deflection[-1]
+    onset = trace.slip_onset(ONSET_THRESHOLD)
+    text = (
+        f"  {label:<22} x {pose[0]:8.4f} y {pose[1]:8.4f} phi {pose[2]:8.4f} | psi_m {0.5 * (d[0] - d[1]):7.4f} "
+        f"beta {0.5 * (d[0] + d[1]):7.4f} | onset {onset:6.3f} s | slip {trace.slip_distance[-1].sum():7.4f} m "
+        f"| max |V| {np.abs(trace.voltages).max():5.1f}"
+    )
+    if reference is not None:
+        ref = reference.pose[-1]
+        text += f" | vs MuJoCo: {math.hypot(*(pose[:2] - ref[:2])):.4f} m, {pose[2] - ref[2]:+.4f} rad"
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per scenario")
+    parser.add_argument("--mu", type=float, nargs="+", default=[5.0, 0.6, 0.2], help="friction coefficients")
+    parser.add_argument("--scenario", nargs="+", default=None, help="scenario names (default all)")
+    parser.add_argument(
+        "--convergence", action="store_true", help="also run MuJoCo with a finer strip and stiffer contacts"
+    )
+    args = parser.parse_args()
+    base = pctr_robot()
+    scenarios = standard_scenarios(base, args.duration)
+    names = args.scenario or list(scenarios)
+    for name in names:
+        for mu in args.mu:
+            robot = base.replace(friction_coefficient=mu)
+            start = time.perf_counter()
+            reference = run_mujoco(scenarios[name], robot)
+            wall = time.perf_counter() - start
+            print(f"{name}, mu = {mu:g}, {args.duration:g} s (MuJoCo {wall:.1f} s wall)")
+            print(_row("MuJoCo", reference, None))
+            if args.convergence:
+                for label, settings in (
+                    ("MuJoCo 20 segments", EngineSettings(segments=20)),
+                    ("MuJoCo contact 1 ms", EngineSettings(contact_time_constant=0.001, substeps=4)),
+                    ("MuJoCo no noslip", EngineSettings(noslip_iterations=0)),
+                ):
+                    print(_row(label, run_mujoco(scenarios[name], robot, settings), reference))
+            print(_row("fast", run_fast(scenarios[name], robot, "friction"), reference))
+            print(_row('fast contact="rolling"', run_fast(scenarios[name], robot, "rolling"), reference))
+
+
+if __name__ == "__main__":
+    main()
