@@ -15,7 +15,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cfr_gym.sim import CFRSimulator
+from cfr_gym.sim import CFRSimulator, SimConfig
+
+CONTACTS = ("rolling", "friction")
+"""v1 (``SimConfig(contact="rolling")``) and v2 (the default), measured side by side."""
 
 
 @dataclass(frozen=True)
@@ -48,9 +51,15 @@ def _median_rate(work: Callable[[], int], repeats: int, name: str, unit: str) ->
     return SpeedResult(name, median, unit, repeats, (max(rates) - min(rates)) / median)
 
 
-def simulator_rate(num_robots: int, substeps: int = 50, calls: int = 200, repeats: int = 5) -> SpeedResult:
+def _label(contact: str) -> str:
+    return "v1 rolling" if contact == "rolling" else "v2 friction"
+
+
+def simulator_rate(
+    num_robots: int, substeps: int = 50, calls: int = 200, repeats: int = 5, contact: str = "friction"
+) -> SpeedResult:
     """Robot-substeps/s of :class:`CFRSimulator` advancing ``num_robots`` robots ``substeps`` ticks a call."""
-    sim = CFRSimulator(num_robots)
+    sim = CFRSimulator(num_robots, config=SimConfig(contact=contact))
     sim.reset()
     rng = np.random.default_rng(0)
     u = rng.uniform(0.05, 0.3, num_robots)
@@ -62,16 +71,17 @@ def simulator_rate(num_robots: int, substeps: int = 50, calls: int = 200, repeat
             sim.advance(substeps)
         return num_robots * substeps * calls
 
-    return _median_rate(work, repeats, f"simulator, N={num_robots}, {substeps} substeps/call", "robot-substeps/s")
+    name = f"simulator {_label(contact)}, N={num_robots}, {substeps} substeps/call"
+    return _median_rate(work, repeats, name, "robot-substeps/s")
 
 
-def env_rate(env_id: str, steps: int = 5000, repeats: int = 5) -> SpeedResult:
+def env_rate(env_id: str, steps: int = 5000, repeats: int = 5, contact: str = "friction") -> SpeedResult:
     """Steps/s of one env made by ``gym.make`` (with its wrappers), under random actions."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    env = gym.make(env_id)
+    env = gym.make(env_id, sim_config=SimConfig(contact=contact))
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
 
@@ -82,16 +92,20 @@ def env_rate(env_id: str, steps: int = 5000, repeats: int = 5) -> SpeedResult:
                 env.reset()
         return steps
 
-    return _median_rate(work, repeats, f"{env_id}, single env (gym.make)", "env-steps/s")
+    return _median_rate(work, repeats, f"{env_id} {_label(contact)}, single env (gym.make)", "env-steps/s")
 
 
-def vector_env_rate(env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5) -> SpeedResult:
+def vector_env_rate(
+    env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5, contact: str = "friction"
+) -> SpeedResult:
     """Env-steps/s of the native vector env (``gym.make_vec(..., "vector_entry_point")``)."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec(
+        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", sim_config=SimConfig(contact=contact)
+    )
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
 
@@ -100,7 +114,7 @@ def vector_env_rate(env_id: str, num_envs: int = 1024, steps: int = 50, repeats:
             envs.step(action)
         return steps * num_envs
 
-    return _median_rate(work, repeats, f"{env_id}, vector env N={num_envs}", "env-steps/s")
+    return _median_rate(work, repeats, f"{env_id} {_label(contact)}, vector env N={num_envs}", "env-steps/s")
 
 
 def highway_parking_rate(steps: int = 300, repeats: int = 3) -> SpeedResult | None:
@@ -123,18 +137,35 @@ def highway_parking_rate(steps: int = 300, repeats: int = 3) -> SpeedResult | No
     return _median_rate(work, repeats, "highway-env parking-v0, single env (for scale)", "env-steps/s")
 
 
+def _ratio(name: str, numerator: SpeedResult, denominator: SpeedResult) -> SpeedResult:
+    repeats = min(numerator.repeats, denominator.repeats)
+    return SpeedResult(name, numerator.rate / denominator.rate, "ratio", repeats, 0.0)
+
+
 def run_speed_suite(quick: bool = False) -> dict[str, object]:
-    """All throughput figures, with the machine they were measured on."""
-    results = [
-        simulator_rate(1, calls=200 if quick else 2000),
-        simulator_rate(1024, calls=2 if quick else 20),
-    ]
-    for env_id in ("CFRParking-v0", "CFRPathFollow-v0"):
-        results.append(env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5))
-        results.append(vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5))
+    """All throughput figures, v1 and v2 side by side, with the machine they were measured on.
+
+    Besides the rates: each single env against highway-env's parking-v0 (when installed), and
+    each vector env (N = 1,024) against its single env, as ratios of env-steps/s.
+    """
+    results = []
+    for contact in CONTACTS:
+        results.append(simulator_rate(1, calls=200 if quick else 2000, contact=contact))
+        results.append(simulator_rate(1024, calls=2 if quick else 20, contact=contact))
     highway = highway_parking_rate(steps=30 if quick else 300)
+    ratios = []
+    for env_id in ("CFRParking-v0", "CFRPathFollow-v0"):
+        for contact in CONTACTS:
+            single = env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5, contact=contact)
+            vector = vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5, contact=contact)
+            results += [single, vector]
+            label = f"{env_id} {_label(contact)}"
+            if highway is not None:
+                ratios.append(_ratio(f"{label}: single env / highway-env parking-v0", single, highway))
+            ratios.append(_ratio(f"{label}: vector env N=1024 / single env", vector, single))
     if highway is not None:
         results.append(highway)
+    results += ratios
     return {
         "machine": {
             "cpus": os.cpu_count(),
@@ -149,5 +180,6 @@ def format_speed_table(report: dict[str, object]) -> str:
     """The speed report as a markdown table."""
     rows = ["| measurement | median rate | unit | repeats | spread |", "|---|---:|---|---:|---:|"]
     for r in report["results"]:  # type: ignore[attr-defined]
-        rows.append(f"| {r['name']} | {r['rate']:,.0f} | {r['unit']} | {r['repeats']} | {r['spread']:.0%} |")
+        rate = f"{r['rate']:.1f}x" if r["unit"] == "ratio" else f"{r['rate']:,.0f}"
+        rows.append(f"| {r['name']} | {rate} | {r['unit']} | {r['repeats']} | {r['spread']:.0%} |")
     return "\n".join(rows)

@@ -24,10 +24,13 @@ thesis's step tests, the calibrated plant is the wheel under its rolling load: t
 loads change the ground force the rolling wheel needs (and so whether it can roll), not the
 rolling wheel's speed, which the wheel loop holds.
 
-**Sliding**: the ground gives ``F`` (at most ``mu N``) instead of the force ``F_need`` rolling
-would need. The deficit ``dF = F_need - F`` spins the wheel up by ``r_w dF / J_w`` and holds the
-contact's mass back by ``dF / m_q``, so the slip velocity (body minus wheel surface) changes at
-``-dF / m_x`` along the wheel with ``1/m_x = 1/m_q + r_w^2 / J_w``, and at ``-dF / m_q`` across it.
+**Sliding**: the ground gives ``F`` (at most ``mu N``, against the contact's slip velocity)
+instead of the force ``F_need`` rolling would need. The wheel keeps the speed its loop and this
+plant give it, in both regimes (the rolling plant is the only wheel model the thesis's data
+support); the deficit ``dF = F_need - F`` holds the contact's quarter of the mass back by
+``dF / m_q``, so the slip velocity (body minus wheel surface) changes at ``-dF / m_q`` along and
+across the wheel. A sliding wheel that also felt its lost load (``r_w dF / J_w``) but not the
+beam's, as the rolling plant does not, would be pushed by the beam twice and gain energy.
 """
 
 from __future__ import annotations
@@ -47,8 +50,6 @@ class MotorModel:
         wheel_inertia: ``J_w`` [kg m^2], rotor, gearbox and wheel reflected at the wheel axle.
         quarter_mass: ``m_q = m/4`` [kg] carried by each contact.
         effective_inertia: ``J_eff = J_w + m_q r_w^2`` [kg m^2], what the motor drives when rolling.
-        sliding_mass_along: ``m_x = 1 / (1/m_q + r_w^2/J_w)`` [kg], the mass a sliding contact
-            shows along its wheel.
         stall_force: ``24 V K / r_w`` [N] per wheel, the ground force a stalled wheel would ask.
     """
 
@@ -57,7 +58,6 @@ class MotorModel:
     wheel_inertia: float
     quarter_mass: float
     effective_inertia: float
-    sliding_mass_along: float
     stall_force: tuple[float, float, float, float]
 
     def plant(self, wheel: int) -> tuple[float, float]:
@@ -82,6 +82,5 @@ def motor_model(robot: RobotParams) -> MotorModel:
         wheel_inertia=j_w,
         quarter_mass=quarter,
         effective_inertia=j_eff,
-        sliding_mass_along=1.0 / (1.0 / quarter + r * r / j_w),
         stall_force=tuple(wheels.supply_voltage * kk / r for kk in k),  # type: ignore[arg-type]
     )

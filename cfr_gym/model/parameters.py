@@ -145,8 +145,9 @@ class WheelLoopParams:
             (thesis ch. V: about 5 %).
         wheel_inertia: ``J_w`` [kg m^2], rotor, gearbox and wheel inertia reflected at the wheel
             axle (assumed 0.004: a rotor of about 4e-6 kg m^2 behind a 30:1 gearbox). It does not
-            change the rolling plant (calibrated as a whole); it sets how fast a sliding wheel
-            spins up (see :mod:`cfr_gym.model.motor`).
+            change the rolling plant (calibrated as a whole); with the mass it splits the plant's
+            inertia into motor and robot and so fixes the motor constants in SI units (see
+            :mod:`cfr_gym.model.motor`).
     """
 
     plant_poles: tuple[float, float, float, float] = (12.6, 13.4, 14.2, 15.0)

@@ -14,7 +14,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from cfr_gym.model.motor import motor_model
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.sim import layout as L
 
@@ -132,9 +131,6 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
         row[base + L.K_PROPORTIONAL] = k_c
         row[base + L.K_INTEGRAL] = k_c * wheels.pi_zero
         row[base + L.ODOMETRY_SCALE] = 1.0
-    motor = motor_model(robot)
     row[L.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
-    row[L.WHEEL_INERTIA] = motor.wheel_inertia
-    row[L.MASS_ALONG] = motor.sliding_mass_along
     row.setflags(write=False)
     return row

@@ -197,28 +197,6 @@ def _deadband(x: float, width: float) -> float:
     return 0.0
 
 
-@nb.njit(inline="always", cache=True)
-def _slide_speed(tx: float, ty: float, cx: float, cy: float) -> float:
-    """Slip speed ``rho`` > 0 solving ``(tx/(rho + cx))^2 + (ty/(rho + cy))^2 = 1``.
-
-    The backward-Euler Coulomb step with different effective masses along and across the
-    wheel: ``sigma_k = t_k rho / (rho + c_k)``. The left side falls and is convex in ``rho``, so
-    Newton from ``rho = 0`` (where it exceeds 1 whenever the contact slides) rises monotonically
-    to the root.
-    """
-    rho = 0.0
-    for _ in range(50):
-        ex = tx / (rho + cx)
-        ey = ty / (rho + cy)
-        h = ex * ex + ey * ey - 1.0
-        dh = -2.0 * (ex * ex / (rho + cx) + ey * ey / (rho + cy))
-        step = h / dh
-        rho -= step
-        if abs(step) <= 1e-13 * (rho + cx):
-            break
-    return rho
-
-
 @nb.njit(cache=True)
 def _advance_robot(
     s: FloatArray,
@@ -246,15 +224,14 @@ def _advance_robot(
     bend_gain = p[L.BEND_GAIN]
     # one count of one wheel turns its axle by this much; no deadband for an ideal encoder
     bend_deadband = r * step * inv_two_a if (quantise and wheel_dynamics) else 0.0
+    park_speed = 10.0 * step  # [rad/s] one count per 0.1 s
     friction = p[L.CONTACT_FRICTION] != 0.0
     limit = p[L.TRACTION_LIMIT]
     limit2 = limit * limit
-    # a force deficit dF spins the wheel up by r dF / J_w and holds the body back by dF / m_q;
-    # ideal wheels (no wheel dynamics) are speed sources, so the body alone gives way
-    spin_gain = r / p[L.WHEEL_INERTIA] if wheel_dynamics else 0.0
-    m_along = p[L.MASS_ALONG] if wheel_dynamics else qm
-    c_along = dt * limit / m_along
-    c_across = dt * limit / qm
+    # a force deficit dF (rolling's need minus what the ground gives) holds the contact's quarter
+    # of the mass back by dF / m_q; the wheel keeps the speed its loop gives it (the rolling
+    # plant), so the slip is the body's motion over the ground relative to the wheel surface
+    c_slide = dt * limit / qm
 
     # per-wheel constants and states as local arrays
     wp = np.empty((4, L.WHEEL_PARAM_SIZE))
@@ -356,12 +333,18 @@ def _advance_robot(
                 xb[w] = wp[w, L.F_A10] * xa[w] + wp[w, L.F_A11] * xb[w] + wp[w, L.F_B1] * q
                 xa[w] = xa_new
                 err = setpoint[w] - sensed[w]
-                kp = wp[w, L.K_PROPORTIONAL]
-                v_free = kp * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
-                v = min(max(v_free, -vsat), vsat)
-                # back-calculation anti-windup: while saturated the integral is pulled back so that
-                # the PI output tracks the limit, with tracking time K_P / K_I = 1/z
-                xi[w] += dt * (err + (v - v_free) / kp)
+                if setpoint[w] == 0.0 and abs(sensed[w]) < park_speed:
+                    # parked: a zero set-point on a (nearly) still wheel switches its drive off and
+                    # clears the integral; the PI on quantised counts would otherwise hunt a count
+                    v = 0.0
+                    xi[w] = 0.0
+                else:
+                    kp = wp[w, L.K_PROPORTIONAL]
+                    v_free = kp * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
+                    v = min(max(v_free, -vsat), vsat)
+                    # back-calculation anti-windup: while saturated the integral is pulled back so
+                    # that the PI output tracks the limit, with tracking time K_P / K_I = 1/z
+                    xi[w] += dt * (err + (v - v_free) / kp)
                 volt[w] = v
                 dtheta[w] = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
                 omega_new[w] = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
@@ -400,21 +383,15 @@ def _advance_robot(
             # backward-Euler Coulomb step of the slip velocity sigma' = -(f_need - f) / m: stick if
             # the force that stops the slip this tick lies inside the friction circle, else slide at
             # mu N against the new slip velocity (no chatter, no energy gain)
-            tx = sx[w] - dt * fx[w] / m_along
+            tx = sx[w] - dt * fx[w] / qm
             ty = sy[w] - dt * fy[w] / qm
-            gx = m_along * tx * inv_dt
-            gy = qm * ty * inv_dt
-            if gx * gx + gy * gy <= limit2:
+            trial = math.sqrt(tx * tx + ty * ty)
+            if qm * trial * inv_dt <= limit:
                 sx[w], sy[w] = 0.0, 0.0
-                ground_x = -gx
             else:
-                rho = _slide_speed(tx, ty, c_along, c_across)
-                sx[w] = tx * rho / (rho + c_along)
-                sy[w] = ty * rho / (rho + c_across)
-                ground_x = -limit * sx[w] / rho
-            spin = dt * spin_gain * (fx[w] - ground_x)
-            omega_new[w] += spin
-            dtheta[w] += dt * spin
+                keep = 1.0 - c_slide / trial  # the slip slows by mu N dt / m_q against its direction
+                sx[w] = tx * keep
+                sy[w] = ty * keep
 
         for w in range(4):
             omega[w] = omega_new[w]

@@ -53,9 +53,7 @@ K_PROPORTIONAL, K_INTEGRAL, ODOMETRY_SCALE = 12, 13, 14
 WHEEL_PARAM_SIZE = 15
 # --- params: contact (physics v2), after the wheel blocks
 CONTACT_FRICTION = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE  # 1.0: friction-circle contact; 0.0: rolling (v1)
-WHEEL_INERTIA = CONTACT_FRICTION + 1  # J_w, rotor, gearbox and wheel reflected at the wheel axle [kg m^2]
-MASS_ALONG = CONTACT_FRICTION + 2  # effective mass of a contact sliding along its wheel [kg]
-PARAM_SIZE = CONTACT_FRICTION + 3
+PARAM_SIZE = CONTACT_FRICTION + 1
 
 # command modes
 MODE_MOTION = 0  # (u, c) commands through the pure-bending set-point generator (16)-(21)
