@@ -20,7 +20,9 @@ The robot as MuJoCo bodies, every number taken from the same ``RobotParams`` the
 * **four motors**: a torque ``K V - C omega`` on each wheel hinge (``K`` stall torque per volt,
   ``C`` back-EMF plus viscous damping) with the wheel's reflected rotor inertia ``J_w`` as the
   hinge's armature. Rolling with its ``m/4`` this is ``J_eff omega' = K V - C omega``,
-  ``J_eff = J_w + (m/4) r_w^2``: the calibrated plant ``b / (s (s + p))`` (``cfr_gym.model.motor``);
+  ``J_eff = J_w + (m/4) r_w^2``: the calibrated plant ``b / (s (s + p))`` (``cfr_gym.model.motor``).
+  Unlike the fast model's rolling wheels, these motors carry whatever ground force the beam and
+  the inertia ask (``J_w omega' = K V - C omega - r_w F_x``), rolling or sliding;
 * **the robot's software at 1 kHz**, as on the DSP: encoder counts, the filter and derivative, the
   PI with saturation and back-calculation anti-windup (the fast model's own gains and discretisation,
   ``cfr_gym.sim.discretise``), and in ``(u, c)`` mode the set-point generator (16)-(21) with the
@@ -61,7 +63,8 @@ class EngineSettings:
 
     Attributes:
         segments: hinges in the strip; the Hencky chain's error in the end loads and the chord
-            falls as ``1/segments^2`` (about 0.1 % at 10).
+            falls as ``1/segments^2`` (from 10 to 20 segments the pose after 6 s moves by under
+            7 mm and 0.004 rad, see ``tools/engine_agreement.py --convergence``).
         substeps: MuJoCo steps per 1 kHz control tick (the voltage is held over them).
         contact_time_constant: [s] MuJoCo's ``solref`` time constant of the floor contacts: how
             soft the normal and friction constraints are (at least two MuJoCo steps).
@@ -293,7 +296,6 @@ class MujocoRobot:
         self._odo = [0.0, 0.0]  # odometry deflections (delta_f, delta_r) from encoder counts
         self._phi_unwrapped = self._chord_heading()
         self.slip_distance = np.zeros(4)
-        self.peak_traction = np.zeros(4)
 
     def _settle(self) -> None:
         """Let the robot sink into its soft contacts with the motors off and the wheels held."""
@@ -313,6 +315,8 @@ class MujocoRobot:
             raise ValueError(f"u must be finite and within +/-{self.robot.max_speed:g} m/s, got {u!r}")
         if not (math.isfinite(c) and abs(c) <= self.robot.frame.c_max * (1.0 + 1e-12)):
             raise ValueError(f"c must be finite and within +/-{self.robot.frame.c_max:g} 1/m, got {c!r}")
+        if self._mode == "wheels":
+            self._psi_ref = 0.5 * (self._odo[0] - self._odo[1])  # start from the bend, as the fast model
         self._mode = "motion"
         self._command = np.array([u, c, 0.0, 0.0])
 
@@ -323,8 +327,6 @@ class MujocoRobot:
             raise ValueError(
                 f"wheel_speeds must be 4 finite values within +/-{self.robot.max_wheel_speed:g} rad/s, got {w!r}"
             )
-        if self._mode == "motion":
-            self._psi_ref = 0.5 * (self._odo[0] - self._odo[1])
         self._mode = "wheels"
         self._command = w.copy()
 
@@ -396,6 +398,11 @@ class MujocoRobot:
         v = np.clip(v_free, -self._vsat, self._vsat)
         # back-calculation anti-windup, tracking time K_P / K_I, as the fast model's loop
         self.integral += self.dt * (err + (v - v_free) / self._kp)
+        # parked: a zero set-point on a nearly still wheel (under one count per 0.1 s) switches
+        # its drive off and clears the integral, as the fast model's loop
+        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step)
+        v[parked] = 0.0
+        self.integral[parked] = 0.0
         self.voltages = v
         self.data.ctrl[:] = self.voltages
         mujoco.mj_step(self.model, self.data, nstep=self.settings.substeps)
@@ -448,10 +455,14 @@ class MujocoRobot:
         return out
 
     def _account_contacts(self, h: float) -> None:
-        self.slip_distance += np.linalg.norm(self.slip_velocities(), axis=1) * h
+        """Accumulate each contact's slip over a tick of ``h`` [s] (sampled at the tick's end)."""
+        slip = self.slip_velocities()
+        self.slip_distance += np.sqrt(slip[:, 0] ** 2 + slip[:, 1] ** 2) * h
+
+    def traction_usage(self) -> FloatArray:
+        """Per wheel, ground force in the floor plane over ``mu N`` (N the nominal m g / 4), now."""
         forces = self.contact_forces()
-        limit = self.mu * self.robot.frame.normal_load_per_wheel
-        self.peak_traction = np.maximum(self.peak_traction, np.hypot(forces[:, 1], forces[:, 2]) / limit)
+        return np.hypot(forces[:, 1], forces[:, 2]) / (self.mu * self.robot.frame.normal_load_per_wheel)
 
     # ------------------------------------------------------------------ readings
     def _axle_pose(self, body: int) -> tuple[float, float, float]:
