@@ -56,7 +56,7 @@ def _robot(mu: float) -> RobotParams:
 
 @cache
 def _runs(name: str, mu: float) -> tuple[Trace, Trace, Trace]:
-    """(MuJoCo, fast, fast rolling ablation) traces of a scenario; computed once per session."""
+    """(MuJoCo, fast, fast rolling ablation) traces of a scenario; computed once per test run."""
     scenario = _scenario(name)
     robot = _robot(mu)
     return run_mujoco(scenario, robot), run_fast(scenario, robot, "friction"), run_fast(scenario, robot, "rolling")
