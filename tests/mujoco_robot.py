@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cfr_gym.model.parameters import STANDARD_GRAVITY, WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim.discretise import speed_sensor_zoh
+from cfr_gym.sim.discretise import SimConfig, speed_sensor_zoh
 
 FloatArray = NDArray[np.float64]
 
@@ -231,21 +231,23 @@ class MujocoRobot:
         robot: calibrated robot parameters (default the PCTR); ``robot.frame.friction_coefficient``
             is the floor's ``mu``.
         settings: how the robot is built in MuJoCo.
-        dt: [s] the control tick (the fast model's ``SimConfig.dt``).
-        deflection_rate_limit, bend_feedback_gain: the set-point generator's settings (the fast
-            model's ``SimConfig`` fields of the same names).
+        config: the fast model's simulator settings whose robot software this runner shares: the
+            control tick ``dt``, ``deflection_rate_limit`` and ``bend_feedback_gain`` (default
+            ``SimConfig()``).
     """
 
     def __init__(
         self,
         robot: RobotParams | None = None,
         settings: EngineSettings | None = None,
-        dt: float = 1e-3,
-        deflection_rate_limit: float = 1.5,
-        bend_feedback_gain: float = 2.0,
+        config: SimConfig | None = None,
     ) -> None:
         self.robot = robot if robot is not None else pctr_robot()
         self.settings = settings if settings is not None else EngineSettings()
+        config = config if config is not None else SimConfig()
+        dt = config.dt
+        deflection_rate_limit = config.deflection_rate_limit
+        bend_feedback_gain = config.bend_feedback_gain
         self.dt = dt
         wheels, frame = self.robot.wheels, self.robot.frame
         if wheels.plant_gains is None or wheels.k_c_scale is None:
