@@ -135,8 +135,10 @@ def test_the_mujoco_robot_stands_on_the_fast_models_normal_loads() -> None:
 def test_rolling_regime_straight_run_agrees_to_millimetres() -> None:
     """mu = 5, 0.3 m/s straight for 6 s: O within 1 cm and the heading within 0.01 rad.
 
-    The loops stay far from saturation and the frame straight, so nothing but the two engines'
-    numerics separates them (measured: 1.2 mm, 0.004 rad).
+    The loops stay far from saturation and the frame straight, so only numerics separate the
+    engines: MuJoCo's own spread (7 mm, 0.004 rad) plus one encoder count that the two runs'
+    odometry feedback may read differently (0.92 mm of travel, ``r_w step / a`` = 0.0046 rad of
+    heading). Measured: 1.2 mm, 0.004 rad.
     """
     mujoco_run, fast, _ = _runs("straight_0.3", 5.0)
     distance, heading = _pose_gap(fast, mujoco_run)
@@ -148,9 +150,11 @@ def test_steady_turn_at_c_max_rolls_and_bends_alike_at_mu_0_6() -> None:
     """0.3 m/s at c_max on the nominal floor: mu N holds the bend, so both engines roll and bend alike.
 
     No contact of either engine slides faster than the onset threshold, the fast model holds
-    psi_max, and the final bend and S-shape agree within 0.02 rad (both hold pure bending at
-    psi_max by the same odometry feedback). The pose is not asserted here: this run's pose gap
-    is what the pose tolerances of the friction-limited runs are made of (module docstring).
+    psi_max (within 0.01 rad: its bend feedback's deadband is 0.0023 rad), and the final bend and
+    S-shape agree within the deflection tolerance (measured after 10 s: bend 0.006 rad, S-shape
+    0.016 rad, MuJoCo's S-shape drifting while its right front motor saturates). The pose is not
+    asserted here: this run's pose gap is what the pose tolerances of the friction-limited runs
+    are made of (module docstring).
     """
     mujoco_run, fast, _ = _runs("turn_c_max", 0.6)
     assert math.isinf(mujoco_run.slip_onset(ONSET_THRESHOLD))
@@ -158,8 +162,8 @@ def test_steady_turn_at_c_max_rolls_and_bends_alike_at_mu_0_6() -> None:
     psi_mj, beta_mj = _bend(mujoco_run)
     psi_fast, beta_fast = _bend(fast)
     assert psi_fast == pytest.approx(pctr_robot().frame.psi_max, abs=0.01)
-    assert abs(psi_fast - psi_mj) < 0.02
-    assert abs(beta_fast - beta_mj) < 0.02
+    assert abs(psi_fast - psi_mj) < DEFLECTION_TOLERANCE
+    assert abs(beta_fast - beta_mj) < DEFLECTION_TOLERANCE
 
 
 # ----------------------------------------------------------------------------- friction limit
