@@ -16,7 +16,11 @@ from cfr_gym.evaluation import run_episode
 from cfr_gym.sim import SimConfig
 
 # ideal kinematics: wheels turn at their set-points, exact encoders, the bend follows c at once
-IDEAL = SimConfig(wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0)
+# the equivalent unicycle of (16)-(21): rolling wheels, no chord feedforward (v1 kinematics)
+IDEAL = SimConfig(
+    wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0,
+    contact="rolling", chord_feedforward=False,
+)  # fmt: skip
 HEADING_BOUND = math.radians(15.0)  # the law freezes its heading on entering the 5 cm region
 
 

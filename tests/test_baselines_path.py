@@ -43,7 +43,11 @@ def test_the_neglected_frame_rotation_term_vanishes_on_the_line_only():
 
 
 def test_lyapunov_63_does_not_increase_on_a_straight_path_on_ideal_kinematics():
-    ideal = SimConfig(wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0)
+    # the equivalent unicycle of (16)-(21): rolling wheels, no chord feedforward (v1 kinematics)
+    ideal = SimConfig(
+        wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0,
+        contact="rolling", chord_feedforward=False,
+    )  # fmt: skip
     env = gym.make("CFRPathFollow-v0", path="line", control_hz=200, sim_config=ideal, max_episode_steps=20000)
     policy = SignedPolarPathFollower(env, dynamic_extension=False, epsilon=0.02)
     obs, info = env.reset(seed=0, options={"start_pose": [0.0, 0.1, 0.1]})

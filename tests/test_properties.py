@@ -105,7 +105,11 @@ def test_random_waypoint_paths_work_or_are_refused_clearly(points):
 def test_indiveri_converges_where_its_theory_says_it_must(k1, k2, k3_fraction, theta0, phi0):
     """On ideal kinematics, with gains inside (35) and the curvature never saturated, V (22) never rises and e -> 0."""
     k3 = 2.0 + k3_fraction * (k2 - 1.0)  # 2 < k3 < k2 + 1
-    ideal = SimConfig(wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0)
+    # the equivalent unicycle of (16)-(21): rolling wheels, no chord feedforward (v1 kinematics)
+    ideal = SimConfig(
+        wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0,
+        contact="rolling", chord_feedforward=False,
+    )  # fmt: skip
     env = gym.make("CFRParking-v0", control_hz=100, sim_config=ideal, max_episode_steps=20000,
                    success_position=0.02, success_heading=math.pi)  # fmt: skip
     policy = IndiveriParking(env, k1=k1, k2=k2, k3=k3, dynamic_extension=False, region=False, cutoff=0.0)

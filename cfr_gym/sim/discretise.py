@@ -46,6 +46,10 @@ class SimConfig:
         contact: ``"friction"`` (the default, physics v2): each wheel transmits at most mu N,
             combined along and across the wheel, and slides beyond it; ``"rolling"``: the v1
             model, wheels always roll and traction is only reported (kept as an ablation).
+        chord_feedforward: in (u, c) mode, give the axles ``(u +- d'/2) / cos psi`` so that they
+            follow the chord's change ``d'`` while the frame bends (physics v2; O then moves
+            sideways at ``(d'/2) tan psi``). ``False`` is v1's (19), ``u / cos psi`` for both:
+            the equivalent unicycle of (16)-(21), whose chord mismatch is lost as slip.
     """
 
     dt: float = 1e-3
@@ -55,6 +59,7 @@ class SimConfig:
     bend_feedback_gain: float = 2.0
     parallel_threshold: int = 64
     contact: str = "friction"
+    chord_feedforward: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.dt, float | int) and 0.0 < self.dt <= 0.01):
@@ -65,6 +70,8 @@ class SimConfig:
             raise ValueError(f"SimConfig.bend_feedback_gain must lie in [0, 50] 1/s, got {self.bend_feedback_gain!r}")
         if not (isinstance(self.parallel_threshold, int) and self.parallel_threshold >= 1):
             raise ValueError(f"SimConfig.parallel_threshold must be an integer >= 1, got {self.parallel_threshold!r}")
+        if not isinstance(self.chord_feedforward, bool):
+            raise ValueError(f"SimConfig.chord_feedforward must be a bool, got {self.chord_feedforward!r}")
         if self.contact not in CONTACT_MODELS:
             raise ValueError(f"SimConfig.contact must be one of {CONTACT_MODELS}, got {self.contact!r}")
 
@@ -132,5 +139,6 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
         row[base + L.K_INTEGRAL] = k_c * wheels.pi_zero
         row[base + L.ODOMETRY_SCALE] = 1.0
     row[L.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
+    row[L.CHORD_FEEDFORWARD] = 1.0 if config.chord_feedforward else 0.0
     row.setflags(write=False)
     return row

@@ -290,6 +290,7 @@ def _advance_robot(
     psi_cmd = deflection_for_curvature(command[1], length) if mode == L.MODE_MOTION else psi_ref
     cos_ref = math.cos(psi_ref)
     c_ref = 2.0 * psi_ref / (length * cos_ref)
+    chord_gain = 0.5 * length if p[L.CHORD_FEEDFORWARD] != 0.0 else 0.0
     chord_factor = _chord_rate_factor(psi_ref)
     max_dpsi = p[L.PSI_RATE_LIMIT] * dt
 
@@ -313,7 +314,7 @@ def _advance_robot(
             psi_rate = dpsi * inv_dt + bend_gain * bend_error
             turn = u_cmd * c_ref - bend_gain * s_shape  # (14)
             # (19) with the chord feedforward: the axle midpoints close in at d' while the frame bends
-            half_chord_rate = 0.5 * length * psi_rate * chord_factor
+            half_chord_rate = chord_gain * psi_rate * chord_factor
             speed_f = (u_cmd + half_chord_rate) / cos_ref
             speed_r = (u_cmd - half_chord_rate) / cos_ref
             wf_cmd, wr_cmd = turn + psi_rate, turn - psi_rate  # (20)

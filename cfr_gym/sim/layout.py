@@ -53,7 +53,8 @@ K_PROPORTIONAL, K_INTEGRAL, ODOMETRY_SCALE = 12, 13, 14
 WHEEL_PARAM_SIZE = 15
 # --- params: contact (physics v2), after the wheel blocks
 CONTACT_FRICTION = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE  # 1.0: friction-circle contact; 0.0: rolling (v1)
-PARAM_SIZE = CONTACT_FRICTION + 1
+CHORD_FEEDFORWARD = CONTACT_FRICTION + 1  # 1.0: set-points carry the chord's rate d'; 0.0: v1's (19)
+PARAM_SIZE = CONTACT_FRICTION + 2
 
 # command modes
 MODE_MOTION = 0  # (u, c) commands through the pure-bending set-point generator (16)-(21)
