@@ -376,6 +376,7 @@ def _advance_robot(
         fy[1] = qm * rate1 * turn_f + lat_f
         fy[2] = qm * rate2 * turn_r - lat_f
         fy[3] = qm * rate3 * turn_r - lat_f
+        slipping = False
         for w in range(4):
             demand = fx[w] * fx[w] + fy[w] * fy[w]
             peak[w] = max(peak[w], demand)
@@ -393,6 +394,7 @@ def _advance_robot(
                 keep = 1.0 - c_slide / trial  # the slip slows by mu N dt / m_q against its direction
                 sx[w] = tx * keep
                 sy[w] = ty * keep
+                slipping = True
 
         for w in range(4):
             omega[w] = omega_new[w]
@@ -402,7 +404,7 @@ def _advance_robot(
             count[w] = new_count
             vx[w] = r * dtheta[w] * inv_dt + sx[w]  # the contact moves with the wheel plus its slip
 
-        if friction:
+        if slipping:
             # a rigid axle slides sideways as one
             side_f = 0.5 * (sy[0] + sy[1])
             side_r = 0.5 * (sy[2] + sy[3])
