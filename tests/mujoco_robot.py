@@ -232,8 +232,8 @@ class MujocoRobot:
             is the floor's ``mu``.
         settings: how the robot is built in MuJoCo.
         config: the fast model's simulator settings whose robot software this runner shares: the
-            control tick ``dt``, ``deflection_rate_limit`` and ``bend_feedback_gain`` (default
-            ``SimConfig()``).
+            control tick ``dt``, ``deflection_rate_limit``, ``bend_feedback_gain`` and
+            ``chord_feedforward`` (default ``SimConfig()``).
     """
 
     def __init__(
@@ -248,6 +248,7 @@ class MujocoRobot:
         dt = config.dt
         deflection_rate_limit = config.deflection_rate_limit
         bend_feedback_gain = config.bend_feedback_gain
+        self._chord_feedforward = config.chord_feedforward
         self.dt = dt
         wheels, frame = self.robot.wheels, self.robot.frame
         if wheels.plant_gains is None or wheels.k_c_scale is None:
@@ -357,7 +358,7 @@ class MujocoRobot:
         turn = u * c_ref - self._bend_gain * s_shape  # (14)
         # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
         factor = psi * (-1.0 / 3.0 + psi * psi / 30.0) if abs(psi) < 1e-3 else (psi * cos_ref - math.sin(psi)) / psi**2
-        half_chord_rate = 0.5 * length * psi_rate * factor
+        half_chord_rate = 0.5 * length * psi_rate * factor if self._chord_feedforward else 0.0
         speed_f = (u + half_chord_rate) / cos_ref
         speed_r = (u - half_chord_rate) / cos_ref
         wf, wr = turn + psi_rate, turn - psi_rate  # (20)

@@ -36,7 +36,7 @@ from mujoco_robot import MujocoRobot, Scenario, Trace, run_fast, run_mujoco, sta
 
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import CFRSimulator
+from cfr_gym.sim import CFRSimulator, SimConfig
 
 DURATION = 10.0  # [s] simulated per turning scenario
 STRAIGHT_DURATION = 6.0  # [s] of the straight rolling run
@@ -97,7 +97,10 @@ def _total_slip(trace: Trace) -> float:
         ("wheels", (0.0, 0.0, 1.0, 0.0)),
     ],
 )
-def test_the_mujoco_robot_runs_the_fast_models_controller(mode: str, command: tuple[float, ...]) -> None:
+@pytest.mark.parametrize("chord_feedforward", [True, False])
+def test_the_mujoco_robot_runs_the_fast_models_controller(
+    mode: str, command: tuple[float, ...], chord_feedforward: bool
+) -> None:
     """From rest, the first tick's set-points and motor voltages are the fast model's exactly.
 
     The MuJoCo runner carries its own copy of the robot's software (set-point generator with
@@ -105,8 +108,9 @@ def test_the_mujoco_robot_runs_the_fast_models_controller(mode: str, command: tu
     drifting from ``cfr_gym.sim.kernels``.
     """
     robot = pctr_robot()
-    engine = MujocoRobot(robot)
-    sim = CFRSimulator(1, robot)
+    config = SimConfig(chord_feedforward=chord_feedforward)
+    engine = MujocoRobot(robot, config=config)
+    sim = CFRSimulator(1, robot, config)
     sim.reset(np.zeros((1, 3)))
     if mode == "motion":
         command = (command[0], min(command[1], robot.frame.c_max))
