@@ -52,7 +52,8 @@ def _median_rate(work: Callable[[], int], repeats: int, name: str, unit: str) ->
 
 
 def _label(contact: str) -> str:
-    return "v1 rolling" if contact == "rolling" else "v2 friction"
+    """Name suffix: none for the default (v2) contact, so its figures keep their names."""
+    return " (v1 rolling contact)" if contact == "rolling" else ""
 
 
 def simulator_rate(
@@ -71,7 +72,7 @@ def simulator_rate(
             sim.advance(substeps)
         return num_robots * substeps * calls
 
-    name = f"simulator {_label(contact)}, N={num_robots}, {substeps} substeps/call"
+    name = f"simulator{_label(contact)}, N={num_robots}, {substeps} substeps/call"
     return _median_rate(work, repeats, name, "robot-substeps/s")
 
 
@@ -92,7 +93,7 @@ def env_rate(env_id: str, steps: int = 5000, repeats: int = 5, contact: str = "f
                 env.reset()
         return steps
 
-    return _median_rate(work, repeats, f"{env_id} {_label(contact)}, single env (gym.make)", "env-steps/s")
+    return _median_rate(work, repeats, f"{env_id}{_label(contact)}, single env (gym.make)", "env-steps/s")
 
 
 def vector_env_rate(
@@ -114,7 +115,7 @@ def vector_env_rate(
             envs.step(action)
         return steps * num_envs
 
-    return _median_rate(work, repeats, f"{env_id} {_label(contact)}, vector env N={num_envs}", "env-steps/s")
+    return _median_rate(work, repeats, f"{env_id}{_label(contact)}, vector env N={num_envs}", "env-steps/s")
 
 
 def highway_parking_rate(steps: int = 300, repeats: int = 3) -> SpeedResult | None:
@@ -159,7 +160,7 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
             single = env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5, contact=contact)
             vector = vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5, contact=contact)
             results += [single, vector]
-            label = f"{env_id} {_label(contact)}"
+            label = f"{env_id}{_label(contact)}"
             if highway is not None:
                 ratios.append(_ratio(f"{label}: single env / highway-env parking-v0", single, highway))
             ratios.append(_ratio(f"{label}: vector env N=1024 / single env", vector, single))
