@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.envs.core import ActionScaling
+from cfr_gym.model.kinematics import deflection_from_curvature
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]
@@ -35,12 +36,15 @@ class EnvFacts:
         robot: the nominal robot parameters.
         step_seconds: [s] duration of one env step.
         path: the env's fixed path (path following with a non-random path), else None.
+        chord_feedforward: whether the set-points carry the chord feedforward (then O moves
+            sideways while the frame bends; see :func:`unicycle_point`).
     """
 
     scaling: ActionScaling
     robot: RobotParams
     step_seconds: float
     path: Any = None
+    chord_feedforward: bool = True
 
 
 def env_facts(env: Any) -> EnvFacts:
@@ -58,7 +62,11 @@ def env_facts(env: Any) -> EnvFacts:
         path = get("path")
     except AttributeError:
         path = None
-    return EnvFacts(scaling, robot, float(step), path)
+    try:
+        chord_feedforward = bool(get("chord_feedforward"))
+    except AttributeError:
+        chord_feedforward = True
+    return EnvFacts(scaling, robot, float(step), path, chord_feedforward)
 
 
 def wrap(angle: FloatArray | float) -> FloatArray:
@@ -69,6 +77,36 @@ def wrap(angle: FloatArray | float) -> FloatArray:
 def sin_over(x: FloatArray) -> FloatArray:
     """sin(x)/x, 1 at 0 (guards the laws' ``sin(alpha)/alpha`` as alpha -> 0)."""
     return np.sinc(np.asarray(x, dtype=np.float64) / math.pi)
+
+
+def unicycle_point_offset(c: FloatArray, length: float) -> FloatArray:
+    """Offset ``h`` [m] to the left of O of the frame's unicycle point Q under the chord feedforward.
+
+    With the chord feedforward both axle midpoints roll along their headings while the frame bends,
+    so O moves sideways at ``(d'/2) tan psi = (l/2) psi' g(psi) tan psi`` with
+    ``g(psi) = (psi cos psi - sin psi) / psi^2`` (the chord rate of pure bending, (18)). The point
+    ``Q = O + h(psi) n``, ``h(psi) = -(l/2) int_0^psi g(s) tan(s) ds`` (about ``l psi^3 / 18``,
+    6 mm at ``psi = 0.6`` rad), moves along the chord: the unicycle the thesis laws assume.
+    ``psi`` from the curvature ``c`` [1/m] by (18).
+    """
+    psi = deflection_from_curvature(np.asarray(c, dtype=np.float64), length)
+    # Simpson's rule on 16 panels (the integrand ~ s^2/3 is smooth; error below 1e-10 m)
+    nodes = np.linspace(0.0, 1.0, 17)
+    weights = np.ones(17)
+    weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
+    s = psi[..., None] * nodes
+    safe = np.where(np.abs(s) < 1e-4, 1.0, s)
+    g = np.where(np.abs(s) < 1e-4, -s / 3.0, (safe * np.cos(safe) - np.sin(safe)) / safe**2)
+    integral = psi * (weights * g * np.tan(s)).sum(axis=-1) / 48.0
+    return -0.5 * length * integral
+
+
+def unicycle_point(
+    x: FloatArray, y: FloatArray, phi: FloatArray, c: FloatArray, length: float
+) -> tuple[FloatArray, FloatArray]:
+    """Position ``(x, y)`` [m] of Q (:func:`unicycle_point_offset`) from O's pose and the curvature [1/m]."""
+    h = unicycle_point_offset(c, length)
+    return x - h * np.sin(phi), y + h * np.cos(phi)
 
 
 def positive(name: str, value: float) -> float:

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over, wrap
+from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over, unicycle_point, wrap
 
 #: the thesis's chapter VI gains
 THESIS_GAINS = {"k1": 0.3, "k2": 2.0, "k3": 2.9, "k_u": 0.75, "k_c": 0.25, "u_max": 0.3}
@@ -122,6 +122,8 @@ class IndiveriParking(BasePolicy):
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(u_d, c_d, e)`` of (34) and (26) from goal-frame observations, before the guards."""
         x, y, phi = obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2])
+        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
+            x, y = unicycle_point(x, y, phi, obs[:, 5], self.facts.robot.frame.length)
         e, theta, alpha = parking_polar(x, y, phi)
         u_d = np.minimum(self.k1 * e, self.u_max)
         safe_e = np.maximum(e, 1e-9)

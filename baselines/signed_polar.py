@@ -9,7 +9,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over, wrap
+from cfr_gym.baselines.base import (
+    BasePolicy,
+    DynamicExtension,
+    FloatArray,
+    positive,
+    sin_over,
+    unicycle_point,
+    wrap,
+)
 from cfr_gym.paths import Path
 
 VARIANTS = ("thesis",)
@@ -118,8 +126,11 @@ class SignedPolarParking(BasePolicy):
         self.stopped = np.zeros(n, dtype=bool)
 
     def polar(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(e, theta, alpha)`` of the goal-frame observation."""
-        return signed_polar(obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2]))
+        """``(e, theta, alpha)`` of the goal-frame observation (of the unicycle point Q, see ``unicycle_point``)."""
+        x, y, phi = obs[:, 0], obs[:, 1], np.arctan2(obs[:, 3], obs[:, 2])
+        if self.facts.chord_feedforward:
+            x, y = unicycle_point(x, y, phi, obs[:, 5], self.facts.robot.frame.length)
+        return signed_polar(x, y, phi)
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(u_d, c_d)`` of the law, before the extension."""
@@ -269,6 +280,8 @@ class SignedPolarPathFollower(BasePolicy):
 
     def _law(self, obs: FloatArray, advance: bool) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self._pose(obs)
+        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
+            x, y = unicycle_point(x, y, phi, obs[:, 5 + 12], self.facts.robot.frame.length)
         s_des = self._s_des(obs)
         pose_s = np.array(
             [p.pose_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(self.paths, self.s_ref, strict=True)]

@@ -137,6 +137,11 @@ class PublishedFacts:
         """Duration of one step [s]."""
         return self._batch.step_seconds
 
+    @property
+    def chord_feedforward(self) -> bool:
+        """Whether the set-points carry the chord feedforward (``SimConfig.chord_feedforward``); for policies."""
+        return bool(self._batch.sim.config.chord_feedforward)
+
 
 class CFRBaseEnv(PublishedFacts, gym.Env):
     """One robot: a batch of one behind the Gymnasium API. Concrete envs document themselves."""
