@@ -8,7 +8,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over
+from cfr_gym.baselines.base import (
+    BasePolicy,
+    DynamicExtension,
+    FloatArray,
+    positive,
+    sin_over,
+    unicycle_point,
+)
 from cfr_gym.model.angles import wrap_angle as wrap
 
 #: the thesis's chapter VI gains
@@ -122,6 +129,8 @@ class IndiveriParking(BasePolicy):
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(u_d, c_d, e)`` of (34) and (26) from goal-frame observations, before the guards."""
         x, y, phi = self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
+        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
+            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
         e, theta, alpha = parking_polar(x, y, phi)
         u_d = np.minimum(self.k1 * e, self.u_max)
         safe_e = np.maximum(e, 1e-9)

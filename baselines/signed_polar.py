@@ -8,7 +8,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, DynamicExtension, FloatArray, positive, sin_over
+from cfr_gym.baselines.base import (
+    BasePolicy,
+    DynamicExtension,
+    FloatArray,
+    positive,
+    sin_over,
+    unicycle_point,
+)
 from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.paths import Path
 
@@ -122,9 +129,12 @@ class SignedPolarParking(BasePolicy):
         self.stopped = np.zeros(n, dtype=bool)
 
     def polar(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(e, theta, alpha)`` of the goal-frame observation."""
-        heading = self.heading(obs, "sin_heading", "cos_heading")
-        return signed_polar(self.read(obs, "x"), self.read(obs, "y"), heading)
+        """``(e, theta, alpha)`` of the goal-frame observation (of the unicycle point Q, see ``unicycle_point``)."""
+        x, y = self.read(obs, "x"), self.read(obs, "y")
+        phi = self.heading(obs, "sin_heading", "cos_heading")
+        if self.facts.chord_feedforward:
+            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
+        return signed_polar(x, y, phi)
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(u_d, c_d)`` of the law, before the extension."""
@@ -301,6 +311,8 @@ class SignedPolarPathFollower(BasePolicy):
 
     def _law(self, obs: FloatArray, advance: bool) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self._pose(obs)
+        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
+            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
         s_des = self._s_des(obs)
         pose_s = np.array(
             [p.pose_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(self.paths, self.s_ref, strict=True)]

@@ -143,6 +143,11 @@ class PublishedFacts:
         """The observation's named entries: ``layout.index("x")`` is where x sits; for policies."""
         return self._task.layout
 
+    @property
+    def chord_feedforward(self) -> bool:
+        """Whether the set-points carry the chord feedforward (``SimConfig.chord_feedforward``); for policies."""
+        return bool(self._batch.sim.config.chord_feedforward)
+
 
 class CFRBaseEnv(PublishedFacts, gym.Env):
     """One robot: a batch of one behind the Gymnasium API. Concrete envs document themselves."""
