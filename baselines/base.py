@@ -1,8 +1,8 @@
 """What every reference policy shares: SB3's ``predict()``, the env's published facts, state per env.
 
 A policy sees what any agent sees: the observation, the reset ``info`` and what the env
-publishes (``action_scaling``, ``robot_params``, ``step_seconds``, and for path following with a
-fixed path, ``path``). It never reads simulator internals.
+publishes (``action_scaling``, ``robot_params``, ``step_seconds``, and for path following the
+episode's path, ``current_path(i)``). It never reads simulator internals.
 
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``
 takes one observation ``(D,)`` or a batch ``(N, D)`` (an SB3 ``VecEnv``), so SB3's
@@ -14,6 +14,7 @@ True, on :meth:`BasePolicy.reset`, or on the first call.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +38,7 @@ class EnvFacts:
         step_seconds: [s] duration of one env step.
         layout: the observation's named entries (read ``obs[:, layout.index("x")]``, no magic numbers).
         path: the env's fixed path (path following with a non-random path), else None.
+        current_path: ``current_path(i)``, the path of env ``i``'s current episode (path following), else None.
     """
 
     scaling: ActionScaling
@@ -44,6 +46,7 @@ class EnvFacts:
     step_seconds: float
     layout: ObservationLayout
     path: Any = None
+    current_path: Callable[[int], Any] | None = None
 
 
 def env_facts(env: Any) -> EnvFacts:
@@ -62,7 +65,23 @@ def env_facts(env: Any) -> EnvFacts:
         path = get("path")
     except AttributeError:
         path = None
-    return EnvFacts(scaling, robot, float(step), layout, path)
+    return EnvFacts(scaling, robot, float(step), layout, path, _current_path_of(env))
+
+
+def _current_path_of(env: Any) -> Callable[[int], Any] | None:
+    """The env's published ``current_path(i)``: one method over a batch, or one per sub-env (``get_attr``)."""
+    inner = getattr(env, "unwrapped", env)
+    if callable(getattr(inner, "current_path", None)):  # a cfr-gym env or native vector env
+        return inner.current_path
+    if hasattr(env, "get_attr"):
+        try:
+            methods = env.get_attr("current_path")
+        except AttributeError:
+            return None
+        if len({id(getattr(m, "__self__", m)) for m in methods}) == 1:  # the SB3 adapter: one batch
+            return methods[0]
+        return lambda index: methods[index]()  # a SyncVectorEnv: sub-env i's own method
+    return None
 
 
 def sin_over(x: FloatArray) -> FloatArray:

@@ -190,8 +190,8 @@ class SignedPolarPathFollower(BasePolicy):
     law is singular beside the reference point. Guard (75): within ``|e| <= epsilon`` take
     ``c1 = 0`` (u = s') and evaluate the ``1/e`` terms at ``|e| = epsilon`` so they stay bounded.
 
-    The path comes from the reset ``info["path"]`` (pass it with :meth:`reset`) or from the env's
-    published ``path`` when it has a fixed one.
+    The path of each episode comes from the env's published ``current_path(i)`` (or its fixed
+    ``path``).
     """
 
     def __init__(
@@ -235,14 +235,13 @@ class SignedPolarPathFollower(BasePolicy):
         self.paths = [None] * n
 
     def _path_of(self, index: int) -> Path:
-        info = self.reset_info(index)
-        if info is not None and info.get("path") is not None:
-            return info["path"]
+        if self.facts.current_path is not None:
+            return self.facts.current_path(index)
         if self.facts.path is not None:
             return self.facts.path
         raise ValueError(
-            "SignedPolarPathFollower needs the episode's path: call policy.reset(info) with the reset info "
-            "(the env publishes no fixed path, e.g. path='random')"
+            "SignedPolarPathFollower needs the episode's path: the env publishes neither current_path(i) nor a "
+            "fixed path"
         )
 
     def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -64,14 +64,15 @@ def test_lyapunov_63_does_not_increase_on_a_straight_path_on_ideal_kinematics():
     assert values[-1] < 0.05 * values[0]
 
 
-def test_the_path_follower_needs_the_path_of_a_random_episode():
+def test_the_path_follower_reads_each_random_episodes_path_from_the_env():
     env = gym.make("CFRPathFollow-v0", path="random")
     policy = SignedPolarPathFollower(env)
-    obs, info = env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"needs the episode's path: call policy.reset\(info\)"):
-        policy.predict(obs)
-    policy.reset(info)
+    obs, _ = env.reset(seed=0)
     assert np.all(np.isfinite(policy.predict(obs)[0]))
+    assert policy.paths[0] is env.unwrapped.episode_path
+    obs, _ = env.reset()
+    policy.predict(obs, episode_start=np.ones(1, dtype=bool))
+    assert policy.paths[0] is env.unwrapped.episode_path  # the new episode's path
 
 
 def test_trajectory_tracker_starts_from_the_measured_state_and_converges():

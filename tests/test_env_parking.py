@@ -26,8 +26,8 @@ def test_a_robot_at_rest_on_the_goal_has_succeeded():
     env.reset(seed=0, options={"start_pose": [0.005, -0.005, 0.05]})
     _, reward, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
     assert terminated and not truncated and info["is_success"]
-    assert info["reward_terms"]["success"] == pytest.approx(100.0)
-    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+    assert info["reward/success"] == pytest.approx(100.0)
+    assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward/")))
 
 
 @pytest.mark.parametrize(
@@ -65,7 +65,7 @@ def test_leaving_the_arena_terminates_with_the_failure_term():
             break
     assert terminated and not info["is_success"]
     assert info["true_pose"][0] > 5.0
-    assert info["reward_terms"]["failure"] == pytest.approx(-10.0)
+    assert info["reward/failure"] == pytest.approx(-10.0)
 
 
 def test_a_start_outside_the_arena_is_refused():
@@ -89,9 +89,9 @@ def test_episodes_are_truncated_at_60_s_by_the_registered_time_limit():
 def test_progress_rewards_driving_towards_the_goal():
     env = gym.make("CFRParking-v0")
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, 0.0]})
-    towards = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward_terms"]["progress"] for _ in range(40)]
+    towards = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward/progress"] for _ in range(40)]
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, math.pi]})
-    away = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward_terms"]["progress"] for _ in range(40)]
+    away = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward/progress"] for _ in range(40)]
     weight = ParkingRewardWeights().progress
     assert np.mean(towards[-10:]) / weight == pytest.approx(1.0, abs=0.05)  # full speed straight at the goal
     assert np.mean(away[-10:]) / weight == pytest.approx(-1.0, abs=0.05)
@@ -103,8 +103,8 @@ def test_reward_weights_scale_their_terms():
     for env in (base, heavy):
         env.reset(seed=5)
     a = np.array([0.3, 0.1], dtype=np.float32)
-    t0 = base.step(a)[4]["reward_terms"]["goal"]
-    t1 = heavy.step(a)[4]["reward_terms"]["goal"]
+    t0 = base.step(a)[4]["reward/goal"]
+    t1 = heavy.step(a)[4]["reward/goal"]
     assert t0 < 0.0 and t1 == pytest.approx(5.0 * t0)
 
 

@@ -28,7 +28,8 @@ def test_thesis_shapes_are_followed_to_their_end(path, length):
     env = gym.make("CFRPathFollow-v0", path=path)
     obs, info = env.reset(seed=0)
     if length is not None:
-        assert info["path"].length == pytest.approx(length, rel=1e-6)
+        assert env.unwrapped.episode_path.length == pytest.approx(length, rel=1e-6)
+        assert info["path_length"] == pytest.approx(length, rel=1e-6)
     for _ in range(2400):
         obs, _, terminated, truncated, info = env.step(_pure_pursuit(obs))
         if terminated or truncated:
@@ -39,9 +40,14 @@ def test_thesis_shapes_are_followed_to_their_end(path, length):
 
 def test_random_paths_are_new_at_every_reset_and_reproducible_by_seed():
     env = gym.make("CFRPathFollow-v0", path="random")
-    first = env.reset(seed=1)[1]["path"]
-    second = env.reset()[1]["path"]
-    again = gym.make("CFRPathFollow-v0", path="random").reset(seed=1)[1]["path"]
+    env.reset(seed=1)
+    first = env.unwrapped.episode_path
+    env.reset()
+    second = env.unwrapped.episode_path
+    other = gym.make("CFRPathFollow-v0", path="random")
+    other.reset(seed=1)
+    again = other.unwrapped.episode_path
+    assert again == first and second != first  # value equality
     assert not np.allclose(first.y[-1], second.y[-1])
     np.testing.assert_array_equal(first.table(), again.table())
     assert first.max_abs_curvature <= env.unwrapped.robot_params.frame.c_max
@@ -49,9 +55,11 @@ def test_random_paths_are_new_at_every_reset_and_reproducible_by_seed():
 
 def test_a_waypoint_dict_and_a_path_object_are_accepted():
     env = gym.make("CFRPathFollow-v0", path={"type": "waypoints", "points": [[0, 0], [1, 0.3], [2, 0], [3, -0.3]]})
-    assert env.reset(seed=0)[1]["path"].name == "waypoints"
+    env.reset(seed=0)
+    assert env.unwrapped.episode_path.name == "waypoints"
     env = gym.make("CFRPathFollow-v0", path=circle(radius=1.5))
-    assert env.reset(seed=0)[1]["path"].length == pytest.approx(3 * math.pi, rel=1e-6)
+    assert env.reset(seed=0)[1]["path_length"] == pytest.approx(3 * math.pi, rel=1e-6)
+    assert env.unwrapped.episode_path == circle(radius=1.5)
 
 
 def test_a_path_tighter_than_the_robot_can_turn_is_refused():
@@ -62,7 +70,7 @@ def test_a_path_tighter_than_the_robot_can_turn_is_refused():
 def test_progress_never_jumps_across_the_crossing_of_a_figure_eight():
     env = gym.make("CFRPathFollow-v0", path=FIGURE_EIGHT, s_des=0.2)
     obs, info = env.reset(seed=0)
-    path = info["path"]
+    path = env.unwrapped.episode_path
     s_values = [0.0]
     for _ in range(2400):
         obs, _, terminated, truncated, info = env.step(_pure_pursuit(obs, s_des=0.2))
@@ -75,10 +83,10 @@ def test_progress_never_jumps_across_the_crossing_of_a_figure_eight():
     assert steps.max() < 0.05 and steps.min() > -0.01  # 0.2 m/s is 1 cm a step: no jump to the other branch
 
 
-def test_the_reset_info_path_recovers_the_odometry_pose_from_the_observation():
+def test_the_episode_path_recovers_the_odometry_pose_from_the_observation():
     env = gym.make("CFRPathFollow-v0", path="sine", randomisation={"odometry_noise": 0.02})
     obs, info = env.reset(seed=3)
-    path = info["path"]
+    path = env.unwrapped.episode_path
     for _ in range(60):
         obs, *_, info = env.step(_pure_pursuit(obs))
     x, y, phi = path.pose_from_errors(float(obs[4]), float(obs[0]), math.atan2(obs[1], obs[2]))
@@ -94,7 +102,7 @@ def test_leaving_the_path_terminates_in_failure():
         if terminated:
             break
     assert terminated and not info["is_success"] and abs(info["lateral_error"]) > 0.3
-    assert info["reward_terms"]["failure"] == pytest.approx(-10.0)
+    assert info["reward/failure"] == pytest.approx(-10.0)
 
 
 def test_a_start_far_from_the_path_is_refused():
@@ -131,4 +139,4 @@ def test_on_schedule_progress_earns_one_per_step():
     env.reset(seed=0)
     for _ in range(100):
         *_, info = env.step(np.array([0.1 / 0.3, 0.0], dtype=np.float32))
-    assert info["reward_terms"]["progress"] == pytest.approx(0.1, rel=0.02)  # weight 0.1 x 1.0
+    assert info["reward/progress"] == pytest.approx(0.1, rel=0.02)  # weight 0.1 x 1.0

@@ -152,9 +152,10 @@ def test_info_reports_truth_odometry_costs_and_reward_terms(variant):
     env.reset(seed=1)
     *_, info = env.step(env.action_space.sample())
     for key in ("is_success", "true_pose", "odometry_pose", "traction_usage", "slip_distance", "wheel_voltages",
-                "reward_terms", "measured_speed", "measured_curvature"):  # fmt: skip
+                "measured_speed", "measured_curvature"):  # fmt: skip
         assert key in info
-    assert isinstance(info["reward_terms"], dict) and len(info["reward_terms"]) >= 5
+    terms = {k: v for k, v in info.items() if k.startswith("reward/")}
+    assert len(terms) >= 5 and all(isinstance(v, np.float64) for v in terms.values())
 
 
 def test_env_publishes_its_action_scaling_and_robot(variant):

@@ -119,3 +119,159 @@ def test_the_vector_env_takes_exactly_the_single_envs_arguments(env_id):
         gym.make_vec(env_id, num_envs=0, vectorization_mode="vector_entry_point")
     envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", control_hz=50)
     assert envs.unwrapped.control_hz == 50
+
+
+# ------------------------------------------------------------------ autoreset modes, infos
+MODES = [gym.vector.AutoresetMode.NEXT_STEP, gym.vector.AutoresetMode.SAME_STEP, gym.vector.AutoresetMode.DISABLED]
+
+
+def assert_same(native, reference, where):
+    """``native`` equals ``reference`` (what Gymnasium's SyncVectorEnv gives) value for value, recursively."""
+    if isinstance(reference, dict):
+        assert set(native) == set(reference), f"{where}: keys differ: {sorted(set(native) ^ set(reference))}"
+        for key in reference:
+            assert_same(native[key], reference[key], f"{where}[{key!r}]")
+    elif isinstance(reference, np.ndarray) and reference.dtype == object and isinstance(native, np.ndarray):
+        assert native.shape == reference.shape, where
+        for i, (a, b) in enumerate(zip(native, reference, strict=True)):
+            if b is None:
+                assert a is None, f"{where}[{i}]"
+            else:
+                assert_same(a, b, f"{where}[{i}]")
+    else:
+        a, b = np.asarray(native), np.asarray(reference)
+        assert a.shape == b.shape, f"{where}: shape {a.shape} != {b.shape}"
+        np.testing.assert_array_equal(a, b, err_msg=where)
+
+
+def _envs(env_id, n, mode, vectorization_mode, **kwargs):
+    if vectorization_mode == "sync":
+        return gym.make_vec(env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kwargs)
+    return gym.make_vec(env_id, n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs)
+
+
+@pytest.mark.parametrize("mode", MODES, ids=lambda m: m.name)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_autoreset_mode_equals_gymnasiums_sync_vector_env_bit_for_bit(env_id, mode):
+    """Observations, rewards, episode ends and infos (final_obs / final_info included) equal N single envs."""
+    n, steps = 3, 45
+    kwargs = {"max_episode_steps": 12} if env_id != "CFRPathFollow-v0" else {"max_episode_steps": 12, "path": "random"}
+    native, sync = _envs(env_id, n, mode, "native", **kwargs), _envs(env_id, n, mode, "sync", **kwargs)
+    assert native.metadata["autoreset_mode"] == mode and native.unwrapped.autoreset_mode == mode
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (steps, n, native.single_action_space.shape[0])).astype(np.float32)
+    for label, a, b in zip(("obs", "info"), native.reset(seed=7), sync.reset(seed=7), strict=True):
+        assert_same(a, b, f"reset {label}")
+    ended_episodes = 0
+    for k in range(steps):
+        out_native, out_sync = native.step(actions[k]), sync.step(actions[k])
+        for label, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), out_native, out_sync, strict=True):
+            assert_same(a, b, f"step {k} {label}")
+        ended = out_sync[2] | out_sync[3]
+        ended_episodes += int(ended.sum())
+        if mode == gym.vector.AutoresetMode.DISABLED and ended.any():
+            options = {"reset_mask": ended.copy()}
+            reset_native = native.reset(options=dict(options))
+            reset_sync = sync.reset(options=dict(options))
+            for label, a, b in zip(("obs", "info"), reset_native, reset_sync, strict=True):
+                assert_same(a, b, f"step {k} masked reset {label}")
+    assert ended_episodes >= 2 * n  # every mode went through its episode-end handling
+
+
+def test_same_step_puts_the_last_observation_and_info_in_final_obs_and_final_info():
+    envs = _envs("CFRParking-v0", 2, gym.vector.AutoresetMode.SAME_STEP, "native", max_episode_steps=3)
+    envs.reset(seed=0)
+    for _ in range(2):
+        _, _, _, truncated, info = envs.step(np.zeros((2, 2), dtype=np.float32))
+        assert not truncated.any() and "final_obs" not in info
+    obs, reward, _, truncated, info = envs.step(np.full((2, 2), 0.5, dtype=np.float32))
+    assert truncated.all() and info["_final_obs"].all() and info["_final_info"].all()
+    assert np.all(info["final_info"]["time"] == pytest.approx(0.15))  # the ended episode's last step
+    assert np.all(info["time"] == 0.0) and np.all(info["reward/progress"] == 0.0)  # the new episode's reset info
+    assert not np.array_equal(info["final_obs"][0], obs[0]) and reward[0] != 0.0
+
+
+def test_disabled_autoreset_refuses_to_step_an_ended_sub_env_until_it_is_reset():
+    envs = _envs("CFRParking-v0", 2, gym.vector.AutoresetMode.DISABLED, "native", max_episode_steps=1)
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 2), dtype=np.float32))
+    with pytest.raises(gym.error.ResetNeeded, match=r"sub-envs \[0, 1\] have ended .*reset_mask"):
+        envs.step(np.zeros((2, 2), dtype=np.float32))
+    with pytest.raises(ValueError, match=r"reset_mask.*bool array of shape \(2,\)"):
+        envs.reset(options={"reset_mask": [True, False]})
+    envs.reset(options={"reset_mask": np.array([True, True])})
+    envs.step(np.zeros((2, 2), dtype=np.float32))
+
+
+def test_an_unknown_autoreset_mode_is_refused_with_the_allowed_ones():
+    with pytest.raises(ValueError, match=r"autoreset_mode must be .*NEXT_STEP.*SAME_STEP.*DISABLED"):
+        gym.make_vec("CFRParking-v0", 2, vectorization_mode="vector_entry_point", autoreset_mode="sometimes")
+    envs = gym.make_vec("CFRParking-v0", 2, vectorization_mode="vector_entry_point", autoreset_mode="SameStep")
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reset_and_step_infos_have_one_key_set_of_numpy_values(env_id):
+    env = gym.make(env_id)
+    _, reset_info = env.reset(seed=0)
+    step_info = env.step(env.action_space.sample())[4]
+    assert set(reset_info) == set(step_info)
+    for info in (reset_info, step_info):
+        assert isinstance(info["is_success"], np.bool_)
+        assert all(isinstance(v, np.generic | np.ndarray) and np.asarray(v).dtype != object for v in info.values())
+    assert all(reset_info[k] == 0.0 for k in reset_info if k.startswith("reward/"))
+
+
+def test_the_native_path_env_publishes_each_sub_envs_episode_path():
+    envs = gym.make_vec("CFRPathFollow-v0", 3, vectorization_mode="vector_entry_point", path="random")
+    with pytest.raises(gym.error.ResetNeeded):
+        envs.unwrapped.current_path(0)
+    _, info = envs.reset(seed=4)
+    singles = [gym.make("CFRPathFollow-v0", path="random") for _ in range(3)]
+    for i, env in enumerate(singles):
+        env.reset(seed=4 + i)
+        assert envs.unwrapped.current_path(i) == env.unwrapped.episode_path
+        assert info["path_length"][i] == env.unwrapped.episode_path.length
+
+
+# --------------------------------------------------------------------------- the SB3 adapter
+@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+def test_the_sb3_adapter_gives_the_infos_make_vec_env_gives(env_id):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    n, steps, limit = 3, 30, 9
+    ours = make_sb3_vec_env(env_id, n_envs=n, seed=3, monitor=False, max_episode_steps=limit)
+    theirs = make_vec_env(env_id, n_envs=n, seed=3, env_kwargs={"max_episode_steps": limit})
+    assert_same(ours.reset(), theirs.reset(), "reset obs")
+    for i in range(n):
+        assert_same(ours.reset_infos[i], theirs.reset_infos[i], f"reset_infos[{i}]")
+    rng = np.random.default_rng(0)
+    dones_seen = 0
+    for k in range(steps):
+        actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        obs, rewards, dones, infos = ours.step(actions)
+        obs_t, rewards_t, dones_t, infos_t = theirs.step(actions)
+        assert_same(obs, obs_t, f"step {k} obs")
+        assert_same(rewards, rewards_t, f"step {k} rewards")
+        assert_same(dones, dones_t, f"step {k} dones")
+        for i in range(n):
+            infos_t[i].pop("episode", None)  # Monitor's (wall-clock time inside); VecMonitor adds ours
+            assert_same(infos[i], infos_t[i], f"step {k} infos[{i}]")
+            assert_same(ours.reset_infos[i], theirs.reset_infos[i], f"step {k} reset_infos[{i}]")
+        dones_seen += int(dones.sum())
+    assert dones_seen >= n
+
+
+def test_the_sb3_adapter_honours_per_env_reset_options():
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("CFRParking-v0", n_envs=2, seed=0, monitor=False)
+    starts = [[1.0, 0.5, 0.2], [-2.0, 1.0, -1.0]]
+    venv.set_options([{"start_pose": starts[0]}, {"start_pose": starts[1]}])
+    venv.reset()
+    for i in range(2):
+        np.testing.assert_array_equal(venv.reset_infos[i]["start_pose"], starts[i])
+        np.testing.assert_array_equal(venv.reset_infos[i]["true_pose"], starts[i])

@@ -73,7 +73,7 @@ plot_paths({"thesis (Indiveri)": thesis, "random": random_run});""",
             """from cfr_gym.baselines import SignedPolarPathFollower
 path_env = gym.make("CFRPathFollow-v0", path="sine", s_des=0.1)
 run = run_episode(path_env, SignedPolarPathFollower(path_env), seed=0)
-path = run.reset_info["path"]
+path = run.path
 plot_paths({"signed polar": run}, goal=False, path_xy=np.column_stack([path.x, path.y]));
 print(f"completed={run.success}, RMS lateral after 10 s: {1000 * np.sqrt(np.mean(run.info['lateral_error'][200:] ** 2)):.2f} mm")""",
         ),
@@ -167,7 +167,7 @@ from cfr_gym.evaluation.episode_figures import plot_paths""",
     for name, cls in (("signed polar (thesis)", SignedPolarPathFollower), ("pure pursuit", PurePursuit), ("Stanley", Stanley)):
         env = gym.make("CFRPathFollow-v0", path=shape, s_des=0.1)
         runs[name] = run_episode(env, cls(env), seed=0)
-    path = runs["pure pursuit"].reset_info["path"]
+    path = runs["pure pursuit"].path
     plot_paths(runs, goal=False, path_xy=np.column_stack([path.x, path.y])).axes[0].set_title(shape)
     fig, ax = plt.subplots(figsize=(10, 3))
     for name, run in runs.items():

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import inspect
 from collections import deque
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -26,6 +26,8 @@ FloatArray = NDArray[np.float64]
 RENDER_MODES = ("human", "rgb_array")
 RESET_OPTIONS = ("start_pose",)
 TRAIL_LENGTH = 2000
+REWARD_KEY_PREFIX = "reward/"
+"""Each weighted reward term ``name`` is reported as ``info["reward/" + name]``."""
 
 
 class Task:
@@ -48,6 +50,7 @@ class Task:
         raise NotImplementedError
 
     def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
+        """Start episode ``index``; returns the facts that hold for the whole episode (numbers or arrays only)."""
         raise NotImplementedError
 
     def evaluate(self, actions: FloatArray) -> None:
@@ -118,6 +121,58 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
+class EpisodeFacts:
+    """What each robot's current episode was started with (start pose, goal, path length...), ``(N, ...)`` arrays.
+
+    Filled from the task's ``reset_one`` return value and reported in every reset and step info,
+    so the two have one key set.
+    """
+
+    def __init__(self, num_envs: int) -> None:
+        self.num_envs = num_envs
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def record(self, index: int, facts: dict[str, Any]) -> None:
+        for key, value in facts.items():
+            value = np.asarray(value)
+            if value.dtype == object:
+                raise TypeError(f"episode fact {key!r} must be numeric, got {type(facts[key]).__name__}")
+            if key not in self.arrays:
+                self.arrays[key] = np.zeros((self.num_envs, *value.shape), dtype=value.dtype)
+            self.arrays[key][index] = value
+
+
+def info_arrays(task: Task, episode: EpisodeFacts) -> dict[str, np.ndarray]:
+    """The info of every robot as fresh ``(N, ...)`` numpy arrays; reset and step share this key set.
+
+    ``is_success`` (bool), the simulator's readings, the task's errors, the episode's facts and
+    each weighted reward term as ``reward/<term>`` (0 at a reset).
+    """
+    facts: dict[str, np.ndarray] = {"is_success": task.success.copy()}
+    for key, values in task.batch.common_info().items():
+        facts[key] = np.array(values)
+    facts.update(task.step_info())
+    for key, values in episode.arrays.items():
+        facts[key] = values.copy()
+    for k, name in enumerate(task.terms):
+        facts[REWARD_KEY_PREFIX + name] = task.term_values[:, k].copy()
+    return facts
+
+
+def clear_step_outputs(task: Task, indices: NDArray[np.intp]) -> None:
+    """A freshly reset robot has earned nothing yet: reward and reward terms 0 in rows ``indices``.
+
+    The kernels only write these arrays (they never read them back), so zeroing rows is safe.
+    """
+    task.term_values[indices] = 0.0
+    task.reward[indices] = 0.0
+
+
+def row_of(info: dict[str, np.ndarray], index: int) -> dict[str, Any]:
+    """Robot ``index``'s info from ``(N, ...)`` arrays: numpy scalars (``np.float64``, ``np.bool_``) and arrays."""
+    return {key: values[index] for key, values in info.items()}
+
+
 class PublishedFacts:
     """What every cfr-gym env publishes for policies (the single env and the vector env alike)."""
 
@@ -157,6 +212,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         self.observation_space = task.observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, (batch.scaling.action_dim,), dtype=np.float32)
         self._needs_reset = True
+        self._episode = EpisodeFacts(1)
         self._renderer: Any = None
         self._view: tuple[float, float] | None = None  # where the picture is centred; None: the task's home view
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
@@ -169,14 +225,14 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     # --------------------------------------------------------------- the API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
-        info = self._task.reset_one(0, self.np_random, check_options(options))
+        self._episode.record(0, self._task.reset_one(0, self.np_random, check_options(options)))
         self._task.observe_reset(np.array([0]))
+        clear_step_outputs(self._task, np.array([0]))
         self._needs_reset = False
         self._view = None
         self._trail.clear()
         self._record_trail()
-        info.update(self._facts_of_first())
-        return self._first(self._task.observations()), info
+        return self._first(self._task.observations()), self._info_of_first()
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -188,20 +244,15 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         batch.previous_action[:] = actions
         terminated = bool(task.success[0] or task.failure[0])
         truncated = bool(task.truncated()[0])
-        info = self._facts_of_first()
-        info["reward_terms"] = {name: float(task.term_values[0, k]) for k, name in enumerate(task.terms)}
+        info = self._info_of_first()
         self._record_trail()
         if self.render_mode == "human":
             self.render()
         return self._first(task.observations()), float(task.reward[0]), terminated, truncated, info
 
-    def _facts_of_first(self) -> dict[str, Any]:
-        info: dict[str, Any] = {"is_success": bool(self._task.success[0])}
-        for key, values in self._batch.common_info().items():
-            info[key] = values[0]
-        for key, values in self._task.step_info().items():
-            info[key] = values[0]
-        return info
+    def _info_of_first(self) -> dict[str, Any]:
+        """The info (reset and step alike): numpy scalars and arrays, see docs/environments.md."""
+        return row_of(info_arrays(self._task, self._episode), 0)
 
     @staticmethod
     def _first(obs: Any) -> Any:
@@ -215,6 +266,8 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 
     # ------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
+        if self._needs_reset and self.render_mode is not None:
+            raise error.ResetNeeded("call reset() before render()")
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
@@ -264,28 +317,89 @@ def _seeds(seed: int | list[int | None] | None, n: int) -> list[int | None]:
     return seeds
 
 
-def batch_info(facts: dict[str, Any]) -> dict[str, Any]:
-    """Gymnasium's vector-env info layout: every key with a ``_key`` mask (all True here)."""
-    info: dict[str, Any] = {}
-    for key, value in facts.items():
-        if isinstance(value, dict):
-            value = batch_info(value)
-            mask = next(iter(value.values())) if value else np.zeros(0, dtype=bool)
-            n = len(mask) if not isinstance(mask, dict) else 0
-            info[key] = value
-            info[f"_{key}"] = np.ones(n, dtype=bool)
+def batch_info(facts: dict[str, np.ndarray], mask: NDArray[np.bool_] | None = None) -> dict[str, np.ndarray]:
+    """Gymnasium's vector-env info layout: every key with a ``_key`` mask.
+
+    ``mask`` (default all True) says which sub-envs report; the rows of the others are zero, as
+    ``gymnasium.vector.SyncVectorEnv`` leaves them.
+    """
+    info: dict[str, np.ndarray] = {}
+    for key, values in facts.items():
+        if mask is None:
+            info[key] = values
+            info[f"_{key}"] = np.ones(len(values), dtype=bool)
         else:
-            info[key] = value
-            info[f"_{key}"] = np.ones(len(value), dtype=bool)
+            masked = values.copy()
+            masked[~mask] = 0
+            info[key] = masked
+            info[f"_{key}"] = mask.copy()
     return info
 
 
-class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
-    """N robots on one batched simulator, with NEXT_STEP autoreset and its own time limit.
+def check_autoreset_mode(mode: Any) -> AutoresetMode:
+    """``mode`` as an ``AutoresetMode`` (the enum, its value such as ``"SameStep"`` or its name ``"SAME_STEP"``)."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        if mode in AutoresetMode.__members__:
+            return AutoresetMode[mode]
+        try:
+            return AutoresetMode(mode)
+        except ValueError:
+            pass
+    allowed = [m.name for m in AutoresetMode]
+    raise ValueError(f"autoreset_mode must be a gymnasium.vector.AutoresetMode, one of {allowed}, got {mode!r}")
 
-    After an episode ends (terminated or truncated), the next ``step`` resets that sub-env,
-    ignores its action and returns its first observation with reward 0 (Gymnasium's NEXT_STEP).
-    Sub-env ``i`` seeded with ``seed + i`` equals a single env reset with that seed.
+
+def check_reset_mask(mask: Any, num_envs: int) -> NDArray[np.bool_]:
+    """``options["reset_mask"]`` as Gymnasium defines it: a bool array of shape ``(num_envs,)``, some True."""
+    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (num_envs,):
+        shape = getattr(mask, "shape", None)
+        raise ValueError(
+            f"options['reset_mask'] must be a numpy bool array of shape ({num_envs},), "
+            f"got {type(mask).__name__} of shape {shape} and dtype {getattr(mask, 'dtype', None)}"
+        )
+    if not mask.any():
+        raise ValueError("options['reset_mask'] must have at least one True entry")
+    return mask.copy()
+
+
+class StepResult(NamedTuple):
+    """One batched step with same-step autoreset (what SAME_STEP and the SB3 adapter build on).
+
+    ``obs``/``info`` are after the finished sub-envs restarted (their first observation and
+    reset info); ``final_obs``/``final_info`` are every sub-env's before the restart (meaningful
+    where ``terminated | truncated``).
+    """
+
+    obs: Any
+    reward: FloatArray
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    info: dict[str, np.ndarray]
+    final_obs: Any
+    final_info: dict[str, np.ndarray]
+
+
+class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
+    """N robots on one batched simulator, with its own time limit and Gymnasium's three autoreset modes.
+
+    ``autoreset_mode`` (``gymnasium.vector.AutoresetMode``, published in ``metadata["autoreset_mode"]``
+    and as ``env.autoreset_mode``), as ``gymnasium.vector.SyncVectorEnv`` defines them:
+
+    * ``NEXT_STEP`` (default): the step after an episode ends resets that sub-env, ignores its
+      action and returns its first observation and reset info with reward 0.
+    * ``SAME_STEP``: the step that ends an episode resets the sub-env at once and returns its first
+      observation and reset info; the last observation and info of the ended episode are in
+      ``info["final_obs"]`` (an object array, None where no episode ended) and ``info["final_info"]``
+      (arrays, zero where no episode ended), masked by ``info["_final_obs"]``, ``info["_final_info"]``.
+    * ``DISABLED``: nothing resets by itself; reset the ended sub-envs with
+      ``reset(options={"reset_mask": mask})`` before stepping them again (else ``ResetNeeded``).
+
+    ``reset(options={"reset_mask": mask})`` resets only the sub-envs where ``mask`` is True in any
+    mode; the others keep their observation and report nothing (zero rows, ``False`` masks).
+    Sub-env ``i`` seeded with ``seed + i`` equals a single env reset with that seed, observations,
+    rewards, episode ends and infos alike.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012
@@ -295,7 +409,13 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
     }
 
     def __init__(
-        self, num_envs: int, batch: RobotBatch, task: Task, max_episode_steps: int | None, render_mode: str | None
+        self,
+        num_envs: int,
+        batch: RobotBatch,
+        task: Task,
+        max_episode_steps: int | None,
+        render_mode: str | None,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode of a vector env must be None or 'rgb_array', got {render_mode!r}")
@@ -305,62 +425,111 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         self._batch = batch
         self._task = task
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": batch.control_hz}
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
+        self.metadata = {**self.metadata, "render_fps": batch.control_hz, "autoreset_mode": self.autoreset_mode}
         self.max_episode_steps = max_episode_steps
         self.single_observation_space = task.observation_space()
         self.single_action_space = spaces.Box(-1.0, 1.0, (batch.scaling.action_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self._episode = EpisodeFacts(num_envs)
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._needs_reset = True
+        self._renderer: Any = None
+        self._views: list[tuple[float, float] | None] = [None] * num_envs
+        self._trails: list[deque[tuple[float, float]]] = [deque(maxlen=TRAIL_LENGTH) for _ in range(num_envs)]
 
     @property
     def robot_params(self) -> RobotParams:
         """The nominal robot parameters."""
         return self._batch.robot
 
+    # --------------------------------------------------------------- the API
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        opts = check_options(options)
-        if seed is not None or self._needs_reset:
-            self._rngs = [seeding.np_random(s)[0] for s in _seeds(seed, self.num_envs)]
-        infos = [self._task.reset_one(i, self._rngs[i], opts) for i in range(self.num_envs)]
-        everyone = np.arange(self.num_envs)
-        self._task.observe_reset(everyone)
-        self._elapsed[:] = 0
-        self._autoreset[:] = False
+        opts = dict(check_options(options, (*RESET_OPTIONS, "reset_mask")))
+        mask = None if "reset_mask" not in opts else check_reset_mask(opts.pop("reset_mask"), self.num_envs)
+        seeds = _seeds(seed, self.num_envs)
+        if self._needs_reset and mask is not None and not mask.all():
+            raise ValueError("the first reset must reset every sub-env (no options['reset_mask'], or all True)")
+        indices = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
+        self.reset_envs(indices, seeds, [opts] * self.num_envs)
+        return self._task.observations(), batch_info(info_arrays(self._task, self._episode), mask)
+
+    def reset_envs(
+        self, indices: NDArray[np.intp], seeds: list[int | None], options: list[dict[str, Any]]
+    ) -> dict[str, np.ndarray]:
+        """Start new episodes in sub-envs ``indices``, each with its own seed and reset options.
+
+        ``seeds[i]`` and ``options[i]`` (indexed by sub-env, all ``num_envs`` of them) apply to
+        sub-env ``i``; a None seed continues its generator. Returns every sub-env's info arrays.
+        Used by :meth:`reset` and by the SB3 adapter (whose ``set_options`` is per sub-env).
+        """
+        checked = [check_options(o) for o in options]
+        for i in indices:
+            if seeds[i] is not None or self._needs_reset:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._start_episodes(np.asarray(indices, dtype=np.intp), checked)
         self._needs_reset = False
-        facts = self._facts()
-        for key in infos[0]:
-            facts[key] = np.array([info[key] for info in infos])
-        return self._task.observations(), batch_info(facts)
+        return info_arrays(self._task, self._episode)
 
     def step(self, actions: Any) -> tuple[Any, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if self._needs_reset:
             raise error.ResetNeeded("call reset() before step()")
-        task = self._task
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.SAME_STEP:
+            result = self.step_same_step(actions)
+            info = batch_info(result.info)
+            ended = result.terminated | result.truncated
+            if ended.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in np.flatnonzero(ended):
+                    final_obs[i] = _row(result.final_obs, int(i))
+                info["final_obs"], info["_final_obs"] = final_obs, ended.copy()
+                info["final_info"], info["_final_info"] = batch_info(result.final_info, ended), ended.copy()
+            return result.obs, result.reward, result.terminated, result.truncated, info
+        if mode == AutoresetMode.DISABLED and self._autoreset.any():
+            ended = np.flatnonzero(self._autoreset).tolist()
+            raise error.ResetNeeded(
+                f"sub-envs {ended} have ended and autoreset_mode is DISABLED: "
+                "reset them with reset(options={'reset_mask': mask}) before stepping again"
+            )
         restart = self._autoreset.copy()
         terminated, truncated = self.advance(actions)
-        reward = task.reward.copy()
-        if restart.any():
+        reward = self._task.reward.copy()
+        if mode == AutoresetMode.NEXT_STEP and restart.any():
             indices = np.flatnonzero(restart)
             self.restart(indices)
             terminated[indices] = False
             truncated[indices] = False
             reward[indices] = 0.0
         self._autoreset = terminated | truncated
-        facts = self._facts()
-        facts["reward_terms"] = {name: task.term_values[:, k].copy() for k, name in enumerate(task.terms)}
-        return task.observations(), reward, terminated, truncated, batch_info(facts)
+        info = batch_info(info_arrays(self._task, self._episode))
+        return self._task.observations(), reward, terminated, truncated, info
+
+    def step_same_step(self, actions: Any) -> StepResult:
+        """Step every sub-env and restart at once those whose episode ended (SAME_STEP; the SB3 adapter's step)."""
+        if self._needs_reset:
+            raise error.ResetNeeded("call reset() before step()")
+        task = self._task
+        terminated, truncated = self.advance(actions)
+        reward = task.reward.copy()
+        obs = task.observations()
+        info = info_arrays(task, self._episode)
+        ended = terminated | truncated
+        final_obs, final_info = obs, info
+        if ended.any():
+            self.restart(np.flatnonzero(ended))
+            obs = task.observations()
+            info = info_arrays(task, self._episode)
+        self._autoreset[:] = False
+        return StepResult(obs, reward, terminated, truncated, info, final_obs, final_info)
 
     def advance(self, actions: Any) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        """Validate and apply ``actions``, evaluate the task; returns ``(terminated, truncated)`` per sub-env.
-
-        Shared by this env's NEXT_STEP autoreset and the SB3 adapter's same-step autoreset.
-        """
+        """Validate and apply ``actions``, evaluate the task; returns ``(terminated, truncated)`` per sub-env."""
         task, batch = self._task, self._batch
         acts = batch.validate_actions(actions)
         batch.apply(acts)
@@ -371,14 +540,25 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         truncated = task.truncated()
         if self.max_episode_steps is not None:
             truncated = truncated | (self._elapsed >= self.max_episode_steps)
+        self._record_trails()
         return terminated, truncated
 
     def restart(self, indices: NDArray[np.intp]) -> None:
-        """Start new episodes in sub-envs ``indices`` (their own generators, no options)."""
+        """Start new episodes in sub-envs ``indices`` (their own generators, no options), as autoreset does."""
+        self._start_episodes(indices, [{}] * self.num_envs)
+
+    def _start_episodes(self, indices: NDArray[np.intp], options: list[dict[str, Any]]) -> None:
+        task = self._task
         for i in indices:
-            self._task.reset_one(int(i), self._rngs[i], {})
-        self._task.observe_reset(indices)
+            self._episode.record(int(i), task.reset_one(int(i), self._rngs[i], options[i]))
+        task.observe_reset(indices)
+        clear_step_outputs(task, indices)
         self._elapsed[indices] = 0
+        self._autoreset[indices] = False
+        for i in indices:
+            self._views[i] = None
+            self._trails[i].clear()
+        self._record_trails(indices)
 
     def current_observations(self) -> Any:
         """The observations of the last step or reset, ``(N, ...)``."""
@@ -392,13 +572,74 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         """Whether each sub-env's last step met its success condition, ``(N,)``."""
         return self._task.success.copy()
 
-    def _facts(self) -> dict[str, Any]:
-        facts: dict[str, Any] = {"is_success": self._task.success.copy()}
-        facts.update(self._batch.common_info())
-        facts.update(self._task.step_info())
-        return facts
+    # ------------------------------------------------------------- rendering
+    def _record_trails(self, indices: Any = None) -> None:
+        if self.render_mode is None:
+            return
+        pose = self._batch.sim.true_pose
+        for i in range(self.num_envs) if indices is None else indices:
+            self._trails[i].append((float(pose[i, 0]), float(pose[i, 1])))
 
     def render(self) -> tuple[np.ndarray, ...] | None:
+        """One ``(H, W, 3)`` uint8 picture per sub-env, drawn as the single env draws it (Gymnasium's vector layout).
+
+        Vector ``RecordVideo`` tiles them (or keeps the first with ``record_first_only``-style
+        options); every sub-env is drawn, so large batches render slowly.
+        """
         if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
-        raise NotImplementedError("render the single env (gym.make) to watch an episode")
+        if self._needs_reset:
+            raise error.ResetNeeded("call reset() before render()")
+        from cfr_gym.envs.rendering import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer("rgb_array", render_fps=self._batch.control_hz)
+        frames = []
+        for i in range(self.num_envs):
+            scene, self._views[i] = robot_scene(self._batch, self._task, i, self._trails[i], self._views[i])
+            frames.append(self._renderer.render(scene))
+        return tuple(frames)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def robot_scene(
+    batch: RobotBatch, task: Task, index: int, trail: deque[tuple[float, float]], view: tuple[float, float] | None
+) -> tuple[Any, tuple[float, float]]:
+    """The picture of robot ``index`` (a ``RenderScene``) and the view centre it used, as the single env draws it."""
+    from cfr_gym.envs.rendering import RenderScene, follow_view
+
+    sim = batch.sim
+    pose = (float(sim.true_pose[index, 0]), float(sim.true_pose[index, 1]), float(sim.true_pose[index, 2]))
+    extras = task.render_extras(index)
+    half = extras.pop("view_half_width", 3.5)
+    home = extras.pop("view_center", (0.0, 0.0))
+    view = follow_view(pose[:2], home if view is None else view, half)
+    deflection = sim.deflection[index]
+    odometry = sim.odometry_pose[index]
+    scene = RenderScene(
+        pose=pose,
+        deflection=(float(deflection[0]), float(deflection[1])),
+        frame=batch.robots[index].frame,
+        odometry_pose=(float(odometry[0]), float(odometry[1]), float(odometry[2])),
+        trail_xy=np.array(trail),
+        text=(
+            f"t = {sim.time[index]:.2f} s",
+            f"u = {sim.measured_speed[index]:.3f} m/s",
+            f"c = {sim.measured_curvature[index]:.2f} 1/m",
+        ),
+        view_center=view,
+        view_half_width=half,
+        **extras,
+    )
+    return scene, view
+
+
+def _row(obs: Any, i: int) -> Any:
+    if isinstance(obs, dict):
+        return {k: v[i] for k, v in obs.items()}
+    return obs[i]

@@ -9,6 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
@@ -390,7 +391,7 @@ class CFRParkingEnv(CFRBaseEnv):
 
     ## Rewards
     The sum of named, weighted terms (``reward_weights``: a dict or ``ParkingRewardWeights``);
-    each weighted value is in ``info["reward_terms"]``. ``e`` is the true distance to the goal:
+    each weighted value is in ``info["reward/<term>"]`` (e.g. ``info["reward/progress"]``). ``e`` is the true distance to the goal:
 
     | term | value | default weight |
     |---|---|---|
@@ -476,15 +477,22 @@ class CFRParkingGoalEnv(CFRParkingEnv):
 class CFRParkingVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRParking-v0 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
 
-    Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs`` and
-    ``max_episode_steps`` (its own time limit; the registered one by default).
+    Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs``,
+    ``max_episode_steps`` (its own time limit; the registered one by default) and
+    ``autoreset_mode`` (see :class:`~cfr_gym.envs.env_base.CFRBaseVectorEnv`).
     """
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1200, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 1200,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
         options = env_arguments(CFRParkingEnv, kwargs)
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), goal_conditioned=self.goal_conditioned, **options)
-        super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+        super().__init__(num_envs, batch, task, max_episode_steps, render_mode, autoreset_mode)
 
     goal_conditioned = False
 

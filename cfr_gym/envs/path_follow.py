@@ -8,7 +8,8 @@ from typing import Any
 
 import numba as nb
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
+from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
@@ -323,13 +324,7 @@ class PathTask(Task):
         self.s_des[index] = s_des
         self.s_start[index] = self.s_seen[index] = self.s_true[index] = s0
         self.time_budget[index] = 1.5 * (path.length - s0) / s_des + 10.0
-        return {
-            "path": path,
-            "path_spec": path.to_dict(),
-            "s_start": s0,
-            "start_pose": pose,
-            "s_des": s_des,
-        }
+        return {"path_length": path.length, "s_start": s0, "start_pose": pose, "s_des": s_des}
 
     # -------------------------------------------------------------------- step
     def _run(self, actions: FloatArray, previous: FloatArray, **out: Any) -> None:
@@ -446,13 +441,14 @@ class CFRPathFollowEnv(CFRBaseEnv):
 
     {observation_table}
 
-    The reset ``info`` carries the path (``info["path"]``, a ``cfr_gym.paths.Path``, and
-    ``info["path_spec"]``); with it, ``path.pose_from_errors(s, lateral, heading_error)`` recovers
-    the odometry pose from the observation, as the thesis controller needs.
+    The episode's path, a ``cfr_gym.paths.Path``, is ``env.unwrapped.episode_path`` (the vector
+    env: ``current_path(i)``; ``path.to_dict()`` describes it); with it,
+    ``path.pose_from_errors(s, lateral, heading_error)`` recovers the odometry pose from the
+    observation, as the thesis controller needs. The info carries its length (``path_length``).
 
     ## Rewards
     Named, weighted terms (``reward_weights``: a dict or ``PathRewardWeights``), each weighted
-    value in ``info["reward_terms"]``; errors from the true pose:
+    value in ``info["reward/<term>"]``; errors from the true pose:
 
     | term | value | default weight |
     |---|---|---|
@@ -508,8 +504,26 @@ class CFRPathFollowEnv(CFRBaseEnv):
 
     @property
     def path(self) -> Path | None:
-        """The env's fixed path, published for policies; None with ``path="random"`` (see the reset info)."""
+        """The env's fixed path, published for policies; None with ``path="random"`` (see :attr:`episode_path`)."""
         return self._task.fixed_path  # type: ignore[attr-defined]
+
+    @property
+    def episode_path(self) -> Path:
+        """The path of the current episode (a new one at every reset with ``path="random"``); for policies."""
+        return _current_path(self, 0)
+
+    def current_path(self, index: int = 0) -> Path:
+        """The path of the current episode; ``index`` must be 0 (the vector env's method takes any sub-env)."""
+        return _current_path(self, index)
+
+
+def _current_path(env: Any, index: int) -> Path:
+    if env._needs_reset:
+        raise error.ResetNeeded("call reset() before asking for the episode's path")
+    paths = env._task.paths
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(paths):
+        raise ValueError(f"index must be an integer in [0, {len(paths) - 1}], got {index!r}")
+    return paths[int(index)]
 
 
 CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_layout())
@@ -518,16 +532,26 @@ CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_l
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 2400, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 2400,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
         options = env_arguments(CFRPathFollowEnv, kwargs)
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), **options)
-        super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+        super().__init__(num_envs, batch, task, max_episode_steps, render_mode, autoreset_mode)
 
     @property
     def path(self) -> Path | None:
-        """The env's fixed path, published for policies; None with ``path="random"`` (see the reset info)."""
+        """The env's fixed path, published for policies; None with ``path="random"`` (see :meth:`current_path`)."""
         return self._task.fixed_path  # type: ignore[attr-defined]
+
+    def current_path(self, index: int = 0) -> Path:
+        """The path of sub-env ``index``'s current episode (published for policies)."""
+        return _current_path(self, index)
 
 
 #: what the kernels above inline from other modules: a change there must recompile them

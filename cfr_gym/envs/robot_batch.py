@@ -26,6 +26,11 @@ FloatArray = NDArray[np.float64]
 
 PHYSICS_HZ = 1000
 ACTION_MODES = ("motion", "wheels")
+CLIP_ADVICE = (
+    "; nothing is clipped silently: to clip a Gaussian policy's actions, wrap the env in "
+    "gymnasium.wrappers.ClipAction (a vector env: gymnasium.wrappers.vector.ClipAction)"
+)
+"""Appended to the out-of-range action error: the standard fix."""
 
 
 def allowed_control_rates() -> tuple[int, ...]:
@@ -195,7 +200,9 @@ class RobotBatch:
         env, column = _first_outside_unit_box(arr)
         if env >= 0:
             where = f"action[{column}]" if self.num_envs == 1 else f"actions[{env}, {column}]"
-            raise ValueError(f"{where} must be finite and within [-1, 1], got {float(arr[env, column])!r}")
+            value = float(arr[env, column])
+            fix = CLIP_ADVICE if math.isfinite(value) else ""
+            raise ValueError(f"{where} must be finite and within [-1, 1], got {value!r}{fix}")
         return arr
 
     def apply(self, actions: FloatArray) -> None:

@@ -28,8 +28,15 @@ from cfr_gym.envs.registration import register_envs
 class CFRSB3VecEnv(VecEnv):
     """SB3 ``VecEnv`` over a :class:`~cfr_gym.envs.env_base.CFRBaseVectorEnv`'s batch (same-step autoreset).
 
+    Each step's ``infos[i]`` holds what ``make_vec_env`` gives for sub-env ``i``: the env's full
+    info (reward terms ``reward/<term>`` included, see docs/environments.md) and
+    ``TimeLimit.truncated``; where an episode ended, the info of its last step and
+    ``terminal_observation``, and the new episode's reset info in ``reset_infos[i]``.
+    ``seed`` and ``set_options`` act per sub-env, as in ``DummyVecEnv``.
+
     Args:
-        vector_env: a native vector env, e.g. ``gym.make_vec(id, n, vectorization_mode="vector_entry_point")``.
+        vector_env: a native vector env, e.g. ``gym.make_vec(id, n, vectorization_mode="vector_entry_point")``
+            (its own autoreset mode does not matter: the adapter steps it with same-step autoreset).
     """
 
     def __init__(self, vector_env: gym.vector.VectorEnv) -> None:
@@ -43,37 +50,32 @@ class CFRSB3VecEnv(VecEnv):
 
     # ------------------------------------------------------------------ stepping
     def reset(self) -> VecEnvObs:
-        seeds = self._seeds if any(s is not None for s in self._seeds) else None
-        obs, _ = self.vector_env.reset(seed=seeds, options=self._options[0] or None)
-        self.reset_infos = [{} for _ in range(self.num_envs)]
+        everyone = np.arange(self.num_envs)
+        facts = self.vector_env.reset_envs(everyone, list(self._seeds), [dict(o or {}) for o in self._options])
+        self.reset_infos = per_env_infos(facts, self.num_envs)
         self._reset_seeds()
         self._reset_options()
-        return obs
+        return self.vector_env.current_observations()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        env = self.vector_env
         assert self._actions is not None, "step_async() first"
-        terminated, truncated = env.advance(np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1))
-        dones = terminated | truncated
-        obs = env.current_observations()
-        rewards = env.current_rewards().astype(np.float32)
-        success = env.current_success()
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        actions = np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1)
+        result = self.vector_env.step_same_step(actions)
+        dones = result.terminated | result.truncated
+        infos = per_env_infos(result.info, self.num_envs)
+        time_limit = result.truncated & ~result.terminated
         if dones.any():
-            indices = np.flatnonzero(dones)
-            for i in indices:
-                infos[i] = {
-                    "terminal_observation": _row(obs, i),
-                    "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                    "is_success": bool(success[i]),
-                }
-            env.restart(indices)
-            fresh = env.current_observations()
-            obs = _assign_rows(obs, fresh, indices)
-        return obs, rewards, dones, infos
+            ended = np.flatnonzero(dones)
+            for i in ended:
+                self.reset_infos[i] = infos[i]
+                infos[i] = {key: values[i] for key, values in result.final_info.items()}
+                infos[i]["terminal_observation"] = _row(result.final_obs, int(i))
+        for info, flag in zip(infos, time_limit.tolist(), strict=True):
+            info["TimeLimit.truncated"] = flag
+        return result.obs, result.reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
         self.vector_env.close()
@@ -102,19 +104,19 @@ class CFRSB3VecEnv(VecEnv):
         return [None for _ in range(self.num_envs)]
 
 
+def per_env_infos(facts: dict[str, np.ndarray], num_envs: int) -> list[dict[str, Any]]:
+    """``(N, ...)`` info arrays as N dicts of numpy scalars and rows (what N single envs give)."""
+    infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    for key, values in facts.items():
+        for info, value in zip(infos, values, strict=True):
+            info[key] = value
+    return infos
+
+
 def _row(obs: Any, i: int) -> Any:
     if isinstance(obs, dict):
         return {k: v[i].copy() for k, v in obs.items()}
     return obs[i].copy()
-
-
-def _assign_rows(obs: Any, fresh: Any, indices: np.ndarray) -> Any:
-    if isinstance(obs, dict):
-        for k in obs:
-            obs[k][indices] = fresh[k][indices]
-        return obs
-    obs[indices] = fresh[indices]
-    return obs
 
 
 def make_sb3_vec_env(

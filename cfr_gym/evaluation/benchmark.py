@@ -57,8 +57,8 @@ def run_job(job: Job) -> dict[str, Any] | None:
     pose = record.info["true_pose"]
     keep = np.linspace(0, pose.shape[0] - 1, min(TRAJECTORY_POINTS, pose.shape[0])).astype(int)
     extra: dict[str, Any] = {}
-    if "path" in record.reset_info:
-        path = record.reset_info["path"]
+    if record.path is not None:
+        path = record.path
         extra["path_xy"] = np.column_stack([path.x, path.y])[:: max(1, path.x.size // 400)].tolist()
     if "goal_pose" in record.reset_info:
         extra["goal_pose"] = list(record.reset_info["goal_pose"])

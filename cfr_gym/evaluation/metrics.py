@@ -93,7 +93,7 @@ def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: floa
     first, start = _convergence(lateral, settle, dt)
     tail = lateral[start:]
     worst = np.sort(tail)[-max(1, tail.size // 10) :] if tail.size else np.array([math.nan])
-    length = float(record.reset_info["path"].length) if "path" in record.reset_info else math.nan
+    length = float(record.reset_info["path_length"]) if "path_length" in record.reset_info else math.nan
     metrics = {
         "success": float(record.success),
         "completion": float(min(1.0, info["s"][-1] / length)) if length == length else math.nan,

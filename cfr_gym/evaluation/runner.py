@@ -14,6 +14,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from cfr_gym.paths import Path
+
 FloatArray = NDArray[np.float64]
 
 
@@ -43,6 +45,7 @@ class EpisodeRecord:
         observations: ``(T + 1, D)`` observations, the reset's first (Box observations only).
         info: per-step arrays of the :data:`RECORDED` info entries the env reported (``T + 1`` rows).
         reset_info: the reset info.
+        path: the episode's path (``env.unwrapped.episode_path``) for path following, else None.
         terminated, truncated, success: how the episode ended.
         step_seconds: [s] per step.
     """
@@ -57,6 +60,7 @@ class EpisodeRecord:
     success: bool
     step_seconds: float
     final_info: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
 
     @property
     def steps(self) -> int:
@@ -89,6 +93,7 @@ def run_episode(
     """
     obs, info = env.reset(seed=seed, options=options)
     reset_info = dict(info)
+    path = getattr(env.unwrapped, "episode_path", None)
     if hasattr(policy, "reset"):
         policy.reset(info)
     observations, actions, rewards = [np.asarray(obs, dtype=np.float64)], [], []
@@ -119,4 +124,5 @@ def run_episode(
         success=bool(info.get("is_success", False)),
         step_seconds=float(env.unwrapped.step_seconds),
         final_info=info,
+        path=path,
     )

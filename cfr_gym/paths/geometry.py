@@ -82,6 +82,9 @@ def _scalar_or_array(values: FloatArray) -> FloatOrArray:
     return float(values) if values.ndim == 0 else values
 
 
+_COLUMNS = ("s", "x", "y", "heading", "curvature")
+
+
 @dataclass(frozen=True, eq=False)
 class Path:
     """A smooth directed planar curve sampled densely by arc length (see the module docstring).
@@ -131,6 +134,23 @@ class Path:
             raise ValueError(f"closed Path must end where it starts, but its ends are {gap:.3g} m apart")
         object.__setattr__(self, "closed", bool(self.closed))
         object.__setattr__(self, "spec", copy.deepcopy(dict(self.spec)))
+
+    def __eq__(self, other: object) -> bool:
+        """Value equality: the same samples (s, x, y, heading, curvature), closure, name and spec."""
+        if not isinstance(other, Path):
+            return NotImplemented
+        if self is other:
+            return True
+        return (
+            self.closed == other.closed
+            and self.name == other.name
+            and all(np.array_equal(getattr(self, c), getattr(other, c)) for c in _COLUMNS)
+            and dict(self.spec) == dict(other.spec)
+        )
+
+    def __hash__(self) -> int:
+        # the arrays are read-only; equal paths have the same name, closure, sample count and length
+        return hash((self.name, self.closed, self.s.size, self.length))
 
     def __repr__(self) -> str:
         return (
