@@ -217,7 +217,7 @@ def test_reset_and_step_infos_have_one_key_set_of_numpy_values(env_id):
     step_info = env.step(env.action_space.sample())[4]
     assert set(reset_info) == set(step_info)
     for info in (reset_info, step_info):
-        assert isinstance(info["is_success"], np.bool_)
+        assert isinstance(info["is_success"], np.ndarray) and info["is_success"].dtype == bool
         assert all(isinstance(v, np.generic | np.ndarray) and np.asarray(v).dtype != object for v in info.values())
     assert all(reset_info[k] == 0.0 for k in reset_info if k.startswith("reward/"))
 

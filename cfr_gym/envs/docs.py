@@ -46,9 +46,9 @@ INFO_DESCRIPTIONS: dict[str, str] = {
 }
 
 
-def _describe(value: Any) -> str:
-    value = np.asarray(value)
-    shape = "scalar" if value.ndim == 0 else f"array {value.shape}"
+def _describe(raw: Any) -> str:
+    value = np.asarray(raw)
+    shape = "scalar" if value.ndim == 0 and not isinstance(raw, np.ndarray) else f"array {value.shape}"
     return f"{value.dtype} {shape}"
 
 
@@ -79,8 +79,10 @@ SCHEMA_INTRO = """\
 ## The info schema
 
 Reset and step return one key set (the vector env's info has the same keys, each an ``(N, ...)``
-array with Gymnasium's ``_key`` mask); every value is a numpy scalar (``np.float64``, ``np.bool_``)
-or a numpy array, so TorchRL, ``NumpyToTorch`` and ``check_environments_match`` take them.
+array with Gymnasium's ``_key`` mask); every value is an ``np.float64`` scalar or a numpy array
+(``is_success``: a 0-d bool array, which ``NumpyToTorch`` converts and Gymnasium's own vector envs
+batch as bool, where an ``np.bool_`` scalar would fail and batch as objects), so TorchRL,
+``NumpyToTorch`` and ``check_environments_match`` take them.
 Episode facts (start pose, goal, path length, s_des) repeat in every step's info. Rich objects
 stay on the env: ``env.unwrapped.episode_path`` (path following; the vector env's
 ``current_path(i)``).

@@ -169,8 +169,17 @@ def clear_step_outputs(task: Task, indices: NDArray[np.intp]) -> None:
 
 
 def row_of(info: dict[str, np.ndarray], index: int) -> dict[str, Any]:
-    """Robot ``index``'s info from ``(N, ...)`` arrays: numpy scalars (``np.float64``, ``np.bool_``) and arrays."""
-    return {key: values[index] for key, values in info.items()}
+    """Robot ``index``'s info from ``(N, ...)`` arrays: ``np.float64`` scalars and arrays.
+
+    A flag (``is_success``) becomes a 0-d bool array, not an ``np.bool_`` scalar: Gymnasium's
+    ``NumpyToTorch`` has no conversion for ``np.bool_``, and its Sync/AsyncVectorEnv batch it into
+    an object array (``np.bool_`` is no ``np.number``); a 0-d array converts and batches as bool.
+    """
+    return {key: _plain(values[index]) for key, values in info.items()}
+
+
+def _plain(value: Any) -> Any:
+    return np.array(value) if isinstance(value, np.bool_) else value
 
 
 class PublishedFacts:

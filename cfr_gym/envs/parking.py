@@ -391,7 +391,8 @@ class CFRParkingEnv(CFRBaseEnv):
 
     ## Rewards
     The sum of named, weighted terms (``reward_weights``: a dict or ``ParkingRewardWeights``);
-    each weighted value is in ``info["reward/<term>"]`` (e.g. ``info["reward/progress"]``). ``e`` is the true distance to the goal:
+    each weighted value is in ``info["reward/<term>"]`` (e.g. ``info["reward/progress"]``).
+    ``e`` is the true distance to the goal:
 
     | term | value | default weight |
     |---|---|---|

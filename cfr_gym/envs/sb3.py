@@ -108,8 +108,9 @@ def per_env_infos(facts: dict[str, np.ndarray], num_envs: int) -> list[dict[str,
     """``(N, ...)`` info arrays as N dicts of numpy scalars and rows (what N single envs give)."""
     infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
     for key, values in facts.items():
-        for info, value in zip(infos, values, strict=True):
-            info[key] = value
+        rows = values[:, None] if values.dtype == np.bool_ and values.ndim == 1 else values  # flags: 0-d arrays
+        for info, value in zip(infos, rows, strict=True):
+            info[key] = value.reshape(()) if value.dtype == np.bool_ and value.shape == (1,) else value
     return infos
 
 
