@@ -105,13 +105,16 @@ class CFRSB3VecEnv(VecEnv):
 
 
 def per_env_infos(facts: dict[str, np.ndarray], num_envs: int) -> list[dict[str, Any]]:
-    """``(N, ...)`` info arrays as N dicts of numpy scalars and rows (what N single envs give)."""
-    infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
-    for key, values in facts.items():
-        rows = values[:, None] if values.dtype == np.bool_ and values.ndim == 1 else values  # flags: 0-d arrays
-        for info, value in zip(infos, rows, strict=True):
-            info[key] = value.reshape(()) if value.dtype == np.bool_ and value.shape == (1,) else value
-    return infos
+    """``(N, ...)`` info arrays as N dicts of numpy scalars and rows (what N single envs give).
+
+    A bool flag becomes a 0-d array per env, as the single env reports it.
+    """
+    columns = [
+        [np.array(v) for v in values] if values.dtype == np.bool_ and values.ndim == 1 else list(values)
+        for values in facts.values()
+    ]
+    keys = list(facts)
+    return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 def _row(obs: Any, i: int) -> Any:
