@@ -238,3 +238,13 @@ def test_an_sb3_callback_reads_the_reward_terms_from_the_adapters_infos():
     terms, rewards = np.array(logger.sums).T
     np.testing.assert_allclose(terms, rewards, rtol=1e-6, atol=1e-6)  # the terms add up to the reward (float32)
     assert np.any(np.array(logger.progress) != 0.0)
+
+
+def test_an_action_outside_the_box_names_the_standard_fix():
+    env = gym.make("CFRParking-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action\[0\] .* got 1\.5; .*gymnasium\.wrappers\.ClipAction"):
+        env.step(np.array([1.5, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match=r"got nan$"):  # clipping cannot mend a NaN: no advice
+        env.step(np.array([np.nan, 0.0], dtype=np.float32))
+    gym.wrappers.ClipAction(env).step(np.array([1.5, 0.0], dtype=np.float32))  # the fix works
