@@ -144,6 +144,16 @@ def assert_same(native, reference, where):
         np.testing.assert_array_equal(a, b, err_msg=where)
 
 
+def _without_rl_zoo_flag(info):
+    """rl_zoo3 (imported by the agents) patches Gymnasium's TimeLimit to add ``TimeLimit.truncated``
+    to single envs' infos at a time limit; the native vector env keeps its own time limit."""
+    if not isinstance(info, dict):
+        return info
+    return {
+        k: _without_rl_zoo_flag(v) for k, v in info.items() if k not in ("TimeLimit.truncated", "_TimeLimit.truncated")
+    }
+
+
 def _envs(env_id, n, mode, vectorization_mode, **kwargs):
     if vectorization_mode == "sync":
         return gym.make_vec(env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kwargs)
@@ -165,7 +175,10 @@ def test_every_autoreset_mode_equals_gymnasiums_sync_vector_env_bit_for_bit(env_
     ended_episodes = 0
     for k in range(steps):
         out_native, out_sync = native.step(actions[k]), sync.step(actions[k])
-        for label, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), out_native, out_sync, strict=True):
+        reference = (*out_sync[:4], _without_rl_zoo_flag(out_sync[4]))
+        for label, a, b in zip(
+            ("obs", "reward", "terminated", "truncated", "info"), out_native, reference, strict=True
+        ):
             assert_same(a, b, f"step {k} {label}")
         ended = out_sync[2] | out_sync[3]
         ended_episodes += int(ended.sum())
