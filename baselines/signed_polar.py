@@ -215,8 +215,8 @@ class SignedPolarPathFollower(BasePolicy):
     ``s' = 0`` the guard's ``u = s'`` is 0: robot and reference point stop for good (a fixed point,
     not a slow start). Pass a larger ``max_s_des`` to run it anyway.
 
-    The path comes from the reset ``info["path"]`` (pass it with :meth:`reset`) or from the env's
-    published ``path`` when it has a fixed one.
+    The path of each episode comes from the env's published ``current_path(i)`` (or its fixed
+    ``path``).
     """
 
     def __init__(
@@ -262,14 +262,13 @@ class SignedPolarPathFollower(BasePolicy):
         self.paths = [None] * n
 
     def _path_of(self, index: int) -> Path:
-        info = self.reset_info(index)
-        if info is not None and info.get("path") is not None:
-            return info["path"]
+        if self.facts.current_path is not None:
+            return self.facts.current_path(index)
         if self.facts.path is not None:
             return self.facts.path
         raise ValueError(
-            "SignedPolarPathFollower needs the episode's path: call policy.reset(info) with the reset info "
-            "(the env publishes no fixed path, e.g. path='random')"
+            "SignedPolarPathFollower needs the episode's path: the env publishes neither current_path(i) nor a "
+            "fixed path"
         )
 
     def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

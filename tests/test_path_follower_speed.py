@@ -47,4 +47,4 @@ def test_past_the_served_speed_it_stalls_for_good_which_is_why_it_is_refused():
     record = run_episode(env, SignedPolarPathFollower(env, max_s_des=0.3), seed=0)
     assert not record.success
     assert np.all(np.abs(record.info["measured_speed"][-100:]) < 0.01)  # stopped, short of the end
-    assert record.info["s"][-1] < record.reset_info["path"].length - 0.5
+    assert record.info["s"][-1] < record.path.length - 0.5

@@ -5,8 +5,8 @@ import numpy as np
 
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines import IndiveriParking
-from cfr_gym.evaluation.thesis_report import polar_start
 from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.thesis_report import polar_start
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import SimConfig
 

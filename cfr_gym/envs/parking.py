@@ -9,6 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
@@ -413,7 +414,8 @@ class CFRParkingEnv(CFRBaseEnv):
 
     ## Rewards
     The sum of named, weighted terms (``reward_weights``: a dict or ``ParkingRewardWeights``);
-    each weighted value is in ``info["reward_terms"]``. ``e`` is the true distance to the goal:
+    each weighted value is in ``info["reward/<term>"]`` (e.g. ``info["reward/progress"]``).
+    ``e`` is the true distance to the goal:
 
     | term | value | default weight |
     |---|---|---|
@@ -515,17 +517,22 @@ class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
 class CFRParkingVectorEnv(CFRBaseVectorEnv):
     """``num_envs`` CFRParking-v0 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
 
-    Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs`` and
-    ``max_episode_steps`` (its own time limit; the registered one by default).
+    Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs``,
+    ``max_episode_steps`` (its own time limit; the registered one by default) and
+    ``autoreset_mode`` (see :class:`~cfr_gym.envs.env_base.CFRBaseVectorEnv`).
     """
 
     def __init__(
-        self, num_envs: int = 1, max_episode_steps: int | None = PARKING.max_episode_steps, **kwargs: Any
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = PARKING.max_episode_steps,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
     ) -> None:
         options = env_arguments(CFRParkingEnv, kwargs)
         render_mode = options.pop("render_mode")
         batch, task = _build(check_num_envs(num_envs), goal_conditioned=self.goal_conditioned, **options)
-        super().__init__(num_envs, batch, task, max_episode_steps, render_mode)
+        super().__init__(num_envs, batch, task, max_episode_steps, render_mode, autoreset_mode)
         if task.settings.forward_only:
             self.single_action_space = forward_only_space(options["action_mode"])
             self.action_space = batch_space(self.single_action_space, num_envs)
