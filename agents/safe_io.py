@@ -8,9 +8,18 @@ from typing import Any
 
 import numpy as np
 
-from cfr_gym.evaluation.array_policy import FORMAT, FORMAT_VERSION, load_policy, sha256
+from cfr_gym.evaluation.array_policy import FORMAT, FORMAT_VERSION, load_policy, policy_digest
 
 __all__ = ["export_policy", "load_policy"]
+
+
+def observation_keys(model: Any) -> list[str] | None:
+    """The order in which SB3 flattens a Dict observation (its CombinedExtractor's), or None for a Box."""
+    if not hasattr(model.observation_space, "spaces"):
+        return None
+    policy = model.policy
+    extractor = policy.actor.features_extractor if hasattr(policy, "actor") else policy.features_extractor
+    return list(extractor.extractors.keys())
 
 
 def export_policy(
@@ -45,9 +54,17 @@ def export_policy(
         arrays[f"w{i}"] = m.weight.detach().cpu().numpy().astype(np.float64)
         arrays[f"b{i}"] = m.bias.detach().cpu().numpy().astype(np.float64)
     obs_dim = arrays["w0"].shape[1]
+    keys = observation_keys(model)
     if vec_normalize is not None and vec_normalize.norm_obs:
-        arrays["obs_mean"] = np.asarray(vec_normalize.obs_rms.mean, dtype=np.float64)
-        arrays["obs_var"] = np.asarray(vec_normalize.obs_rms.var, dtype=np.float64)
+        rms = vec_normalize.obs_rms
+        if keys is not None:
+            if set(vec_normalize.norm_obs_keys) != set(keys):
+                raise ValueError(f"a Dict observation exports only with every key normalised or none: {keys}")
+            arrays["obs_mean"] = np.concatenate([np.ravel(rms[k].mean) for k in keys]).astype(np.float64)
+            arrays["obs_var"] = np.concatenate([np.ravel(rms[k].var) for k in keys]).astype(np.float64)
+        else:
+            arrays["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
+            arrays["obs_var"] = np.asarray(rms.var, dtype=np.float64)
         clip_obs, epsilon, normalise = float(vec_normalize.clip_obs), float(vec_normalize.epsilon), True
     else:
         arrays["obs_mean"], arrays["obs_var"] = np.zeros(obs_dim), np.ones(obs_dim)
@@ -66,8 +83,9 @@ def export_policy(
         "normalize_observations": normalise,
         "clip_obs": clip_obs,
         "epsilon": epsilon,
-        "sha256": sha256(weights_file),
-        **extra,
+        "observation_keys": keys,
     }
+    manifest["sha256"] = policy_digest(json.loads(json.dumps(manifest, default=str)), weights_file)
+    manifest.update(extra)
     (root / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str) + "\n")
     return root

@@ -10,7 +10,9 @@ as a safe shipped policy: arrays and a manifest).
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,7 +60,12 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     file = Path(config_file) if config_file else HYPERPARAMS / f"{algo}.yml"
     if not file.is_file():
         raise ValueError(f"hyperparameter file {str(file)!r} does not exist")
-    sections = yaml.safe_load(file.read_text()) or {}
+    try:
+        sections = yaml.safe_load(file.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"hyperparameter file {str(file)!r} is not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(sections, dict):
+        raise ValueError(f"hyperparameter file {str(file)!r} must map env ids to sections")
     if env_id not in sections:
         raise ValueError(f"{file} has no section for {env_id!r}; sections: {sorted(sections)}")
     section = dict(sections[env_id])
@@ -79,6 +86,25 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         algo_kwargs=kwargs,
         noise_std=noise,
     )
+
+
+def her_learning_starts(config: TrainConfig, episode_steps: int) -> int:
+    """``learning_starts`` raised, if need be, to one whole episode of every env.
+
+    SB3's ``HerReplayBuffer`` samples finished episodes only: with ``n_envs`` envs the first ones end
+    after ``n_envs * episode_steps`` steps, and a gradient step before then fails ("Unable to sample
+    before the end of the first episode").
+    """
+    needed = config.n_envs * episode_steps
+    starts = int(config.algo_kwargs.get("learning_starts", 100))
+    if starts < needed:
+        print(
+            f"HER: learning_starts {starts} is shorter than one episode of each of the {config.n_envs} envs; "
+            f"raised to {needed} (= {config.n_envs} x {episode_steps} steps)",
+            file=sys.stderr,
+        )
+        return needed
+    return starts
 
 
 def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | None) -> Any:
@@ -143,6 +169,8 @@ def train(
     config = load_config(env_id, algo, config_file)
     if timesteps is not None:
         config.n_timesteps = int(timesteps)
+    if config.algo_kwargs.get("replay_buffer_class") == "HerReplayBuffer":
+        config.algo_kwargs["learning_starts"] = her_learning_starts(config, task_of(env_id).max_episode_steps)
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
     run = Path(out_dir) / f"{env_id}_{algo}_s{seed}"
     run.mkdir(parents=True, exist_ok=True)
@@ -151,11 +179,9 @@ def train(
     if config.normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=config.algo_kwargs.get("gamma", 0.99))
         eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
-    try:
-        import tensorboard  # noqa: F401
-
-        tb: str | None = str(run / "tb")
-    except ImportError:
+    tb: str | None = str(run / "tb")
+    if importlib.util.find_spec("tensorboard") is None:
+        print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
         tb = None
     model = _make_model(config, venv, seed, tb)
     callback = EvalCallback(

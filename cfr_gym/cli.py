@@ -3,9 +3,51 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+
+
+class UsageError(ValueError):
+    """A user's mistake on the command line: printed as one line, exit code 2 (no traceback)."""
+
+
+def require(command: str, modules: dict[str, str], hint: str = "") -> None:
+    """Refuse ``command`` before it starts if a module it needs is absent; ``modules``: module -> extra."""
+    missing = {name: extra for name, extra in modules.items() if importlib.util.find_spec(name) is None}
+    if missing:
+        extras = ",".join(sorted(set(missing.values())))
+        raise UsageError(
+            f"{command} needs {', '.join(sorted(missing))}, which is not installed: "
+            f'pip install "cfr-gym[{extras}]"' + (f" {hint}" if hint else "")
+        )
+
+
+def _at_least(minimum: float, kind: Callable[[str], float] = int, strict: bool = False) -> Callable[[str], float]:
+    """An argparse type: a number >= ``minimum`` (> with ``strict``), else a one-line error naming the range."""
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if value < minimum or (strict and value == minimum) or value != value:
+            bound = f"> {minimum}" if strict else f">= {minimum}"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
+        return value
+
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line (exit code 2) instead of the usage block."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        sys.exit(2)
 
 
 def _speed(args: argparse.Namespace) -> int:
@@ -35,6 +77,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     from cfr_gym.evaluation.policies import default_policy_names, parse_policies
     from cfr_gym.evaluation.scenarios import load_scenarios, suite
 
+    if not args.no_plots:
+        require("cfr-gym benchmark", {"matplotlib": "render"}, "or run with --no-plots")
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
@@ -43,11 +87,12 @@ def _benchmark(args: argparse.Namespace) -> int:
     episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
     markdown = write_outputs(Path(args.out), name, 0, episodes, scenarios, plots=not args.no_plots)
     print(markdown)
-    print(f"\nresults.json, summary.md and plots in {args.out}/")
+    print(f"\nresults.json, summary.md{'' if args.no_plots else ' and plots'} in {args.out}/")
     return 0
 
 
 def _render(args: argparse.Namespace) -> int:
+    require("cfr-gym render", {"PIL": "render", "pygame": "render"})
     from cfr_gym.evaluation.render import render_episode
 
     frames = render_episode(args.env, args.policy, args.out, seed=args.seed, max_seconds=args.max_seconds,
@@ -57,6 +102,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    require("cfr-gym train", {"stable_baselines3": "train", "torch": "train", "yaml": "train"})
     from cfr_gym.agents.train import train
 
     run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
@@ -88,7 +134,7 @@ def _soak(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
-    parser = argparse.ArgumentParser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
+    parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     speed = sub.add_parser("speed", help="measure simulator and environment throughput")
@@ -99,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     manoeuvre = sub.add_parser("manoeuvre", help="simulate an open-loop arc at the thesis speed and tabulate it")
     manoeuvre.add_argument("--speed", type=float, default=0.3, help="u [m/s] (default 0.3)")
     manoeuvre.add_argument("--curvature", type=float, default=1.0, help="c [1/m] (default 1.0)")
-    manoeuvre.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
+    manoeuvre.add_argument("--duration", type=_at_least(1.0, float), default=10.0, help="[s], >= 1 (default 10)")
     manoeuvre.set_defaults(func=_manoeuvre)
 
     bench = sub.add_parser("benchmark", help="learned vs Lyapunov controllers on a scenario suite")
@@ -108,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--scenarios", help="a JSON or YAML file of scenarios")
     bench.add_argument("--policies", help="comma-separated names, or label=path/to/sb3_model.zip")
     bench.add_argument("--out", default="benchmark_out", help="output folder (default benchmark_out)")
-    bench.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    bench.add_argument("--workers", type=_at_least(1), default=2, help="processes (default 2)")
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     bench.add_argument("--no-progress", action="store_true", help="no progress bar")
     bench.set_defaults(func=_benchmark)
@@ -118,15 +164,15 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--policy", default=None, help="policy name (default: the thesis controller for the env)")
     render.add_argument("--out", default="episode.gif", help="output GIF (default episode.gif)")
     render.add_argument("--seed", type=int, default=0)
-    render.add_argument("--max-seconds", type=float, default=60.0)
-    render.add_argument("--every", type=int, default=4, help="keep one frame in N steps (default 4)")
+    render.add_argument("--max-seconds", type=_at_least(0.0, float, strict=True), default=60.0, help="[s] (default 60)")
+    render.add_argument("--every", type=_at_least(1), default=4, help="keep one frame in N steps (default 4)")
     render.set_defaults(func=_render)
 
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
     train.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
     train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
-    train.add_argument("--timesteps", type=int, default=None, help="override the config's n_timesteps")
+    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--config", default=None, help="rl-zoo-style YAML (default agents/hyperparams/ALGO.yml)")
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
@@ -137,11 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")
     evaluate.add_argument("--env", default="CFRParking-v0")
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
-    evaluate.add_argument("--workers", type=int, default=2)
+    evaluate.add_argument("--workers", type=_at_least(1), default=2)
     evaluate.set_defaults(func=_evaluate)
 
     soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")
-    soak.add_argument("--steps", type=int, default=1_000_000, help="env-steps per run (default 1,000,000)")
+    soak.add_argument("--steps", type=_at_least(1), default=1_000_000, help="env-steps per run (default 1,000,000)")
     soak.add_argument("--seed", type=int, default=0)
     soak.add_argument("--json", action="store_true")
     soak.set_defaults(func=_soak)
@@ -151,7 +197,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``cfr-gym``."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except ValueError as exc:
+        # Bad input raises ValueError naming the input and what is allowed (the project's rule): the user
+        # gets that one line. Anything else is a bug and keeps its traceback; CFR_GYM_TRACEBACK=1 shows both.
+        if os.environ.get("CFR_GYM_TRACEBACK"):
+            raise
+        message = " ".join(str(exc).split())
+        print(f"cfr-gym {args.command}: error: {message}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -15,7 +15,9 @@ from cfr_gym.sim import CFRSimulator
 def arc_manoeuvre(
     speed: float = 0.3, curvature: float = 1.0, duration: float = 10.0, report_every: float = 1.0
 ) -> list[dict[str, float]]:
-    """Rows of the open-loop arc, one every ``report_every`` [s]."""
+    """Rows of the open-loop arc, one every ``report_every`` [s]; ``duration`` [s] must cover one row."""
+    if not report_every > 0 or not duration >= report_every:
+        raise ValueError(f"duration must be >= report_every = {report_every} s (and both > 0), got {duration} s")
     sim = CFRSimulator(1)
     sim.reset()
     sim.command_motion(np.array([speed]), np.array([curvature]))

@@ -8,6 +8,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 
 import cfr_gym  # noqa: F401
 
@@ -16,7 +17,7 @@ pytest.importorskip("stable_baselines3")
 from cfr_gym.agents.safe_io import export_policy, load_policy
 from cfr_gym.agents.train import load_config, train
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.array_policy import shipped_policies
+from cfr_gym.evaluation.array_policy import policy_digest, shipped_policies
 
 
 @pytest.mark.parametrize(
@@ -34,12 +35,39 @@ def test_a_tiny_training_run_writes_one_complete_run_folder(tmp_path, algo, env_
     assert np.all(np.isfinite(record.actions))
 
 
-def test_her_trains_on_the_goal_conditioned_parking(tmp_path):
-    run = train("CFRParking-v0", "sac", her=True, timesteps=400, out_dir=tmp_path, eval_every=10_000, eval_episodes=1,
-                progress_bar=False)  # fmt: skip
+def test_her_reaches_gradient_updates_and_the_goal_conditioned_policy_exports_and_evaluates(tmp_path, capsys):
+    from stable_baselines3 import SAC
+
+    from cfr_gym.cli import main
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    learning_starts = load_config("CFRParkingGoal-v0", "sac").algo_kwargs["learning_starts"]
+    run = train("CFRParking-v0", "sac", her=True, timesteps=learning_starts + 100, out_dir=tmp_path,
+                eval_every=10_000, eval_episodes=1, progress_bar=False)  # fmt: skip
     assert run.name.startswith("CFRParkingGoal-v0_sac")
-    with pytest.raises(ValueError, match="HER needs an off-policy algorithm"):
-        train("CFRParking-v0", "ppo", her=True, timesteps=10, out_dir=tmp_path)
+    model = SAC.load(run / "model.zip", env=make_sb3_vec_env("CFRParkingGoal-v0", 1), device="cpu")
+    assert model.num_timesteps > learning_starts
+    assert model._n_updates > 0  # gradient steps were taken
+    # the exported arrays take the Dict observation, flattened in SB3's order, and act as the model does
+    policy = load_policy(run / "policy", gym.make("CFRParkingGoal-v0"))
+    assert policy.observation_keys == list(model.observation_space.spaces)
+    env = gym.make("CFRParkingGoal-v0")
+    obs, _ = env.reset(seed=3)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(policy.predict(obs)[0], expected, atol=1e-5)
+    # cfr-gym evaluate runs it on the goal-conditioned env (the HER model is loaded with that env)
+    assert main(["evaluate", "--policy", f"her={run / 'model.zip'}", "--env", "CFRParkingGoal-v0",
+                 "--suite", "quick", "--workers", "1"]) == 0  # fmt: skip
+    assert "| her | " in capsys.readouterr().out
+
+
+def test_her_with_a_short_learning_start_is_raised_to_one_episode_per_env(capsys):
+    from cfr_gym.agents.train import her_learning_starts
+
+    config = load_config("CFRParkingGoal-v0", "sac")
+    config.n_envs, config.algo_kwargs["learning_starts"] = 4, 2000
+    assert her_learning_starts(config, 1200) == 4800
+    assert "raised to 4800 (= 4 x 1200 steps)" in capsys.readouterr().err
 
 
 def test_the_exported_arrays_reproduce_the_sb3_policy(tmp_path):
@@ -82,12 +110,11 @@ def test_a_truncated_weights_file_is_refused(shipped_copy):
 
 
 def test_a_truncated_file_with_a_matching_hash_still_cannot_load(shipped_copy):
-    import hashlib
 
     weights = shipped_copy / "policy.npz"
     weights.write_bytes(weights.read_bytes()[:100])
     manifest = json.loads((shipped_copy / "manifest.json").read_text())
-    manifest["sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+    manifest["sha256"] = policy_digest(manifest, weights)
     (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match="cannot be read"):
         load_policy(shipped_copy)
@@ -97,19 +124,18 @@ def test_a_policy_file_of_another_version_is_refused(shipped_copy):
     manifest = json.loads((shipped_copy / "manifest.json").read_text())
     manifest["format_version"] = 99
     (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match="version 99; this cfr-gym reads 'cfr-gym-policy' version 1"):
+    with pytest.raises(ValueError, match="version 99; this cfr-gym reads 'cfr-gym-policy' version 2"):
         load_policy(shipped_copy)
 
 
 def test_a_pickle_inside_the_weights_is_never_unpickled(shipped_copy):
-    import hashlib
 
     weights = shipped_copy / "policy.npz"
     arrays = dict(np.load(weights))
     arrays["w0"] = np.array([object()], dtype=object)
     np.savez(weights, **arrays)
     manifest = json.loads((shipped_copy / "manifest.json").read_text())
-    manifest["sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+    manifest["sha256"] = policy_digest(manifest, weights)
     (shipped_copy / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match="cannot be read"):
         load_policy(shipped_copy)
@@ -127,15 +153,25 @@ def test_unknown_config_sections_and_algos_are_refused(tmp_path):
         load_config("CFRParkingX-v0", "ppo")
 
 
-def test_rl_zoo3_trains_on_cfr_gym_and_logs_success(tmp_path):
+def test_rl_zoo3_trains_on_cfr_gym_with_our_hyperparameters(tmp_path):
     pytest.importorskip("rl_zoo3")
+    from cfr_gym.agents.train import HYPERPARAMS
+
+    ours = yaml.safe_load((HYPERPARAMS / "ppo.yml").read_text())["CFRParking-v0"]
     command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CFRParking-v0",
-               "--gym-packages", "cfr_gym", "-n", "2000", "--log-folder", str(tmp_path), "--eval-freq", "-1",
-               "--conf-file", "agents/hyperparams/ppo.yml", "--hyperparams", "n_envs:2", "n_steps:64",
-               "batch_size:64", "n_timesteps:2000"]  # fmt: skip
+               "--gym-packages", "cfr_gym", "--log-folder", str(tmp_path), "--eval-freq", "-1",
+               "--conf-file", str(HYPERPARAMS / "ppo.yml"), "--hyperparams", "n_steps:16", "batch_size:128",
+               "n_epochs:1", "n_timesteps:512"]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert list(tmp_path.rglob("*.zip"))
+    assert "Using 'default' hyperparameters" not in result.stdout + result.stderr
+    (config_file,) = tmp_path.rglob("config.yml")
+    saved = dict(yaml.unsafe_load(config_file.read_text()))  # the zoo writes its config as Python objects
+    assert saved["normalize"] is True and ours["normalize"] is True
+    assert saved["n_envs"] == ours["n_envs"] == 32
+    assert saved["env_kwargs"] == ours["env_kwargs"]
+    assert saved["gamma"] == ours["gamma"] and saved["policy_kwargs"] == ours["policy_kwargs"]
+    assert list(tmp_path.rglob("vecnormalize.pkl")) and list(tmp_path.rglob("*.zip"))
 
 
 @pytest.mark.parametrize("name", sorted(shipped_policies()))

@@ -15,8 +15,10 @@ CFRParking-v0:
   gradient_steps: 1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
+# HER relabels finished episodes only: learning_starts must cover one whole episode of every env
+# (60 s at 20 Hz = 1,200 steps each). One env and 1,500 steps let a short run reach gradient updates.
 CFRParkingGoal-v0:
-  n_envs: 4
+  n_envs: 1
   n_timesteps: 200000
   policy: MultiInputPolicy
   normalize: false
@@ -27,7 +29,7 @@ CFRParkingGoal-v0:
   batch_size: 256
   gamma: 0.98
   tau: 0.005
-  learning_starts: 2000
+  learning_starts: 1500
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 CFRPathFollow-v0:

@@ -5,11 +5,15 @@ A shipped policy is a folder:
 * ``policy.npz``: the actor network's weights and the observation-normalisation statistics, read
   with ``numpy.load(allow_pickle=False)`` (arrays only: loading cannot run code);
 * ``manifest.json``: format version, env id and kwargs, algorithm, layer layout, activation, how
-  actions are squashed, and the SHA-256 of ``policy.npz``;
+  actions are squashed, observation normalisation, the order in which a ``Dict`` observation is
+  flattened (``observation_keys``, goal-conditioned policies only), and ``sha256``: the SHA-256 of
+  the canonical JSON of every one of those fields (:data:`ACTION_FIELDS`) followed by the bytes of
+  ``policy.npz``, so that editing any field that changes the actions is detected;
 * ``MODEL_CARD.md``: how it was trained and how it scores.
 
-:func:`load_policy` refuses a folder whose manifest is of another version, whose weights do not
-match their hash (tampered) or cannot be read (truncated), or whose shapes disagree with the
+:func:`load_policy` refuses a folder whose manifest is of another version, lacks a field (named),
+whose weights or action fields do not match their hash (tampered) or cannot be read (truncated),
+whose sizes exceed :data:`MAX_LAYERS` / :data:`MAX_ARRAY_BYTES`, or whose shapes disagree with the
 manifest, each with a ``ValueError`` saying which.
 """
 
@@ -27,8 +31,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 FORMAT = "cfr-gym-policy"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+SQUASHES = ("tanh", "clip")
+#: the manifest fields that change the actions: all covered by ``sha256`` with the weights
+ACTION_FIELDS = (
+    "format", "format_version", "env", "env_kwargs", "algo", "layers", "activation", "squash",
+    "normalize_observations", "clip_obs", "epsilon", "observation_keys",
+)  # fmt: skip
+#: fields every manifest must carry (``observation_keys`` is null for a Box observation)
+REQUIRED_FIELDS = (*ACTION_FIELDS, "sha256")
+MAX_LAYERS = 64
+MAX_ARRAY_BYTES = 256 * 2**20  # the unpacked arrays together; the shipped ones hold under 1 MiB
+MAX_MANIFEST_BYTES = 2**20
 
 FloatArray = NDArray[np.float64]
 
@@ -36,6 +51,24 @@ FloatArray = NDArray[np.float64]
 def sha256(path: Path) -> str:
     """Hex SHA-256 of a file."""
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def policy_digest(manifest: dict[str, Any], weights_file: Path) -> str:
+    """Hex SHA-256 of the canonical JSON of the manifest's :data:`ACTION_FIELDS`, a newline, and the weights."""
+    fields = {key: manifest.get(key) for key in ACTION_FIELDS}
+    canonical = json.dumps(fields, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+    return hashlib.sha256(canonical + b"\n" + weights_file.read_bytes()).hexdigest()
+
+
+def flatten_observation(observation: Any, keys: list[str] | None) -> np.ndarray:
+    """A Box observation as is; a Dict observation's entries concatenated in ``keys`` order (SB3's order)."""
+    if keys is None:
+        return np.asarray(observation, dtype=np.float64)
+    if not isinstance(observation, dict):
+        raise ValueError(f"this policy takes a Dict observation with keys {keys}, got {type(observation).__name__}")
+    parts = [np.asarray(observation[k], dtype=np.float64) for k in keys]
+    batch = parts[0].ndim > 1
+    return np.concatenate([p.reshape(p.shape[0], -1) if batch else p.reshape(-1) for p in parts], axis=-1)
 
 
 class ArrayPolicy:
@@ -59,11 +92,12 @@ class ArrayPolicy:
         self.epsilon = float(manifest["epsilon"])
         self.obs_dim = self.weights[0].shape[1]
         self.action_dim = self.weights[-1].shape[0]
+        self.observation_keys: list[str] | None = manifest.get("observation_keys")
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:
-        obs = np.asarray(observation, dtype=np.float64)
+        obs = flatten_observation(observation, self.observation_keys)
         single = obs.ndim == 1
         x = obs[None, :] if single else obs
         if x.shape[1] != self.obs_dim:
@@ -78,29 +112,67 @@ class ArrayPolicy:
         return (action[0] if single else action), state
 
 
-def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
-    """Load a shipped policy folder, refusing a wrong version, a tampered or truncated file, or bad shapes."""
-    root = Path(folder)
-    manifest_file, weights_file = root / "manifest.json", root / "policy.npz"
-    if not manifest_file.is_file() or not weights_file.is_file():
-        raise ValueError(f"{root} is not a shipped policy: it needs manifest.json and policy.npz")
+def _read_manifest(manifest_file: Path) -> dict[str, Any]:
+    if manifest_file.stat().st_size > MAX_MANIFEST_BYTES:
+        raise ValueError(f"{manifest_file}: larger than {MAX_MANIFEST_BYTES} bytes: not a policy manifest")
     try:
         manifest = json.loads(manifest_file.read_text())
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{manifest_file}: not valid JSON ({exc})") from None
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{manifest_file}: must hold a JSON object")
     if manifest.get("format") != FORMAT or manifest.get("format_version") != FORMAT_VERSION:
         raise ValueError(
             f"{manifest_file}: format {manifest.get('format')!r} version {manifest.get('format_version')!r}; "
             f"this cfr-gym reads {FORMAT!r} version {FORMAT_VERSION}"
         )
-    if sha256(weights_file) != manifest.get("sha256"):
-        raise ValueError(f"{weights_file}: SHA-256 does not match the manifest: the file was modified or truncated")
+    missing = [key for key in REQUIRED_FIELDS if key not in manifest]
+    if missing:
+        raise ValueError(f"{manifest_file}: missing field(s) {missing}; a manifest needs {list(REQUIRED_FIELDS)}")
+    layers = manifest["layers"]
+    if isinstance(layers, bool) or not isinstance(layers, int) or not 1 <= layers <= MAX_LAYERS:
+        raise ValueError(f"{manifest_file}: field 'layers' must be an integer in [1, {MAX_LAYERS}], got {layers!r}")
+    if manifest["activation"] not in ACTIVATIONS:
+        raise ValueError(f"{manifest_file}: field 'activation' must be one of {sorted(ACTIVATIONS)}")
+    if manifest["squash"] not in SQUASHES:
+        raise ValueError(f"{manifest_file}: field 'squash' must be one of {list(SQUASHES)}")
+    keys = manifest["observation_keys"]
+    if keys is not None and not (isinstance(keys, list) and keys and all(isinstance(k, str) for k in keys)):
+        raise ValueError(f"{manifest_file}: field 'observation_keys' must be null or a list of names, got {keys!r}")
+    return manifest
+
+
+def _read_arrays(weights_file: Path) -> dict[str, np.ndarray]:
     try:
+        with zipfile.ZipFile(weights_file) as archive:
+            unpacked = sum(info.file_size for info in archive.infolist())
+        if unpacked > MAX_ARRAY_BYTES:
+            raise ValueError(f"{weights_file}: {unpacked} bytes of arrays, more than the {MAX_ARRAY_BYTES} allowed")
         with np.load(weights_file, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+            return {k: data[k] for k in data.files}
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
         raise ValueError(f"{weights_file}: cannot be read ({exc})") from None
-    layers = manifest.get("layers", 0)
+    except ValueError as exc:
+        if "allowed" in str(exc):
+            raise
+        raise ValueError(f"{weights_file}: cannot be read ({exc})") from None
+
+
+def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
+    """Load a shipped policy folder, refusing a wrong version, a missing field, a tampered or truncated file,
+    sizes beyond the bounds, or bad shapes."""
+    root = Path(folder)
+    manifest_file, weights_file = root / "manifest.json", root / "policy.npz"
+    if not manifest_file.is_file() or not weights_file.is_file():
+        raise ValueError(f"{root} is not a shipped policy: it needs manifest.json and policy.npz")
+    manifest = _read_manifest(manifest_file)
+    if policy_digest(manifest, weights_file) != manifest["sha256"]:
+        raise ValueError(
+            f"{weights_file}: SHA-256 does not match the manifest: the file or a field that changes the actions "
+            f"({', '.join(ACTION_FIELDS)}) was modified, or the file is truncated"
+        )
+    arrays = _read_arrays(weights_file)
+    layers = manifest["layers"]
     expected = {f"w{i}" for i in range(layers)} | {f"b{i}" for i in range(layers)} | {"obs_mean", "obs_var"}
     if set(arrays) != expected:
         raise ValueError(f"{weights_file}: arrays {sorted(arrays)} do not match the manifest's {sorted(expected)}")
@@ -108,12 +180,29 @@ def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
         w, b = arrays[f"w{i}"], arrays[f"b{i}"]
         if w.ndim != 2 or b.shape != (w.shape[0],) or (i and w.shape[1] != arrays[f"w{i - 1}"].shape[0]):
             raise ValueError(f"{weights_file}: layer {i} has inconsistent shapes {w.shape}, {b.shape}")
+    if arrays["obs_mean"].shape != (arrays["w0"].shape[1],) or arrays["obs_var"].shape != arrays["obs_mean"].shape:
+        raise ValueError(f"{weights_file}: obs_mean and obs_var must have {arrays['w0'].shape[1]} entries")
     policy = ArrayPolicy(manifest, arrays)
     if env is not None:
-        space = env.observation_space if hasattr(env, "observation_space") else None
-        if space is not None and tuple(space.shape)[-1:] != (policy.obs_dim,):
-            raise ValueError(f"policy expects {policy.obs_dim} observations, the env gives {space.shape}")
+        check_observation_space(policy, getattr(env, "observation_space", None))
     return policy
+
+
+def check_observation_space(policy: ArrayPolicy, space: Any) -> None:
+    """Refuse an env whose observations do not fit the policy (size, or Dict keys for a goal-conditioned one)."""
+    if space is None:
+        return
+    keys = policy.observation_keys
+    spaces = getattr(space, "spaces", None)
+    if keys is None:
+        if spaces is not None or tuple(space.shape)[-1:] != (policy.obs_dim,):
+            raise ValueError(f"policy expects {policy.obs_dim} observations, the env gives {space}")
+        return
+    if not isinstance(spaces, dict) or set(keys) - set(spaces):
+        raise ValueError(f"policy expects a Dict observation with keys {keys}, the env gives {space}")
+    size = sum(int(np.prod(spaces[k].shape)) for k in keys)
+    if size != policy.obs_dim:
+        raise ValueError(f"policy expects {policy.obs_dim} observations from {keys}, the env gives {size}")
 
 
 def shipped_dir() -> Path:
@@ -127,12 +216,25 @@ def shipped_dir() -> Path:
     return Path(next(iter(spec.submodule_search_locations))) / "shipped"
 
 
+SHIPPED_FILES = ("manifest.json", "policy.npz", "MODEL_CARD.md")
+
+
 def shipped_policies() -> dict[str, Path]:
-    """Name -> folder of every shipped policy (each folder holds weights, a manifest and a model card)."""
+    """Name -> folder of every shipped policy (each folder holds weights, a manifest and a model card).
+
+    A shipped folder that lacks one of :data:`SHIPPED_FILES` (an install that dropped package data)
+    raises ``ValueError`` naming it: a shipped policy is never silently left out.
+    """
     folder = shipped_dir()
     if not folder.is_dir():
-        return {}
-    return {p.name: p for p in sorted(folder.iterdir()) if (p / "manifest.json").is_file()}
+        raise ValueError(f"the shipped policies' folder {folder} is missing: the installation is incomplete")
+    out = {}
+    for path in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))):
+        missing = [name for name in SHIPPED_FILES if not (path / name).is_file()]
+        if missing:
+            raise ValueError(f"shipped policy {path.name!r} in {path} lacks {missing}: the installation is incomplete")
+        out[path.name] = path
+    return out
 
 
 def shipped_loader(name: str) -> Callable[[Any], ArrayPolicy]:

@@ -44,11 +44,14 @@ def run_job(job: Job) -> dict[str, Any] | None:
     import cfr_gym  # noqa: F401
 
     scenario = job.scenario
-    env = gym.make(scenario.env, **scenario.env_kwargs)
+    env_id = task_named(scenario.task).goal_env_id if job.policy.goal_conditioned else scenario.env
+    if env_id is None:
+        return None
+    env = gym.make(env_id, **scenario.env_kwargs)
     steps = math.ceil(scenario.max_seconds / env.unwrapped.step_seconds)
     policy = job.policy.build(env)
     space = getattr(policy, "observation_space", None)
-    if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):
+    if space is not None and not _fits(space, env.observation_space):
         return None
     options = {"start_pose": list(scenario.start_pose)} if scenario.start_pose is not None else None
     started = time.perf_counter()
@@ -72,6 +75,14 @@ def run_job(job: Job) -> dict[str, Any] | None:
         "trajectory": pose[keep, :2].tolist(),
         **extra,
     }
+
+
+def _fits(space: Any, env_space: Any) -> bool:
+    """Whether a policy's observation space has the env's layout (Box: shape; Dict: keys and shapes)."""
+    spaces, env_spaces = getattr(space, "spaces", None), getattr(env_space, "spaces", None)
+    if spaces is None or env_spaces is None:
+        return spaces is None and env_spaces is None and tuple(space.shape) == tuple(env_space.shape)
+    return set(spaces) == set(env_spaces) and all(spaces[k].shape == env_spaces[k].shape for k in spaces)
 
 
 class Progress:

@@ -20,12 +20,15 @@ class PolicySpec:
         kind: "baseline", "shipped" or "sb3".
         target: baseline name, shipped name, or model path.
         tasks: the tasks it can run ("parking", "path"); an SB3 model's is read from its spaces.
+        goal_conditioned: it takes the ``Dict`` observation of the task's goal form (HER), so it runs
+            on ``CFRParkingGoal-v0`` where a scenario names ``CFRParking-v0``.
     """
 
     label: str
     kind: str
     target: str
     tasks: tuple[str, ...]
+    goal_conditioned: bool = False
 
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
@@ -37,10 +40,22 @@ class PolicySpec:
             from cfr_gym.evaluation.array_policy import shipped_loader
 
             return shipped_loader(self.target)(env)
-        return load_sb3_model(self.target, self.label)
+        # a HER model's replay buffer needs its env to load (SB3); the others load without one
+        return load_sb3_model(self.target, self.label, env if self.goal_conditioned else None)
 
 
-def load_sb3_model(path: str, label: str) -> Any:
+def sb3_model_is_goal_conditioned(path: str) -> bool:
+    """Whether the SB3 model at ``path`` takes a ``Dict`` observation (read from the zip, no env needed)."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
+    except Exception as exc:  # not an SB3 zip: say so in one line
+        raise ValueError(f"cannot read an SB3 model from {path!r}: {exc}") from None
+    return hasattr((data or {}).get("observation_space"), "spaces")
+
+
+def load_sb3_model(path: str, label: str, env: Any = None) -> Any:
     """An SB3 model from ``path`` (algorithm from the label, e.g. ``sac=...``, else tried in turn)."""
     import stable_baselines3 as sb3
 
@@ -48,7 +63,7 @@ def load_sb3_model(path: str, label: str) -> Any:
     errors = []
     for name in algos:
         try:
-            return getattr(sb3, name.upper()).load(path, device="cpu")
+            return getattr(sb3, name.upper()).load(path, env=env, device="cpu")
         except Exception as exc:  # try the next algorithm
             errors.append(f"{name}: {exc}")
     raise ValueError(f"cannot load an SB3 model from {path!r}: " + "; ".join(errors))
@@ -70,7 +85,8 @@ def available_policies() -> dict[str, PolicySpec]:
 
     for name, folder in shipped_policies().items():
         manifest = json.loads((folder / "manifest.json").read_text())
-        specs[name] = PolicySpec(name, "shipped", name, (task_of(manifest.get("env", "")).name,))
+        goal = manifest.get("observation_keys") is not None
+        specs[name] = PolicySpec(name, "shipped", name, (task_of(manifest.get("env", "")).name,), goal)
     return specs
 
 
@@ -84,7 +100,12 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
             label, path = (part.strip() for part in item.split("=", 1))
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
-            specs.append(PolicySpec(label, "sb3", path, tuple(TASKS)))
+            file = path if Path(path).exists() else path + ".zip"
+            if sb3_model_is_goal_conditioned(file):
+                tasks = tuple(name for name, task in TASKS.items() if task.goal_env_id is not None)
+                specs.append(PolicySpec(label, "sb3", file, tasks, goal_conditioned=True))
+            else:
+                specs.append(PolicySpec(label, "sb3", file, tuple(TASKS)))
         elif item in known:
             specs.append(known[item])
         else:

@@ -40,7 +40,8 @@ class EpisodeRecord:
     Attributes:
         actions: ``(T, A)`` actions sent.
         rewards: ``(T,)``.
-        observations: ``(T + 1, D)`` observations, the reset's first (Box observations only).
+        observations: ``(T + 1, D)`` observations, the reset's first (of a ``Dict`` observation, its
+            ``"observation"`` entry).
         info: per-step arrays of the :data:`RECORDED` info entries the env reported (``T + 1`` rows).
         reset_info: the reset info.
         terminated, truncated, success: how the episode ended.
@@ -69,6 +70,11 @@ class EpisodeRecord:
         return self.steps * self.step_seconds
 
 
+def _observation_row(obs: Any) -> FloatArray:
+    """A Box observation, or a goal-conditioned Dict observation's ``"observation"`` entry."""
+    return np.asarray(obs["observation"] if isinstance(obs, dict) else obs, dtype=np.float64)
+
+
 def run_episode(
     env: gym.Env,
     policy: Policy,
@@ -91,7 +97,7 @@ def run_episode(
     reset_info = dict(info)
     if hasattr(policy, "reset"):
         policy.reset(info)
-    observations, actions, rewards = [np.asarray(obs, dtype=np.float64)], [], []
+    observations, actions, rewards = [_observation_row(obs)], [], []
     rows: dict[str, list[Any]] = {k: [info[k]] for k in RECORDED if k in info}
     terminated = truncated = False
     episode_start = np.ones(1, dtype=bool)
@@ -100,7 +106,7 @@ def run_episode(
         action, _ = policy.predict(obs, state=None, episode_start=episode_start, deterministic=deterministic)
         episode_start = np.zeros(1, dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
-        observations.append(np.asarray(obs, dtype=np.float64))
+        observations.append(_observation_row(obs))
         actions.append(np.asarray(action, dtype=np.float64))
         rewards.append(float(reward))
         for key, values in rows.items():

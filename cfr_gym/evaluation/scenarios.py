@@ -111,7 +111,10 @@ def load_scenarios(path: str | FilePath) -> list[Scenario]:
             import yaml
         except ImportError as exc:
             raise ValueError("reading YAML scenario files needs PyYAML: pip install pyyaml") from exc
-        data = yaml.safe_load(text)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"scenario file {str(file)!r} is not valid YAML: {' '.join(str(exc).split())}") from None
     else:
         try:
             data = json.loads(text)
