@@ -14,7 +14,6 @@ nav:
   - Installing: installing.md
   - Training: training.md
   - Bad inputs: bad_inputs.md
-  - Changelog: changelog.md
 validation:
   links:
     not_found: warn

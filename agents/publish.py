@@ -33,6 +33,25 @@ import numpy as np
 from cfr_gym.evaluation.array_policy import load_policy
 
 ONNX_OPSET = 17
+#: the model card's section on these formats (``{env}``: the env id)
+MODEL_CARD_SECTION = """## Other formats
+
+Beside the safe `policy.npz`, this folder publishes the same policy as:
+
+- `policy.onnx`: raw observation in (`observation`, shape `(batch, obs_dim)`), clipped deterministic
+  action out (`action`); the observation normalisation is inside the graph. Run it with
+  `onnxruntime`; `tests/test_shipped_formats.py` matches it to `policy.npz` within 1e-5.
+- `sb3/ppo/{env}_1/{env}.zip` and `sb3/ppo/{env}_1/{env}/vecnormalize.pkl`: an SB3 `PPO` and its
+  `VecNormalize` statistics, for `PPO.load` / `VecNormalize.load` or
+  `python -m rl_zoo3.enjoy --algo ppo --env {env} --gym-packages cfr_gym -f <this folder>/sb3 --exp-id 1`.
+  These are pickles: load them only from a source you trust.
+
+The training run's own SB3 checkpoint is not in the repository, so the zip was **rebuilt from
+`policy.npz`** (`python -m cfr_gym.agents.publish`): a PPO with the same `net_arch` and activation
+whose actor layers hold the shipped weights. Its deterministic actions are this policy's; its value
+network and `log_std` are freshly initialised, so it is not the training checkpoint, and resuming
+training from it starts the critic from scratch.
+"""
 
 
 def _net_arch(policy: Any) -> list[int]:

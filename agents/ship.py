@@ -76,7 +76,10 @@ obs, info = env.reset(seed=0)
 action, _ = policy.predict(obs, deterministic=True)
 ```
 """
-    (target / "MODEL_CARD.md").write_text(card)
+    from cfr_gym.agents.publish import MODEL_CARD_SECTION, publish
+
+    publish(target)
+    (target / "MODEL_CARD.md").write_text(card + "\n" + MODEL_CARD_SECTION.replace("{env}", manifest["env"]))
     return target
 
 

@@ -1,0 +1,33 @@
+"""The documentation builds as a site, so that a broken link or a page left out of the nav fails a test."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_docs_site_builds_strictly(tmp_path):
+    pytest.importorskip("mkdocs")
+    result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(ROOT / "mkdocs.yml"),
+                             "-d", str(tmp_path / "site")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    for page in ("index.html", "installing/index.html", "training/index.html", "environments/index.html"):
+        assert (tmp_path / "site" / page).is_file(), page
+
+
+def test_every_docs_page_is_in_the_nav():
+    yaml = pytest.importorskip("yaml")
+    nav = yaml.safe_load((ROOT / "mkdocs.yml").read_text())["nav"]
+    listed = {page for entry in nav for page in entry.values()}
+    assert listed == {p.name for p in (ROOT / "docs").glob("*.md")}
+
+
+def test_the_package_metadata_carries_citation_changelog_and_typing():
+    for name in ("CITATION.cff", "CHANGELOG.md", "cfr_gym/py.typed"):
+        assert (ROOT / name).is_file(), name
+    text = (ROOT / "pyproject.toml").read_text()
+    assert '"Programming Language :: Python :: 3.11"' in text and '"Typing :: Typed"' in text
+    assert "Albiston" in (ROOT / "CITATION.cff").read_text()
