@@ -115,11 +115,19 @@ def _evaluate(args: argparse.Namespace) -> int:
     from cfr_gym.evaluation.benchmark import run_benchmark, summarise, summary_markdown
     from cfr_gym.evaluation.policies import parse_policies
     from cfr_gym.evaluation.scenarios import suite
-    from cfr_gym.tasks import task_of
+    from cfr_gym.tasks import TASKS, task_of
 
-    task = task_of(args.env).name
-    scenarios = [s for s in suite(args.suite) if s.task == task]
-    episodes = run_benchmark(scenarios, parse_policies(args.policy, []), workers=args.workers, progress=False)
+    spec = task_of(args.env)
+    scenarios = [s for s in suite(args.suite) if s.task == spec.name]
+    policies = parse_policies(args.policy, [])
+    goal_env = args.env == spec.goal_env_id
+    for policy in policies:  # a goal-conditioned policy runs on the goal form of each scenario, the others never
+        if policy.goal_conditioned != goal_env:
+            form = "goal-conditioned" if policy.goal_conditioned else "plain"
+            goal_ids = [t.goal_env_id for t in TASKS.values() if t.goal_env_id is not None]
+            allowed = (spec.goal_env_id or " or ".join(goal_ids)) if policy.goal_conditioned else spec.env_id
+            raise UsageError(f"policy {policy.label!r} is {form}: evaluate it with --env {allowed}, not {args.env}")
+    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=False)
     print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}"))
     return 0
 

@@ -113,3 +113,8 @@ def test_no_plots_does_not_promise_plots(capsys, tmp_path):
                  "--out", str(out_dir), "--no-progress"]) == 0  # fmt: skip
     assert capsys.readouterr().out.splitlines()[-1] == f"results.json, summary.md in {out_dir}/"
     assert not list(out_dir.glob("*.png"))
+
+
+def test_a_plain_policy_on_the_goal_conditioned_env_is_refused(capsys):
+    err = one_line_error(capsys, ["evaluate", "--policy", "ppo_parking", "--env", "CFRParkingGoal-v0"])
+    assert "policy 'ppo_parking' is plain: evaluate it with --env CFRParking-v0, not CFRParkingGoal-v0" in err

@@ -169,7 +169,7 @@ def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
     if policy_digest(manifest, weights_file) != manifest["sha256"]:
         raise ValueError(
             f"{weights_file}: SHA-256 does not match the manifest: the file or a field that changes the actions "
-            f"({', '.join(ACTION_FIELDS)}) was modified, or the file is truncated"
+            f"was modified or truncated (the hash covers the file and {', '.join(ACTION_FIELDS)})"
         )
     arrays = _read_arrays(weights_file)
     layers = manifest["layers"]
