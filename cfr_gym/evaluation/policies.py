@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,6 +102,10 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
             file = path if Path(path).exists() else path + ".zip"
+            if importlib.util.find_spec("stable_baselines3") is None:
+                raise ValueError(
+                    f'policy {label!r}: an SB3 model needs stable-baselines3, pip install "cfr-gym[train]"'
+                )
             if sb3_model_is_goal_conditioned(file):
                 tasks = tuple(name for name, task in TASKS.items() if task.goal_env_id is not None)
                 specs.append(PolicySpec(label, "sb3", file, tasks, goal_conditioned=True))
