@@ -106,13 +106,17 @@ def dumps(value: Any, **kwargs: Any) -> str:
     return json.dumps(strict_json(value), allow_nan=False, **kwargs)
 
 
-def _make_env(scenario: Scenario) -> Any:
-    """The scenario's env, without a time limit of its own: :func:`time_limit_steps` sets the episode's."""
+def _make_env(scenario: Scenario, goal_conditioned: bool = False) -> Any:
+    """The scenario's env (its goal-conditioned form for a goal-conditioned policy; None if the task has
+    none), without a time limit of its own: :func:`time_limit_steps` sets the episode's."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    return gym.make(scenario.env, max_episode_steps=UNLIMITED_STEPS, **scenario.env_kwargs)
+    env_id = task_named(scenario.task).goal_env_id if goal_conditioned else scenario.env
+    if env_id is None:
+        return None
+    return gym.make(env_id, max_episode_steps=UNLIMITED_STEPS, **scenario.env_kwargs)
 
 
 def time_limit_steps(scenario: Scenario, step_seconds: float, bound: Any = None) -> int:
@@ -130,15 +134,25 @@ def _reset_options(scenario: Scenario) -> dict[str, Any] | None:
     return {"start_pose": list(scenario.start_pose)} if scenario.start_pose is not None else None
 
 
+def _same_layout(space: Any, env_space: Any) -> bool:
+    """Whether a policy's observation space has the env's layout (Box: shape; Dict: keys and shapes)."""
+    spaces, env_spaces = getattr(space, "spaces", None), getattr(env_space, "spaces", None)
+    if spaces is None or env_spaces is None:
+        return spaces is None and env_spaces is None and tuple(space.shape) == tuple(env_space.shape)
+    return set(spaces) == set(env_spaces) and all(spaces[k].shape == env_spaces[k].shape for k in spaces)
+
+
 def _fits(policy: Any, env: Any) -> bool:
     space = getattr(policy, "observation_space", None)
-    return space is None or tuple(space.shape) == tuple(env.observation_space.shape)
+    return space is None or _same_layout(space, env.observation_space)
 
 
 def run_job(job: Job) -> dict[str, Any] | None:
     """One episode of one policy on one scenario; None if the policy does not fit the env."""
     scenario = job.scenario
-    env = _make_env(scenario)
+    env = _make_env(scenario, job.policy.goal_conditioned)
+    if env is None:
+        return None
     policy = job.policy.build(env)
     if not _fits(policy, env):
         return None
@@ -209,7 +223,8 @@ def plan_jobs(scenarios: list[Scenario], policies: list[PolicySpec]) -> list[Job
             key = (spec.label, spec.target, env_key)
             if key not in built:
                 try:
-                    built[key] = _fits(spec.build(env), env)
+                    policy_env = _make_env(scenario, True) if spec.goal_conditioned else env
+                    built[key] = policy_env is not None and _fits(spec.build(policy_env), policy_env)
                 except Exception as exc:  # a policy that cannot serve this env
                     raise ValueError(f"policy {spec.label!r} on scenario {scenario.name!r}: {exc}") from exc
             if built[key]:
