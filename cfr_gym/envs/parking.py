@@ -12,8 +12,16 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
-from cfr_gym.envs.config import ParkingRewardWeights, from_mapping
-from cfr_gym.envs.env_base import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
+from cfr_gym.envs.config import ParkingRewardWeights, from_mapping, is_real, real_numbers
+from cfr_gym.envs.env_base import (
+    CFRBaseEnv,
+    CFRBaseVectorEnv,
+    Task,
+    check_num_envs,
+    env_arguments,
+    requested_start,
+    wrapped_heading,
+)
 from cfr_gym.envs.kernel_tools import action_change, weigh_terms
 from cfr_gym.envs.observations import document_observation, parking_layout
 from cfr_gym.envs.robot_batch import RobotBatch
@@ -126,25 +134,26 @@ class ParkingSettings:
     goal_conditioned: bool = False
 
     def __post_init__(self) -> None:
-        goal = tuple(float(v) for v in self.goal_pose)
-        if len(goal) != 3 or not all(math.isfinite(v) for v in goal):
-            raise ValueError(
-                f"goal_pose must be three finite numbers (x [m], y [m], phi [rad]), got {self.goal_pose!r}"
-            )
+        goal = real_numbers(self.goal_pose, "goal_pose", 3, "three finite numbers (x [m], y [m], phi [rad])")
+        wrapped_heading(goal[2], "goal_pose phi")  # range check only: the goal keeps the heading it was given
         object.__setattr__(self, "goal_pose", goal)
-        low, high = (float(v) for v in self.start_distance)
+        low, high = real_numbers(
+            self.start_distance, "start_distance", 2, "a (low, high) pair of distances [m] with 0 < low <= high"
+        )
         if not (0.0 < low <= high):
             raise ValueError(
                 f"start_distance must be (low, high) with 0 < low <= high [m], got {self.start_distance!r}"
             )
-        for name in ("success_position", "success_speed", "success_heading"):
+        object.__setattr__(self, "start_distance", (low, high))
+        for name in ("success_position", "success_speed", "success_heading", "arena_half_size"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):
+            if not (is_real(value) and value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+            object.__setattr__(self, name, float(value))
         if self.success_heading > math.pi:
             raise ValueError(f"success_heading must lie in (0, pi] rad, got {self.success_heading!r}")
         reach = max(abs(goal[0]), abs(goal[1])) + high
-        if not (isinstance(self.arena_half_size, int | float) and self.arena_half_size > reach):
+        if not self.arena_half_size > reach:
             raise ValueError(
                 f"arena_half_size must exceed |goal| + the largest start distance = {reach:g} m, "
                 f"got {self.arena_half_size!r}"
@@ -351,8 +360,8 @@ def _build(num_envs: int, goal_conditioned: bool, **arguments: Any) -> tuple[Rob
     batch = RobotBatch.from_env_arguments(num_envs, arguments)
     weights = from_mapping(ParkingRewardWeights, arguments.pop("reward_weights"), "reward_weights")
     settings = ParkingSettings(
-        goal_pose=tuple(arguments.pop("goal_pose")),  # type: ignore[arg-type]
-        start_distance=tuple(arguments.pop("start_distance")),  # type: ignore[arg-type]
+        goal_pose=arguments.pop("goal_pose"),
+        start_distance=arguments.pop("start_distance"),
         goal_conditioned=goal_conditioned,
         **arguments,
     )
@@ -418,6 +427,8 @@ class CFRParkingEnv(CFRBaseEnv):
     leaving the arena ``|x|, |y| > arena_half_size`` (5 m). Truncated by the registered time limit,
     1200 steps (60 s at 20 Hz): the thesis controller parks from 3 m in 22-38 s. With another
     ``control_hz`` pass ``max_episode_steps`` to ``gym.make``.
+    After ``terminated``, ``step()`` raises ``gymnasium.error.ResetNeeded`` until ``reset()``
+    (stepping on would pay the terminal reward again).
 
     ## Arguments
     ``gym.make("CFRParking-v0", render_mode=None, control_hz=20, action_mode="motion",

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
-from cfr_gym.envs.config import PathRewardWeights, from_mapping
+from cfr_gym.envs.config import PathRewardWeights, from_mapping, is_real, real_number, real_numbers
 from cfr_gym.envs.env_base import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
 from cfr_gym.envs.kernel_tools import action_change, weigh_terms
 from cfr_gym.envs.observations import document_observation, path_layout
@@ -176,6 +176,17 @@ def _path_kernel(
         reward[i] = weigh_terms(terms, weights, i)
 
 
+def is_random_path_spec(path: Any) -> bool:
+    """True for a path drawn anew at every reset: ``"random"`` or a ``{"type": "random", ...}`` dict
+    without a recorded profile (such a dict, e.g. ``{"type": "random", "length": 3}``, sets the
+    options of every draw; one with ``amplitudes``, ``wavelengths`` and ``phases`` is one fixed path)."""
+    if isinstance(path, str):
+        return path == "random"
+    if isinstance(path, dict) and path.get("type") == "random":
+        return not any(key in path for key in ("amplitudes", "wavelengths", "phases"))
+    return False
+
+
 @dataclass(frozen=True)
 class PathSettings:
     """Task settings of CFRPathFollow-v0 (the env's keyword arguments of the same names).
@@ -189,9 +200,10 @@ class PathSettings:
     start_heading: float = 0.4
 
     def __post_init__(self) -> None:
-        speeds = (self.s_des,) if isinstance(self.s_des, int | float) else tuple(self.s_des)
-        if len(speeds) not in (1, 2) or any(isinstance(v, bool) or not isinstance(v, int | float) for v in speeds):
-            raise ValueError(f"s_des must be a speed or a (low, high) range [m/s], got {self.s_des!r}")
+        meaning = "a speed or a (low, high) range [m/s]"
+        speeds = (real_number(self.s_des, "s_des", "m/s"),) if is_real(self.s_des) else None
+        if speeds is None:
+            speeds = real_numbers(self.s_des, "s_des", (1, 2), meaning)
         if not all(0.0 < v <= 0.3 for v in speeds) or speeds[0] > speeds[-1]:
             raise ValueError(f"s_des must lie in (0, 0.3] m/s (a range low <= high), got {self.s_des!r}")
         object.__setattr__(
@@ -199,11 +211,12 @@ class PathSettings:
         )
         for name, high in (("lateral_limit", 5.0), ("start_lateral", 5.0), ("start_heading", math.pi / 2)):
             value = getattr(self, name)
-            low_ok = value > 0 if name == "lateral_limit" else value >= 0
-            if not (isinstance(value, int | float) and low_ok and value <= high):
+            low_ok = is_real(value) and (value > 0 if name == "lateral_limit" else value >= 0)
+            if not (low_ok and value <= high):
                 raise ValueError(
-                    f"{name} must lie in ({'0' if name == 'lateral_limit' else '[0'}, {high:g}], got {value!r}"
+                    f"{name} must lie in {'(0' if name == 'lateral_limit' else '[0'}, {high:g}], got {value!r}"
                 )
+            object.__setattr__(self, name, float(value))
         if self.start_lateral >= self.lateral_limit:
             raise ValueError(f"start_lateral must be below lateral_limit = {self.lateral_limit:g} m")
 
@@ -225,10 +238,10 @@ class PathTask(Task):
         if settings.s_des_range[1] > batch.scaling.u_max:
             raise ValueError(f"s_des must not exceed u_max = {batch.scaling.u_max:g} m/s, got {settings.s_des!r}")
         c_max = batch.robot.frame.c_max
-        self.random_paths = isinstance(path, str) and path == "random"
+        self.random_paths = is_random_path_spec(path)
         self._spec = path
         if self.random_paths:
-            probe = make_path("random", rng=np.random.default_rng(0), c_max=c_max)
+            probe = make_path(path, rng=np.random.default_rng(0), c_max=c_max)
             self.fixed_path: Path | None = None
         else:
             probe = make_path(path, c_max=c_max)
@@ -303,7 +316,7 @@ class PathTask(Task):
     def reset_one(self, index: int, rng: np.random.Generator, options: dict[str, Any]) -> dict[str, Any]:
         """Start episode ``index`` (a new path first, if random); returns its reset info."""
         if self.random_paths:
-            self._load(index, make_path("random", rng=rng, c_max=self.batch.robot.frame.c_max))
+            self._load(index, make_path(self._spec, rng=rng, c_max=self.batch.robot.frame.c_max))
         path = self.paths[index]
         pose = requested_start(options)
         if pose is not None:
@@ -431,7 +444,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
     motor wheel loops at 1 kHz, odometry from quantised encoders) must follow a path at the
     desired speed ``s_des`` from an offset start. Paths: ``"line"`` (5 m), ``"sine"`` (amplitude
     0.25 m, wavelength 3 m, 6 m along), ``"circle"`` (radius 1 m, one lap), ``"random"`` (a new
-    seeded smooth 6 m path at every reset, |curvature| <= 0.6 c_max), a dict such as
+    seeded smooth 6 m path at every reset, |curvature| <= 0.6 c_max; ``{"type": "random",
+    "length": 3}`` sets the draw's options), a dict such as
     ``{"type": "waypoints", "points": [[x, y], ...]}`` (a cubic spline) or a ``cfr_gym.paths.Path``.
     ``s_des`` may be a ``(low, high)`` range, drawn at every reset (the observation carries it).
 
@@ -476,6 +490,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
     episode's time budget, 1.5 x (remaining length / s_des) + 10 s, runs out (the default paths
     at 0.1 m/s: 85-110 s), and by the registered limit of 2400 steps (120 s at 20 Hz; pass
     ``max_episode_steps`` for slower speeds).
+    After ``terminated``, ``step()`` raises ``gymnasium.error.ResetNeeded`` until ``reset()``
+    (stepping on would pay the terminal reward again).
 
     ## Arguments
     ``gym.make("CFRPathFollow-v0", path="line", s_des=0.1, lateral_limit=0.5, start_lateral=0.2,

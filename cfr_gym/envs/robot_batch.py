@@ -17,7 +17,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.envs.config import RandomisationConfig, from_mapping
+from cfr_gym.envs.config import RandomisationConfig, from_mapping, is_real
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig
@@ -76,7 +76,7 @@ def make_action_scaling(robot: RobotParams, mode: str, u_max: float) -> ActionSc
     """The scaling for ``robot``: validates ``mode`` and ``u_max``."""
     if mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {mode!r}")
-    if not (isinstance(u_max, int | float) and 0.0 < u_max <= robot.max_speed):
+    if not (is_real(u_max) and 0.0 < u_max <= robot.max_speed):
         raise ValueError(f"u_max must lie in (0, {robot.max_speed:.4g}] m/s, got {u_max!r}")
     frame = robot.frame
     psi = frame.psi_max

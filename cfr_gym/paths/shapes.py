@@ -225,6 +225,9 @@ def waypoints(points: ArrayLike, *, c_max: float | None = None, closed: bool = F
     Raises ValueError for fewer than 2 points, a wrong shape, non-finite values, consecutive
     duplicate points, or (with ``c_max`` [1/m]) a spline whose max |curvature| exceeds ``c_max``.
     """
+    if not isinstance(closed, bool | np.bool_):
+        # bool("no") is True: a string or a number here would silently mean a closed loop
+        raise ValueError(f"waypoints 'closed' must be True or False, got {closed!r}")
     closed = bool(closed)
     arr = _waypoint_array(points, closed)
     knots_xy = np.vstack((arr, arr[:1])) if closed else arr
