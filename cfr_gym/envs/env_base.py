@@ -20,12 +20,16 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs.observations import ObservationLayout
 from cfr_gym.envs.robot_batch import ActionScaling, RobotBatch
+from cfr_gym.model.angles import wrap_angle
 from cfr_gym.model.parameters import RobotParams
 
 FloatArray = NDArray[np.float64]
 RENDER_MODES = ("human", "rgb_array")
 RESET_OPTIONS = ("start_pose",)
 TRAIL_LENGTH = 2000
+#: [rad] the largest |heading| a start or goal pose may give: beyond it a float64 angle keeps too
+#: few digits below the turn (at 1e13 rad a whole step of turning rounds away)
+MAX_HEADING = 1e6
 
 
 class Task:
@@ -70,13 +74,31 @@ class Task:
         return np.zeros(self.batch.num_envs, dtype=bool)
 
 
+def wrapped_heading(phi: float, name: str) -> float:
+    """``phi`` [rad] wrapped to (-pi, pi]; ``|phi| > MAX_HEADING`` raises ``ValueError`` naming ``name``."""
+    if not abs(phi) <= MAX_HEADING:
+        raise ValueError(f"{name} must lie within [-{MAX_HEADING:g}, {MAX_HEADING:g}] rad "
+                         f"(it is wrapped to (-pi, pi]), got {float(phi)!r}")  # fmt: skip
+    return float(wrap_angle(phi))
+
+
 def requested_start(options: dict[str, Any]) -> FloatArray | None:
-    """``options["start_pose"]`` as a validated ``(x [m], y [m], phi [rad])``, or None when not given."""
+    """``options["start_pose"]`` as a validated ``(x [m], y [m], phi [rad])``, or None when not given.
+
+    phi is wrapped to (-pi, pi]; beyond ``MAX_HEADING`` it raises ``ValueError``.
+    """
     if options.get("start_pose") is None:
         return None
-    pose = np.asarray(options["start_pose"], dtype=np.float64)
-    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-        raise ValueError(f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), got {pose!r}")
+    try:
+        pose = np.asarray(options["start_pose"], dtype=np.float64)
+    except (TypeError, ValueError):
+        pose = None
+    if pose is None or pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ValueError(
+            f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), "
+            f"got {options['start_pose']!r}"
+        )
+    pose[2] = wrapped_heading(pose[2], "options['start_pose'] phi")
     return pose
 
 
@@ -157,6 +179,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         self.observation_space = task.observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, (batch.scaling.action_dim,), dtype=np.float32)
         self._needs_reset = True
+        self._ended = False  # the episode terminated: step() needs a reset() first
         self._renderer: Any = None
         self._view: tuple[float, float] | None = None  # where the picture is centred; None: the task's home view
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
@@ -172,6 +195,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         info = self._task.reset_one(0, self.np_random, check_options(options))
         self._task.observe_reset(np.array([0]))
         self._needs_reset = False
+        self._ended = False
         self._view = None
         self._trail.clear()
         self._record_trail()
@@ -181,6 +205,9 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise error.ResetNeeded("call reset() before step()")
+        if self._ended:
+            # stepping on would pay the terminal reward (the +100 of a parking success) again every step
+            raise error.ResetNeeded("the episode has terminated: call reset() before step()")
         task, batch = self._task, self._batch
         actions = batch.validate_actions(action)
         batch.apply(actions)
@@ -188,6 +215,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         batch.previous_action[:] = actions
         terminated = bool(task.success[0] or task.failure[0])
         truncated = bool(task.truncated()[0])
+        self._ended = terminated
         info = self._facts_of_first()
         info["reward_terms"] = {name: float(task.term_values[0, k]) for k, name in enumerate(task.terms)}
         self._record_trail()
@@ -212,6 +240,16 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     def _record_trail(self) -> None:
         x, y, _ = self._batch.sim.true_pose[0]
         self._trail.append((float(x), float(y)))
+
+    # ----------------------------------------------------------- pickling
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything but the renderer (it holds pygame, a module): pickle and deepcopy work in any state.
+
+        The copy draws with a renderer of its own, made on its first ``render()``.
+        """
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     # ------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import warnings
 from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -341,6 +343,53 @@ def _import_pygame() -> ModuleType:
     return pygame
 
 
+#: SDL's video drivers that draw nowhere a person can see
+_WINDOWLESS_DRIVERS = ("offscreen", "dummy")
+_warned_no_window = False
+
+
+def _has_display() -> bool:
+    """False on a Linux/BSD machine with neither an X11 nor a Wayland display to open a window on."""
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return True  # macOS and Windows always have their own video driver
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _warn_no_window(reason: str) -> None:
+    """Say once per process that ``render_mode="human"`` shows nothing."""
+    global _warned_no_window
+    if not _warned_no_window:
+        _warned_no_window = True
+        warnings.warn(
+            f'render_mode="human" cannot open a window ({reason}): frames are drawn off screen and not '
+            'shown; use render_mode="rgb_array" to get them as images',
+            RuntimeWarning,
+            stacklevel=4,
+        )
+
+
+def _init_display(pg: ModuleType) -> None:
+    """``pygame.display.init()`` for a window, without SDL's stderr noise on a headless machine.
+
+    Headless (no ``DISPLAY`` / ``WAYLAND_DISPLAY``, no ``SDL_VIDEODRIVER`` chosen by the user), SDL
+    would probe X11 and Wayland, print "XDG_RUNTIME_DIR is invalid or not set" to stderr and fall
+    back to its off-screen driver; it is given the off-screen driver straight away instead, and
+    the user is warned (once) that there is no window.
+    """
+    if "SDL_VIDEODRIVER" not in os.environ and not _has_display():
+        os.environ["SDL_VIDEODRIVER"] = "offscreen"
+        try:
+            pg.display.init()
+        finally:
+            del os.environ["SDL_VIDEODRIVER"]
+        _warn_no_window("no display: DISPLAY and WAYLAND_DISPLAY are not set")
+        return
+    pg.display.init()
+    driver = pg.display.get_driver()
+    if driver in _WINDOWLESS_DRIVERS:
+        _warn_no_window(f"SDL video driver {driver!r}")
+
+
 class Renderer:
     """Draws :class:`RenderScene` frames with pygame.
 
@@ -397,7 +446,7 @@ class Renderer:
             # surfarray indexes [column, row]; images are [row, column].
             return np.ascontiguousarray(np.transpose(pg.surfarray.array3d(self._canvas), (1, 0, 2)), dtype=np.uint8)
         if self._window is None:
-            pg.display.init()
+            _init_display(pg)
             self._window = pg.display.set_mode((self.width, self.height))
             pg.display.set_caption("cfr-gym")
             self._clock = pg.time.Clock()
