@@ -10,6 +10,7 @@ as a safe shipped policy: arrays and a manifest).
 
 from __future__ import annotations
 
+import ast
 import json
 import time
 from dataclasses import dataclass, field
@@ -27,13 +28,75 @@ ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
 
 
+#: the activation functions a config may name (rl-zoo's), with or without ``nn.`` / ``th.nn.`` / ``torch.nn.``
+ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU")
+_MODULE_PREFIXES = ((), ("nn",), ("th", "nn"), ("torch", "nn"))
+
+
+def _dotted(node: ast.expr) -> tuple[str, ...] | None:
+    """``a.b.c`` as ``("a", "b", "c")``; None for anything but names joined by dots."""
+    if isinstance(node, ast.Name):
+        return (node.id,)
+    if isinstance(node, ast.Attribute):
+        head = _dotted(node.value)
+        return None if head is None else (*head, node.attr)
+    return None
+
+
+def _literal(node: ast.expr, text: str) -> Any:
+    """The value of one node of a config expression; anything not on the list raises ``ValueError``."""
+    if isinstance(node, ast.Constant) and (node.value is None or isinstance(node.value, bool | int | float | str)):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+        value = _literal(node.operand, text)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"config expression {text!r}: a sign may only precede a number")
+        return -value if isinstance(node.op, ast.USub) else value
+    if isinstance(node, ast.List):
+        return [_literal(item, text) for item in node.elts]
+    if isinstance(node, ast.Tuple):
+        return tuple(_literal(item, text) for item in node.elts)
+    if isinstance(node, ast.Dict):
+        if any(key is None for key in node.keys):
+            raise ValueError(f"config expression {text!r}: ** inside a dict literal is not allowed")
+        keys = [_literal(k, text) for k in node.keys]  # type: ignore[arg-type]
+        if not all(isinstance(k, str | int | float | bool) or k is None for k in keys):
+            raise ValueError(f"config expression {text!r}: dict keys must be strings or numbers")
+        return dict(zip(keys, (_literal(v, text) for v in node.values), strict=True))
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+        if node.args or any(keyword.arg is None for keyword in node.keywords):
+            raise ValueError(
+                f"config expression {text!r}: dict(...) takes keyword arguments only, e.g. dict(net_arch=[64, 64])"
+            )
+        return {keyword.arg: _literal(keyword.value, text) for keyword in node.keywords}
+    dotted = _dotted(node)
+    if dotted is not None and dotted[-1] in ACTIVATIONS and dotted[:-1] in _MODULE_PREFIXES:
+        import torch
+
+        return getattr(torch.nn, dotted[-1])
+    shown = ast.get_source_segment(text, node) or type(node).__name__
+    raise ValueError(
+        f"config expression {text!r}: {shown!r} is not allowed; a config may hold dict(...), {{...}}, lists, "
+        f"tuples, numbers, strings, True/False/None and the activations {', '.join(ACTIVATIONS)} (as nn.X)"
+    )
+
+
 def _expression(text: Any) -> Any:
-    """rl-zoo writes ``policy_kwargs`` as Python expressions such as ``dict(net_arch=[64, 64])``."""
+    """rl-zoo writes ``policy_kwargs`` as Python expressions such as ``dict(net_arch=[64, 64], activation_fn=nn.ReLU)``.
+
+    They are parsed (``ast``), never evaluated: a config holds data, and an ``eval``'d string can
+    run any code (``().__class__.__base__.__subclasses__()`` reaches past any restricted globals).
+    Accepted: ``dict(key=value, ...)``, ``{...}``, lists, tuples, numbers, strings, True/False/None and
+    the activation classes of :data:`ACTIVATIONS`; anything else raises ``ValueError`` naming it.
+    A value that is not a string (YAML already parsed it) is returned as it is.
+    """
     if not isinstance(text, str):
         return text
-    import torch
-
-    return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": torch.nn})  # a trusted config file, as in rl-zoo
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as err:
+        raise ValueError(f"config expression {text!r} is not a valid expression: {err.msg}") from None
+    return _literal(tree.body, text.strip())
 
 
 @dataclass
