@@ -74,12 +74,16 @@ class Task:
         return np.zeros(self.batch.num_envs, dtype=bool)
 
 
-def wrapped_heading(phi: float, name: str) -> float:
-    """``phi`` [rad] wrapped to (-pi, pi]; ``|phi| > MAX_HEADING`` raises ``ValueError`` naming ``name``."""
+def check_heading(phi: float, name: str) -> float:
+    """``phi`` [rad] as a float; ``|phi| > MAX_HEADING`` (or NaN) raises ``ValueError`` naming ``name``."""
     if not abs(phi) <= MAX_HEADING:
-        raise ValueError(f"{name} must lie within [-{MAX_HEADING:g}, {MAX_HEADING:g}] rad "
-                         f"(it is wrapped to (-pi, pi]), got {float(phi)!r}")  # fmt: skip
-    return float(wrap_angle(phi))
+        raise ValueError(f"{name} must lie within [-{MAX_HEADING:g}, {MAX_HEADING:g}] rad, got {float(phi)!r}")
+    return float(phi)
+
+
+def wrapped_heading(phi: float, name: str) -> float:
+    """``phi`` [rad] wrapped to (-pi, pi] after :func:`check_heading`."""
+    return float(wrap_angle(check_heading(phi, name)))
 
 
 def requested_start(options: dict[str, Any]) -> FloatArray | None:

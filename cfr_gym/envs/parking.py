@@ -17,10 +17,10 @@ from cfr_gym.envs.env_base import (
     CFRBaseEnv,
     CFRBaseVectorEnv,
     Task,
+    check_heading,
     check_num_envs,
     env_arguments,
     requested_start,
-    wrapped_heading,
 )
 from cfr_gym.envs.kernel_tools import action_change, weigh_terms
 from cfr_gym.envs.observations import document_observation, parking_layout
@@ -135,7 +135,7 @@ class ParkingSettings:
 
     def __post_init__(self) -> None:
         goal = real_numbers(self.goal_pose, "goal_pose", 3, "three finite numbers (x [m], y [m], phi [rad])")
-        wrapped_heading(goal[2], "goal_pose phi")  # range check only: the goal keeps the heading it was given
+        check_heading(goal[2], "goal_pose phi")  # not wrapped: the goal keeps the heading it was given
         object.__setattr__(self, "goal_pose", goal)
         low, high = real_numbers(
             self.start_distance, "start_distance", 2, "a (low, high) pair of distances [m] with 0 < low <= high"
