@@ -79,10 +79,15 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _soak(args: argparse.Namespace) -> int:
-    from cfr_gym.soak import format_soak, run_soak, soak_report
+    from cfr_gym.soak import SOAK_HEADER, run_soak, soak_anomalies, soak_report, soak_row
 
-    results = run_soak(args.steps, seed=args.seed)
-    print(json.dumps(soak_report(results)) if args.json else format_soak(results))
+    if args.json:
+        results = run_soak(args.steps, seed=args.seed)
+        print(json.dumps(soak_report(results)))
+    else:  # the table grows row by row: a long soak shows what it has done so far
+        print(SOAK_HEADER, flush=True)
+        results = run_soak(args.steps, seed=args.seed, on_result=lambda r: print(soak_row(r), flush=True))
+        print("\n".join(soak_anomalies(results)))
     return 1 if any(r.anomalies for r in results) else 0
 
 

@@ -12,8 +12,9 @@ drive the robot where no sensible policy goes:
 * ``opposed_wheels``: wheel mode, wheels commanded against each other at full set-point (left
   against right, front against rear, diagonals), in blocks of 1-50 steps.
 
-Then each id's single env (``gym.make``) runs the adversarial policies in turn, one episode each
-in rotation, for ``steps // 20`` steps. An anomaly is a NaN or inf in an observation, reward or
+Then each id's single env (``gym.make``, time limit included) runs each adversary for
+``steps // 100`` steps. The adversaries run first, so a soak cut short has still driven every id
+to the edges; the table prints row by row. An anomaly is a NaN or inf in an observation, reward or
 info entry, an observation that ``observation_space.contains`` refuses (checked on every step,
 Box and Dict spaces alike), or an exception. Reports throughput, the largest magnitudes seen and
 every anomaly.
@@ -249,33 +250,40 @@ def soak_single(env_id: str, steps: int, seed: int = 0, **kwargs: Any) -> list[S
 def soak_plan(steps: int) -> list[tuple[str, str, int, dict[str, Any]]]:
     """What the whole soak runs: ``(env id, policy or "single", steps, env keyword arguments)``.
 
-    Every registered id gets the random policy and the adversaries (with the keyword arguments of
+    Every registered id gets the adversaries and the random policy (with the keyword arguments of
     its task's random soak run, e.g. ``path="random"``), its plain id the task's baseline runs, and
-    its single env the adversaries for ``steps // 20`` steps.
+    its single env the adversaries for ``steps // 100`` steps. The adversaries come first, id by id,
+    so a soak cut short has still driven every id to the edges.
     """
     from cfr_gym.tasks import all_env_ids, task_of
 
-    plan: list[tuple[str, str, int, dict[str, Any]]] = []
-    for env_id in all_env_ids():
+    def random_kwargs(env_id: str) -> dict[str, Any]:
+        return dict(dict(task_of(env_id).soak_runs).get("random", ()))
+
+    ids = all_env_ids()
+    plan = [(env_id, name, steps, random_kwargs(env_id)) for name in ADVERSARIES for env_id in ids]
+    plan += [(env_id, "single", max(1, steps // 100), random_kwargs(env_id)) for env_id in ids]
+    plan += [(env_id, "random", steps, random_kwargs(env_id)) for env_id in ids]
+    for env_id in ids:
         task = task_of(env_id)
-        runs = dict(task.soak_runs)
-        random_kwargs = dict(runs.get("random", ()))
-        plan.append((env_id, "random", steps, random_kwargs))
         if env_id == task.env_id:
             plan += [(env_id, policy, steps, dict(kwargs)) for policy, kwargs in task.soak_runs if policy != "random"]
-        plan += [(env_id, name, steps, random_kwargs) for name in ADVERSARIES]
-        plan.append((env_id, "single", max(1, steps // 20), random_kwargs))
     return plan
 
 
-def run_soak(steps: int, seed: int = 0) -> list[SoakResult]:
-    """The whole soak (see :func:`soak_plan`)."""
+def run_soak(steps: int, seed: int = 0, on_result: Callable[[SoakResult], None] | None = None) -> list[SoakResult]:
+    """The whole soak (see :func:`soak_plan`); ``on_result`` sees each result as it is done."""
     results: list[SoakResult] = []
     for env_id, policy, n, kwargs in soak_plan(steps):
-        if policy == "single":
-            results += soak_single(env_id, n, seed=seed, **kwargs)
-        else:
-            results.append(soak(env_id, policy, n, seed=seed, **kwargs))
+        done = (
+            soak_single(env_id, n, seed=seed, **kwargs)
+            if policy == "single"
+            else [soak(env_id, policy, n, seed=seed, **kwargs)]
+        )
+        for result in done:
+            if on_result is not None:
+                on_result(result)
+        results += done
     return results
 
 
@@ -287,17 +295,25 @@ def soak_report(results: list[SoakResult]) -> dict[str, Any]:
     }
 
 
+SOAK_HEADER = (
+    "| run | env-steps | episodes | env-steps/s | max abs obs | max abs reward | anomalies |\n"
+    "|---|---:|---:|---:|---:|---:|---:|"
+)
+
+
+def soak_row(r: SoakResult) -> str:
+    """One result as a row of the table of :func:`format_soak`."""
+    return (
+        f"| {r.name} | {r.steps:,} | {r.episodes:,} | {r.rate:,.0f} | {r.max_abs_observation:.3g} "
+        f"| {r.max_abs_reward:.3g} | {len(r.anomalies)} |"
+    )
+
+
+def soak_anomalies(results: list[SoakResult]) -> list[str]:
+    """Every anomaly, one line each, named by its run."""
+    return [f"- {r.name}: {a}" for r in results for a in r.anomalies]
+
+
 def format_soak(results: list[SoakResult]) -> str:
     """The results as a markdown table, then any anomalies."""
-    lines = [
-        "| run | env-steps | episodes | env-steps/s | max abs obs | max abs reward | anomalies |",
-        "|---|---:|---:|---:|---:|---:|---:|",
-    ]
-    for r in results:
-        lines.append(
-            f"| {r.name} | {r.steps:,} | {r.episodes:,} | {r.rate:,.0f} | {r.max_abs_observation:.3g} "
-            f"| {r.max_abs_reward:.3g} | {len(r.anomalies)} |"
-        )
-    for r in results:
-        lines += [f"- {r.name}: {a}" for a in r.anomalies]
-    return "\n".join(lines)
+    return "\n".join([SOAK_HEADER, *(soak_row(r) for r in results), *soak_anomalies(results)])
