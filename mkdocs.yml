@@ -10,6 +10,8 @@ nav:
   - Environments: environments.md
   - Model: model.md
   - Baselines: baselines.md
+  - Benchmark: benchmark.md
+  - Results files: results.md
   - Architecture: architecture.md
   - Installing: installing.md
   - Training: training.md

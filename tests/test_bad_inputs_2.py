@@ -80,10 +80,12 @@ def test_friction_as_a_string_is_refused_not_converted(friction):
 
 def test_a_random_path_dict_draws_paths_with_its_options_at_every_reset():
     env = make("CFRPathFollow-v0", path={"type": "random", "length": 3})
-    _, first = env.reset(seed=0)
-    _, second = env.reset(seed=1)
-    assert first["path"].length == pytest.approx(3.0) and second["path"].length == pytest.approx(3.0)
-    assert first["path_spec"]["amplitudes"] != second["path_spec"]["amplitudes"]
+    env.reset(seed=0)
+    first = env.unwrapped.episode_path
+    env.reset(seed=1)
+    second = env.unwrapped.episode_path
+    assert first.length == pytest.approx(3.0) and second.length == pytest.approx(3.0)
+    assert first.to_dict()["amplitudes"] != second.to_dict()["amplitudes"]
     assert env.unwrapped.path is None  # no fixed path, as with path="random"
 
 
@@ -92,9 +94,11 @@ def test_a_recorded_random_path_is_one_fixed_path():
 
     spec = random_path(np.random.default_rng(3), length=4.0).to_dict()
     env = make("CFRPathFollow-v0", path=spec)
-    _, first = env.reset(seed=0)
-    _, second = env.reset(seed=1)
-    assert first["path_spec"]["amplitudes"] == second["path_spec"]["amplitudes"] == spec["amplitudes"]
+    env.reset(seed=0)
+    first = env.unwrapped.episode_path.to_dict()
+    env.reset(seed=1)
+    second = env.unwrapped.episode_path.to_dict()
+    assert first["amplitudes"] == second["amplitudes"] == spec["amplitudes"]
 
 
 # ------------------------------------------------------------------ 2. values that mean something else
@@ -383,9 +387,11 @@ def test_a_short_soak_of_the_adversaries_runs_on_every_id(env_id):
 
 
 # ------------------------------------------------------------------ 11. what friction does today
-def test_friction_changes_the_reported_traction_but_not_the_motion_as_the_readme_says():
+def test_friction_changes_the_motion_as_the_readme_says_and_not_in_the_rolling_ablation():
+    from cfr_gym.sim import SimConfig
+
     readme = (REPO / "README.md").read_text()
-    assert "changes only the reported traction usage" in readme
+    assert "changes\nhow the robot moves" in readme or "changes how the robot moves" in readme.replace("\n", " ")
     runs = {}
     for mu in (0.3, 1.5):
         env = make(randomisation={"friction": mu})
@@ -393,6 +399,14 @@ def test_friction_changes_the_reported_traction_but_not_the_motion_as_the_readme
         for _ in range(40):
             *_, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
         runs[mu] = info
-    # If this fails, friction now moves the robot: update README's randomisation paragraph with it.
-    assert np.array_equal(runs[0.3]["true_pose"], runs[1.5]["true_pose"])
-    assert np.max(runs[0.3]["traction_usage"]) == pytest.approx(5.0 * np.max(runs[1.5]["traction_usage"]), rel=1e-9)
+    # a full-curvature turn at full speed: at mu = 0.3 the wheels slide, at 1.5 they hold
+    assert runs[0.3]["slip_distance"] > 10 * max(runs[1.5]["slip_distance"], 1e-3)
+    assert not np.allclose(runs[0.3]["true_pose"], runs[1.5]["true_pose"], atol=1e-3)
+    rolling = {}
+    for mu in (0.3, 1.5):  # the rolling ablation: friction only scales the reported usage
+        env = make(randomisation={"friction": mu}, sim_config=SimConfig(contact="rolling"))
+        env.reset(seed=0, options={"start_pose": [1.0, 1.0, 0.0]})
+        for _ in range(40):
+            *_, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
+        rolling[mu] = info
+    assert np.array_equal(rolling[0.3]["true_pose"], rolling[1.5]["true_pose"])

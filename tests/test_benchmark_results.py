@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -97,14 +98,15 @@ def test_a_model_trained_with_normalisation_is_refused_without_its_statistics(sb
     ("argv", "message"),
     [
         (["--env", "Pendulum-v1", "--policy", "zero"], r"unknown env id 'Pendulum-v1'"),
-        (["--env", "CFRParkingGoal-v0", "--policy", "zero"], r"the suites' scenarios run on CFRParking-v0"),
+        (["--env", "CFRParkingGoal-v0", "--policy", "zero"], r"is plain: evaluate it with --env CFRParking-v0"),
         (["--env", "CFRPathFollow-v0", "--policy", "indiveri"], r"policy 'indiveri' does not serve CFRPathFollow-v0"),
     ],
 )
 def test_evaluate_refuses_what_it_cannot_evaluate(argv, message, capsys):
-    with pytest.raises(ValueError, match=message):
-        main(["evaluate", "--suite", "quick", "--workers", "1", *argv])
-    assert "| policy |" not in capsys.readouterr().out
+    assert main(["evaluate", "--suite", "quick", "--workers", "1", *argv]) == 2  # a user's mistake: one line
+    out, err = capsys.readouterr()
+    assert re.search(message, err)
+    assert "| policy |" not in out
 
 
 def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
@@ -133,13 +135,13 @@ def test_a_bad_start_in_the_last_scenario_is_found_before_the_first_episode(monk
     assert ran == []
 
 
-def test_an_existing_or_unwritable_out_is_refused_before_anything_runs(tmp_path):
+def test_an_existing_or_unwritable_out_is_refused_before_anything_runs(tmp_path, capsys):
     (tmp_path / "results.json").write_text("{}")
-    with pytest.raises(ValueError, match=r"already holds a benchmark \(results.json\); pass --force"):
-        main(["benchmark", "--suite", "quick", "--out", str(tmp_path), "--no-progress"])
+    assert main(["benchmark", "--suite", "quick", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert re.search(r"already holds a benchmark \(results.json\); pass --force", capsys.readouterr().err)
     (tmp_path / "file").write_text("")
-    with pytest.raises(ValueError, match=r"is a file, not a folder"):
-        main(["benchmark", "--suite", "quick", "--out", str(tmp_path / "file"), "--no-progress"])
+    assert main(["benchmark", "--suite", "quick", "--out", str(tmp_path / "file"), "--no-progress"]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
     if os.geteuid() != 0:  # root writes anywhere
         locked = tmp_path / "locked"
         locked.mkdir(mode=0o500)

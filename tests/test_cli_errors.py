@@ -59,7 +59,7 @@ def test_a_bad_scenario_field_is_named(capsys, tmp_path):
     file.write_text(json.dumps([{"name": "a", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": None,
                                  "max_seconds": -1, "seed": 0}]))  # fmt: skip
     err = one_line_error(capsys, ["benchmark", "--scenarios", str(file), "--no-plots"])
-    assert "field 'max_seconds' must be a number in (0, 3600] s, got -1" in err
+    assert "field 'max_seconds' must be null or a number in (0, 3600] s, got -1" in err
 
 
 def test_malformed_yaml_is_named(capsys, tmp_path):
@@ -111,7 +111,7 @@ def test_no_plots_does_not_promise_plots(capsys, tmp_path):
     out_dir = tmp_path / "out"
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--no-plots", "--workers", "1",
                  "--out", str(out_dir), "--no-progress"]) == 0  # fmt: skip
-    assert capsys.readouterr().out.splitlines()[-1] == f"results.json, summary.md in {out_dir}/"
+    assert capsys.readouterr().out.splitlines()[-1] == f"results.json, summary.md, episodes.jsonl in {out_dir}/"
     assert not list(out_dir.glob("*.png"))
 
 

@@ -28,6 +28,8 @@ INFO_DESCRIPTIONS: dict[str, str] = {
     "measured_curvature": "curvature measured from the sensed wheel speeds [1/m]",
     "traction_usage": "peak traction demand of the step per wheel (LF, RF, LR, RR) / (mu N); 1 = friction limit",
     "slip_distance": "slip accumulated since the reset [m]",
+    "wheel_slip_velocity": "slip speed of each wheel's contact (LF, RF, LR, RR), body against wheel surface [m/s]",
+    "wheel_slip_distance": "slip accumulated by each wheel's contact since the reset (LF, RF, LR, RR) [m]",
     "wheel_voltages": "motor voltages of the last tick (LF, RF, LR, RR) [V]",
     "time": "simulated time since the reset [s]",
     "start_pose": "the episode's start pose (x [m], y [m], phi [rad])",

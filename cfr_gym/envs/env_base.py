@@ -7,6 +7,7 @@ N robots equals N single envs step for step (same seeds, same numbers, bit for b
 from __future__ import annotations
 
 import inspect
+import math
 from collections import deque
 from typing import Any, NamedTuple
 
@@ -85,8 +86,9 @@ def check_heading(phi: float, name: str) -> float:
 
 
 def wrapped_heading(phi: float, name: str) -> float:
-    """``phi`` [rad] wrapped to (-pi, pi] after :func:`check_heading`."""
-    return float(wrap_angle(check_heading(phi, name)))
+    """``phi`` [rad] wrapped to (-pi, pi] after :func:`check_heading` (a heading already there is kept exactly)."""
+    value = float(check_heading(phi, name))
+    return value if -math.pi < value <= math.pi else float(wrap_angle(value))
 
 
 def requested_start(options: dict[str, Any]) -> FloatArray | None:
