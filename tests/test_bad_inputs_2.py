@@ -132,11 +132,6 @@ def test_the_vector_env_refuses_actions_of_another_shape_as_given(shape, message
         envs.step(np.zeros(shape, dtype=np.float32))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="CFRSB3VecEnv.step_wait reshapes the actions to (num_envs, -1) before RobotBatch.validate_actions "
-    "sees them; drop that reshape (and this marker) where the SB3 adapter is rewritten",
-)
 def test_the_sb3_adapter_refuses_a_flat_action_for_two_envs():
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 

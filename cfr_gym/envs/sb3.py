@@ -62,7 +62,7 @@ class CFRSB3VecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         assert self._actions is not None, "step_async() first"
-        actions = np.asarray(self._actions, dtype=np.float64).reshape(self.num_envs, -1)
+        actions = np.asarray(self._actions, dtype=np.float64)  # validated as (num_envs, action_dim), never reshaped
         result = self.vector_env.step_same_step(actions)
         dones = result.terminated | result.truncated
         infos = per_env_infos(result.info, self.num_envs)
