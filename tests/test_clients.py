@@ -124,7 +124,11 @@ def test_check_environments_match_notices_a_different_env():
 
 def test_vector_record_video_records_the_native_env(tmp_path):
     pytest.importorskip("moviepy", reason="vector RecordVideo writes its videos with moviepy")
-    from gymnasium.wrappers.vector import RecordVideo
+    import gymnasium.wrappers.vector as vector_wrappers
+
+    if not hasattr(vector_wrappers, "RecordVideo"):  # the lowest Gymnasium cfr-gym allows (1.1) has none
+        pytest.skip(f"gymnasium {gym.__version__} has no vector RecordVideo")
+    RecordVideo = vector_wrappers.RecordVideo
 
     envs = RecordVideo(
         native("CFRPathFollow-v0", 2, render_mode="rgb_array", max_episode_steps=6),
