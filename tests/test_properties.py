@@ -4,7 +4,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import cfr_gym  # noqa: F401
@@ -80,6 +80,7 @@ waypoint = st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
 
 @FAST
 @given(points=st.lists(waypoint, min_size=2, max_size=7, unique=True))
+@example(points=[(0.0, 0.0), (0.0, 0.0625)])  # a path so short that its episode ends on the first step
 def test_random_waypoint_paths_work_or_are_refused_clearly(points):
     spec = {"type": "waypoints", "points": [list(p) for p in points]}
     try:
@@ -90,8 +91,10 @@ def test_random_waypoint_paths_work_or_are_refused_clearly(points):
     env = gym.make("CFRPathFollow-v0", path=spec)
     obs, _ = env.reset(seed=0)
     for _ in range(20):
-        obs, reward, *_ = env.step(np.array([0.3, 0.0], dtype=np.float32))
+        obs, reward, terminated, truncated, _ = env.step(np.array([0.3, 0.0], dtype=np.float32))
         assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        if terminated or truncated:  # a short path may end at once; stepping on would need a reset()
+            break
 
 
 @settings(max_examples=12, deadline=None)
