@@ -119,11 +119,14 @@ class OnnxablePolicy:
                     mean, scale, self.clip = np.zeros(obs_dim), np.ones(obs_dim), 1e9
                 self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
                 self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
+                # the env's action space: speed in [0, 1] for a forward-only policy, as SB3 clips it
+                self.register_buffer("low", torch.as_tensor(model.action_space.low, dtype=torch.float32))
+                self.register_buffer("high", torch.as_tensor(model.action_space.high, dtype=torch.float32))
 
             def forward(self, observation: torch.Tensor) -> torch.Tensor:
                 x = torch.clamp((observation - self.mean) * self.scale, -self.clip, self.clip)
                 actions, _, _ = self.policy(x, deterministic=True)
-                return torch.clamp(actions, -1.0, 1.0)
+                return torch.maximum(torch.minimum(actions, self.high), self.low)
 
         return Module().eval()
 

@@ -25,7 +25,7 @@ def observation_keys(model: Any) -> list[str] | None:
 def export_policy(
     model: Any, vec_normalize: Any, env_id: str, env_kwargs: dict[str, Any], folder: str | Path, extra: dict[str, Any]
 ) -> Path:
-    """Write ``model``'s deterministic actor (SB3 PPO, SAC or TD3) as a shipped policy folder."""
+    """Write ``model``'s deterministic actor (SB3 PPO, SAC, TD3 or sb3-contrib TQC) as a shipped policy folder."""
     import torch
 
     root = Path(folder)
@@ -36,7 +36,7 @@ def export_policy(
         modules = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)] + [policy.action_net]
         act = type(next(m for m in policy.mlp_extractor.policy_net if not isinstance(m, torch.nn.Linear)))
         squash = "clip"
-    elif algo == "sac":
+    elif algo in ("sac", "tqc"):  # TQC's actor is SAC's (sb3-contrib); only the critics differ
         modules = [m for m in policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [policy.actor.mu]
         act = type(next(m for m in policy.actor.latent_pi if not isinstance(m, torch.nn.Linear)))
         squash = "tanh"
@@ -45,7 +45,7 @@ def export_policy(
         act = type(next(m for m in policy.actor.mu if not isinstance(m, torch.nn.Linear)))
         squash = "tanh"
     else:
-        raise ValueError(f"cannot export a {type(model).__name__}: PPO, SAC and TD3 only")
+        raise ValueError(f"cannot export a {type(model).__name__}: PPO, SAC, TQC and TD3 only")
     activation = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}.get(act)
     if activation is None:
         raise ValueError(f"activation {act.__name__} is not supported (Tanh, ReLU)")

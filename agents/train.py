@@ -26,7 +26,7 @@ import yaml
 from cfr_gym.tasks import task_of
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams"
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
@@ -185,7 +185,10 @@ def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | No
     if config.noise_std is not None:
         dim = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), config.noise_std * np.ones(dim))
-    algo_cls = getattr(sb3, config.algo.upper())
+    if config.algo == "tqc":
+        from sb3_contrib import TQC as algo_cls
+    else:
+        algo_cls = getattr(sb3, config.algo.upper())
     return algo_cls(config.policy, venv, seed=seed, tensorboard_log=tensorboard, device="cpu", verbose=0, **kwargs)
 
 
@@ -235,8 +238,15 @@ def train(
     eval_episodes: int = 16,
     eval_every: int = 100_000,
     progress_bar: bool = True,
+    init_from: str | Path | None = None,
+    critic_warmup_steps: int = 100_000,
 ) -> Path:
-    """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`)."""
+    """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
+
+    ``init_from``: a shipped PPO policy folder to start from (its actor and observation statistics;
+    the actor stays frozen for the first ``critic_warmup_steps`` while the critic learns, see
+    :mod:`cfr_gym.agents.warm_start`).
+    """
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -245,7 +255,7 @@ def train(
 
     if her:
         if algo == "ppo":
-            raise ValueError("HER needs an off-policy algorithm: use --algo sac or td3")
+            raise ValueError("HER needs an off-policy algorithm: use --algo sac, td3 or tqc")
         goal_id = task_of(env_id).goal_env_id
         if goal_id is None:
             raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v0 has)")
@@ -254,7 +264,9 @@ def train(
     if timesteps is not None:
         config.n_timesteps = int(timesteps)
     if config.algo_kwargs.get("replay_buffer_class") == "HerReplayBuffer":
-        config.algo_kwargs["learning_starts"] = her_learning_starts(config, task_of(env_id).max_episode_steps)
+        config.algo_kwargs["learning_starts"] = her_learning_starts(
+            config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
+        )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
     run = _claim_run_folder(out_dir, env_id, algo)
     venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
@@ -267,6 +279,13 @@ def train(
         print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
         tb = None
     model = _make_model(config, venv, seed, tb)
+    started_from = None
+    callbacks = []
+    if init_from is not None:
+        from cfr_gym.agents.warm_start import critic_warmup, warm_start
+
+        started_from = warm_start(model, venv if config.normalize else None, init_from, env_id)
+        callbacks.append(critic_warmup(critic_warmup_steps))
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=eval_episodes,
@@ -278,7 +297,7 @@ def train(
         verbose=0,
     )
     started = time.perf_counter()
-    model.learn(config.n_timesteps, callback=callback, progress_bar=progress_bar)
+    model.learn(config.n_timesteps, callback=[*callbacks, callback], progress_bar=progress_bar)
     wall = time.perf_counter() - started
     model.save(run / "model.zip")
     normalizer = venv if config.normalize else None
@@ -296,6 +315,8 @@ def train(
         "algo_kwargs": {k: repr(v) for k, v in config.algo_kwargs.items()},
         "wall_seconds": round(wall, 1),
     }
+    if started_from is not None:
+        resolved["init_from"] = {**started_from, "critic_warmup_steps": critic_warmup_steps}
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
     from cfr_gym.agents.safe_io import export_policy
 

@@ -101,6 +101,24 @@ def _benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robustness(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cfr_gym.evaluation.benchmark import run_benchmark
+    from cfr_gym.evaluation.policies import parse_policies
+    from cfr_gym.evaluation.robustness import CONDITIONS, robustness_scenarios, robustness_table
+
+    conditions = list(CONDITIONS) if not args.conditions else [c.strip() for c in args.conditions.split(",")]
+    scenarios = robustness_scenarios(args.task, args.starts, conditions)
+    policies = parse_policies(args.policies, [])
+    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
+    table = robustness_table(episodes, args.task, conditions)
+    print(table)
+    if args.out:
+        Path(args.out).write_text(table + "\n")
+    return 0
+
+
 def _render(args: argparse.Namespace) -> int:
     require("cfr-gym render", {"PIL": "render", "pygame": "render"})
     from cfr_gym.evaluation.render import render_episode
@@ -116,7 +134,7 @@ def _train(args: argparse.Namespace) -> int:
     from cfr_gym.agents.train import train
 
     run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
-                out_dir=args.out, progress_bar=not args.no_progress)  # fmt: skip
+                out_dir=args.out, progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
     print(f"run folder: {run}")
     return 0
 
@@ -200,15 +218,26 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--every", type=_at_least(1), default=4, help="keep one frame in N steps (default 4)")
     render.set_defaults(func=_render)
 
+    robust = sub.add_parser("robustness", help="the policies across friction, encoder resolution and plant mismatch")
+    robust.add_argument("--policies", required=True, help="comma-separated names, as for benchmark")
+    robust.add_argument("--task", required=True, choices=["parking", "path"])
+    robust.add_argument("--starts", type=_at_least(1), default=10, help="standard-suite scenarios per condition")
+    robust.add_argument("--conditions", default=None, help="comma-separated (default: every one)")
+    robust.add_argument("--workers", type=_at_least(1), default=2)
+    robust.add_argument("--out", default=None, help="also write the table to this Markdown file")
+    robust.add_argument("--no-progress", action="store_true", help="no progress bar")
+    robust.set_defaults(func=_robustness)
+
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
     train.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
-    train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "tqc"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--config", default=None, help="rl-zoo-style YAML (default agents/hyperparams/ALGO.yml)")
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--init-from", default=None, help="a shipped PPO policy folder to start from")
     train.set_defaults(func=_train)
 
     evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")

@@ -20,6 +20,14 @@ ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p.name for p in (ROOT / "agents" / "shipped").iterdir() if p.is_dir())
 
 
+def policy_folders(name):
+    """The policy folders of shipped agent ``name``, relative to agents/shipped: one per training seed of a family."""
+    family = ROOT / "agents" / "shipped" / name / "family.json"
+    if not family.exists():
+        return [name]
+    return [f"{name}/{sub}" for sub in json.loads(family.read_text())["seeds"].values()]
+
+
 def run(command, cwd, timeout=600):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
@@ -49,14 +57,17 @@ def installed_venv(wheel, folder):
 def test_the_wheel_holds_the_package_data_and_only_namespaced_packages(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "cfr_gym/py.typed" in names
-    for algo in ("ppo", "sac", "td3"):
+    for algo in ("ppo", "sac", "td3", "tqc"):
         assert f"cfr_gym/agents/hyperparams/{algo}.yml" in names
     for name in SHIPPED:
-        manifest = json.loads((ROOT / "agents" / "shipped" / name / "manifest.json").read_text())
-        env_id = manifest["env"]
-        for file in ("manifest.json", "policy.npz", "MODEL_CARD.md", "policy.onnx",
-                     f"sb3/ppo/{env_id}_1/{env_id}.zip", f"sb3/ppo/{env_id}_1/{env_id}/vecnormalize.pkl"):  # fmt: skip
-            assert f"cfr_gym/agents/shipped/{name}/{file}" in names, file
+        assert f"cfr_gym/agents/shipped/{name}/MODEL_CARD.md" in names, name
+        for folder in policy_folders(name):
+            manifest = json.loads((ROOT / "agents" / "shipped" / folder / "manifest.json").read_text())
+            env_id = manifest["env"]
+            sb3 = f"sb3/ppo/{env_id}_1"
+            for file in ("manifest.json", "policy.npz", "policy.onnx", f"{sb3}/{env_id}.zip",
+                         f"{sb3}/{env_id}/vecnormalize.pkl"):  # fmt: skip
+                assert f"cfr_gym/agents/shipped/{folder}/{file}" in names, f"{folder}/{file}"
     top_level = {n.split("/", 1)[0] for n in names if not n.split("/", 1)[0].endswith(".dist-info")}
     assert top_level == {"cfr_gym"}  # no bare baselines/ or agents/ to collide with other packages
 

@@ -8,6 +8,7 @@ import pytest
 pytest.importorskip("rliable")
 
 from cfr_gym.evaluation.statistics import (
+    incomplete_scores,
     iqm,
     iqm_intervals,
     normalised_score,
@@ -75,3 +76,17 @@ def test_score_matrices_arrange_runs_by_scenario():
     matrices = score_matrices(episodes)
     assert list(matrices) == ["a"]
     assert matrices["a"].tolist() == [[0, 1, 2], [10, 11, 12]]
+    assert incomplete_scores(episodes) == {"b": "2 of 3 (run, scenario) cells missing"}
+
+
+def test_the_score_section_names_a_policy_it_leaves_out():
+    from cfr_gym.evaluation.benchmark import score_section
+
+    episodes = [
+        {"policy": "a", "scenario": s, "motion_class": "forward", "metrics": {"score": 0.5 + 0.1 * k}}
+        for k, s in enumerate(["s0", "s1", "s2", "s3"])
+    ]
+    episodes.append({"policy": "b", "scenario": "s0", "metrics": {"score": 1.0}})
+    section = score_section(episodes)
+    assert "| a | forward | 1 x 4 |" in section
+    assert "- b: 3 of 4 (run, scenario) cells missing" in section

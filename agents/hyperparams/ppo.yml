@@ -6,6 +6,10 @@ CFRParking-v0:
   normalize: true
   env_kwargs:
     reward_weights: {progress: 0.2, distance: 0.0, goal: 0.2, heading: 0.1, stop: 0.5, success: 100.0, failure: 10.0}
+    # the robot's spread: friction low enough to slide at the tightest turns, +-10 % plant gains, coarse to fine
+    # encoders, wheel radii known to 0.2 % in odometry (the agent senses what the robot senses; at 1 % the
+    # odometry drift alone exceeds the 2 cm success tolerance on the true pose: the v1 agent parks 38 %, 100 % nominal)
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
   n_steps: 512
   batch_size: 4096
   n_epochs: 10
@@ -25,6 +29,7 @@ CFRPathFollow-v0:
     path: random
     s_des: [0.05, 0.2]
     start_lateral: 0.35
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
   n_steps: 256
   batch_size: 2048
   n_epochs: 10

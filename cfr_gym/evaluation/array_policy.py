@@ -24,6 +24,7 @@ import importlib.util
 import json
 import zipfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +76,9 @@ class ArrayPolicy:
     """A feed-forward actor in NumPy with SB3's ``predict()``.
 
     ``obs -> clip((obs - mean) / sqrt(var + eps), -clip, clip) -> hidden layers (activation) ->
-    output layer -> tanh (SAC, TD3) or clip to [-1, 1] (PPO's deterministic mean)``.
+    output layer -> tanh (SAC, TD3) or clip to [-1, 1] (PPO's deterministic mean)``. A policy trained
+    with ``forward_only=True`` acts in that env's space (speed in [0, 1]): PPO's mean is clipped to it
+    and SAC/TD3's tanh output rescaled onto it, as SB3 does.
     """
 
     def __init__(self, manifest: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
@@ -93,6 +96,19 @@ class ArrayPolicy:
         self.obs_dim = self.weights[0].shape[1]
         self.action_dim = self.weights[-1].shape[0]
         self.observation_keys: list[str] | None = manifest.get("observation_keys")
+        # a policy trained forward-only (u in [0, u_max]) keeps that class wherever it runs
+        forward_only = bool((manifest.get("env_kwargs") or {}).get("forward_only", False))
+        self.action_low = np.full(self.action_dim, -1.0)
+        if forward_only:
+            self.action_low[0] = 0.0
+        self.action_high = np.ones(self.action_dim)
+
+    @property
+    def action_space(self) -> Any:
+        """The ``Box`` the actions lie in: [-1, 1] per entry, [0, 1] for the speed of a forward-only policy."""
+        from gymnasium import spaces
+
+        return spaces.Box(self.action_low.astype(np.float32), self.action_high.astype(np.float32))
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -107,8 +123,9 @@ class ArrayPolicy:
         for w, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
             x = self.activation(x @ w.T + b)
         y = x @ self.weights[-1].T + self.biases[-1]
-        y = np.tanh(y) if self.squash == "tanh" else np.clip(y, -1.0, 1.0)
-        action = y.astype(np.float32)
+        if self.squash == "tanh":  # SAC/TD3 rescale the squashed output from [-1, 1] onto the action space
+            y = self.action_low + 0.5 * (np.tanh(y) + 1.0) * (self.action_high - self.action_low)
+        action = np.clip(y, self.action_low, self.action_high).astype(np.float32)
         return (action[0] if single else action), state
 
 
@@ -160,8 +177,11 @@ def _read_arrays(weights_file: Path) -> dict[str, np.ndarray]:
 
 def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
     """Load a shipped policy folder, refusing a wrong version, a missing field, a tampered or truncated file,
-    sizes beyond the bounds, or bad shapes."""
+    sizes beyond the bounds, or bad shapes. The folder of an agent shipped with several training
+    seeds (``family.json``) gives its default seed."""
     root = Path(folder)
+    if (root / FAMILY_FILE).is_file() and not (root / "manifest.json").is_file():
+        root = read_family(root).default_folder  # a shipped agent's folder: its default seed
     manifest_file, weights_file = root / "manifest.json", root / "policy.npz"
     if not manifest_file.is_file() or not weights_file.is_file():
         raise ValueError(f"{root} is not a shipped policy: it needs manifest.json and policy.npz")
@@ -217,27 +237,117 @@ def shipped_dir() -> Path:
 
 
 SHIPPED_FILES = ("manifest.json", "policy.npz", "MODEL_CARD.md")
+POLICY_FILES = ("manifest.json", "policy.npz")
+FAMILY_FILE = "family.json"
+FAMILY_FORMAT = "cfr-gym-policy-family"
+SEED_SEPARATOR = "@"
 
 
-def shipped_policies() -> dict[str, Path]:
-    """Name -> folder of every shipped policy (each folder holds weights, a manifest and a model card).
+@dataclass(frozen=True)
+class ShippedFamily:
+    """One shipped agent: the policies of its training seeds, one of them the default.
 
-    A shipped folder that lacks one of :data:`SHIPPED_FILES` (an install that dropped package data)
-    raises ``ValueError`` naming it: a shipped policy is never silently left out.
+    A family folder holds ``MODEL_CARD.md``, ``family.json`` (``format``, ``default_seed``, and
+    ``seeds``: training seed -> sub-folder) and one policy folder per seed. A folder with a
+    ``manifest.json`` and no ``family.json`` is a family of one seed (its manifest's training seed).
+    """
+
+    name: str
+    folder: Path
+    seeds: dict[int, Path]
+    default_seed: int
+
+    @property
+    def default_folder(self) -> Path:
+        """The policy folder of the default seed."""
+        return self.seeds[self.default_seed]
+
+
+def _training_seed(manifest_file: Path) -> int:
+    try:
+        seed = json.loads(manifest_file.read_text()).get("training", {}).get("seed", 0)
+    except (OSError, ValueError, AttributeError):
+        return 0
+    return int(seed) if isinstance(seed, int) and not isinstance(seed, bool) else 0
+
+
+def read_family(path: Path) -> ShippedFamily:
+    """The family in shipped folder ``path``; ``ValueError`` naming what is missing or malformed."""
+    if not (path / "MODEL_CARD.md").is_file():
+        raise ValueError(f"shipped policy {path.name!r} in {path} lacks MODEL_CARD.md: the installation is incomplete")
+    family_file = path / FAMILY_FILE
+    if not family_file.is_file():
+        missing = [name for name in POLICY_FILES if not (path / name).is_file()]
+        if missing:
+            raise ValueError(f"shipped policy {path.name!r} in {path} lacks {missing}: the installation is incomplete")
+        seed = _training_seed(path / "manifest.json")
+        return ShippedFamily(path.name, path, {seed: path}, seed)
+    try:
+        data = json.loads(family_file.read_text())
+        seeds = {int(seed): path / str(sub) for seed, sub in dict(data["seeds"]).items()}
+        default = int(data["default_seed"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{family_file}: not a {FAMILY_FORMAT} file ({exc})") from None
+    if data.get("format") != FAMILY_FORMAT or not seeds or default not in seeds:
+        raise ValueError(
+            f"{family_file}: needs format {FAMILY_FORMAT!r}, a non-empty 'seeds' map and a default_seed among them"
+        )
+    for seed, folder in seeds.items():
+        if folder.resolve().parent != path.resolve():
+            raise ValueError(f"{family_file}: seed {seed}'s folder must be a sub-folder of {path}, got {folder}")
+        missing = [name for name in POLICY_FILES if not (folder / name).is_file()]
+        if missing:
+            raise ValueError(
+                f"shipped policy {path.name!r}, seed {seed}: {folder} lacks {missing}: the installation is incomplete"
+            )
+    return ShippedFamily(path.name, path, dict(sorted(seeds.items())), default)
+
+
+def shipped_families() -> dict[str, ShippedFamily]:
+    """Name -> every shipped agent with all its training seeds.
+
+    A shipped folder that lacks a file (an install that dropped package data) raises ``ValueError``
+    naming it: a shipped policy or seed is never silently left out.
     """
     folder = shipped_dir()
     if not folder.is_dir():
         raise ValueError(f"the shipped policies' folder {folder} is missing: the installation is incomplete")
-    out = {}
-    for path in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))):
-        missing = [name for name in SHIPPED_FILES if not (path / name).is_file()]
-        if missing:
-            raise ValueError(f"shipped policy {path.name!r} in {path} lacks {missing}: the installation is incomplete")
-        out[path.name] = path
-    return out
+    return {
+        path.name: read_family(path)
+        for path in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(("_", ".")))
+    }
+
+
+def shipped_policies() -> dict[str, Path]:
+    """Name -> policy folder of the default seed of every shipped agent (see :func:`shipped_families`)."""
+    return {name: family.default_folder for name, family in shipped_families().items()}
+
+
+def split_seed(name: str) -> tuple[str, int | None]:
+    """``"ppo_parking@2"`` -> ``("ppo_parking", 2)``; ``"ppo_parking"`` -> ``("ppo_parking", None)``."""
+    if SEED_SEPARATOR not in name:
+        return name, None
+    family, seed = name.rsplit(SEED_SEPARATOR, 1)
+    if not seed.isdigit():
+        raise ValueError(f"policy {name!r}: a training seed after {SEED_SEPARATOR!r} must be a number, got {seed!r}")
+    return family, int(seed)
+
+
+def shipped_folder(name: str) -> Path:
+    """The policy folder of ``name`` (a shipped agent: its default seed) or ``name@seed`` (that seed)."""
+    family_name, seed = split_seed(name)
+    families = shipped_families()
+    if family_name not in families:
+        raise ValueError(f"no shipped policy {family_name!r}; shipped: {sorted(families)}")
+    family = families[family_name]
+    if seed is None:
+        return family.default_folder
+    if seed not in family.seeds:
+        raise ValueError(f"shipped policy {family_name!r} has no training seed {seed}; seeds: {sorted(family.seeds)}")
+    return family.seeds[seed]
 
 
 def shipped_loader(name: str) -> Callable[[Any], ArrayPolicy]:
-    """A factory ``env -> policy`` for shipped policy ``name``."""
-    folder = shipped_policies()[name]
+    """A factory ``env -> policy`` for shipped policy ``name`` or ``name@seed``."""
+    folder = shipped_folder(name)
     return lambda env: load_policy(folder, env)

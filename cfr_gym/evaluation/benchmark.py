@@ -179,6 +179,8 @@ def run_job(job: Job) -> dict[str, Any] | None:
         extra["path_xy"] = np.column_stack([path.x, path.y])[:: max(1, path.x.size // 400)].tolist()
     if "goal_pose" in record.reset_info:
         extra["goal_pose"] = [float(v) for v in record.reset_info["goal_pose"]]
+    if job.policy.seed_run is not None:
+        extra["seed_run"] = job.policy.seed_run  # one training seed of a shipped agent pooled under its label
     return {
         "scenario": scenario.name,
         "task": scenario.task,
@@ -557,27 +559,30 @@ def write_outputs(
 def score_section(episodes: list[dict[str, Any]]) -> str:
     """Markdown: IQM of the normalised score with stratified-bootstrap 95 % CIs (rliable), per policy.
 
-    Empty when rliable is not installed or no episode has a score.
+    Empty when no episode has a score. Without rliable, a line saying so (and how to install it);
+    a policy without a score on every (run, scenario) cell is named below the table, not dropped silently.
     """
-    try:
-        from cfr_gym.evaluation.statistics import iqm_intervals, score_matrices
-    except ImportError:
+    if not any("score" in e.get("metrics", {}) for e in episodes):
         return ""
+    heading = ["", "", "## Normalised parking score (bound time / time to goal, 0 on failure)", ""]
     try:
+        from cfr_gym.evaluation.statistics import incomplete_scores, iqm_intervals, score_matrices
+
         matrices = score_matrices(episodes)
         intervals = iqm_intervals(matrices, reps=2000) if matrices else {}
     except ImportError:
-        return ""
-    if not intervals:
-        return ""
+        return "\n".join([*heading, 'Not computed: rliable is not installed (pip install "cfr-gym[plan]").'])
     classes = {e["policy"]: e.get("motion_class", "-") for e in episodes}
-    lines = ["", "", "## Normalised parking score (bound time / time to goal, 0 on failure)", ""]
-    lines += ["| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
+    lines = [*heading, "| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
     for name, est in intervals.items():
         shape = matrices[name].shape
         lines.append(
             f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |"
         )
+    left_out = incomplete_scores(episodes)
+    if left_out:
+        lines += ["", "Left out of the score (the aggregate needs every run on every scenario):"]
+        lines += [f"- {name}: {why}" for name, why in left_out.items()]
     return "\n".join(lines)
 
 

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from cfr_gym.tasks import TASKS, task_of
 
-SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
+SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg", "tqc")  # tqc: from sb3-contrib
 
 
 @dataclass(frozen=True)
@@ -23,6 +23,8 @@ class PolicySpec:
         tasks: the tasks it can run ("parking", "path"); an SB3 model's is read from its spaces.
         goal_conditioned: it takes the ``Dict`` observation of the task's goal form (HER), so it runs
             on ``CFRParkingGoal-v0`` where a scenario names ``CFRParking-v0``.
+        seed_run: the training seed, when the label stands for every seed of a shipped agent (its
+            episodes are pooled under the label, and the seed statistics take one run per seed).
     """
 
     label: str
@@ -30,6 +32,7 @@ class PolicySpec:
     target: str
     tasks: tuple[str, ...]
     goal_conditioned: bool = False
+    seed_run: int | None = None
 
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
@@ -119,15 +122,24 @@ def sb3_model_is_goal_conditioned(path: str) -> bool:
     return hasattr((data or {}).get("observation_space"), "spaces")
 
 
-def load_sb3_model(path: str, label: str, env: Any = None) -> Any:
-    """An SB3 model from ``path`` (algorithm from the label, e.g. ``sac=...``, else tried in turn)."""
+def _sb3_class(name: str) -> Any:
+    """The SB3 (or, for ``tqc``, sb3-contrib) algorithm class called ``name``."""
+    if name == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
     import stable_baselines3 as sb3
 
+    return getattr(sb3, name.upper())
+
+
+def load_sb3_model(path: str, label: str, env: Any = None) -> Any:
+    """An SB3 model from ``path`` (algorithm from the label, e.g. ``sac=...``, else tried in turn)."""
     algos = [label.lower()] if label.lower() in SB3_ALGOS else list(SB3_ALGOS)
     errors = []
     for name in algos:
         try:
-            return getattr(sb3, name.upper()).load(path, env=env, device="cpu")
+            return _sb3_class(name).load(path, env=env, device="cpu")
         except Exception as exc:  # try the next algorithm
             errors.append(f"{name}: {exc}")
     raise ValueError(f"cannot load an SB3 model from {path!r}: " + "; ".join(errors))
@@ -141,21 +153,48 @@ def baseline_tasks() -> dict[str, tuple[str, ...]]:
 
 
 def available_policies() -> dict[str, PolicySpec]:
-    """Every policy known by name."""
+    """Every policy known by name (a shipped agent by its name, standing for its default seed)."""
     specs = {name: PolicySpec(name, "baseline", name, t) for name, t in baseline_tasks().items()}
+    for name in shipped_policy_names():
+        specs[name] = replace(shipped_specs(name)[0], target=name, seed_run=None)
+    return specs
+
+
+def shipped_policy_names() -> list[str]:
+    """The names of the shipped agents."""
+    from cfr_gym.evaluation.array_policy import shipped_families
+
+    return sorted(shipped_families())
+
+
+def shipped_specs(name: str) -> list[PolicySpec]:
+    """The benchmark specs of shipped agent ``name``: one per training seed, all labelled ``name``.
+
+    ``name@seed`` gives that seed alone, labelled ``name@seed``. Reporting an agent by every seed it
+    was trained with, rather than by one chosen seed, is what makes its figures comparable.
+    """
     import json
 
-    from cfr_gym.evaluation.array_policy import shipped_policies
+    from cfr_gym.evaluation.array_policy import SEED_SEPARATOR, shipped_families, shipped_folder, split_seed
 
-    for name, folder in shipped_policies().items():
-        manifest = json.loads((folder / "manifest.json").read_text())
-        goal = manifest.get("observation_keys") is not None
-        specs[name] = PolicySpec(name, "shipped", name, (task_of(manifest.get("env", "")).name,), goal)
-    return specs
+    family_name, seed = split_seed(name)
+    folder = shipped_folder(name)  # refuses an unknown agent or seed, naming the known
+    manifest = json.loads((folder / "manifest.json").read_text())
+    goal = manifest.get("observation_keys") is not None
+    tasks = (task_of(manifest.get("env", "")).name,)
+    if seed is not None:
+        return [PolicySpec(name, "shipped", name, tasks, goal)]
+    seeds = shipped_families()[family_name].seeds
+    if len(seeds) == 1:
+        return [PolicySpec(name, "shipped", name, tasks, goal)]
+    return [PolicySpec(name, "shipped", f"{name}{SEED_SEPARATOR}{s}", tasks, goal, seed_run=s) for s in seeds]
 
 
 def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
     """``a,b,label=path/to/model.zip`` into specs; an unknown name raises ``ValueError`` listing the known.
+
+    A shipped agent's name runs every training seed it ships (:func:`shipped_specs`); ``name@seed``
+    runs one.
 
     An SB3 model with ``vecnormalize.pkl`` beside it runs on observations normalised by those
     statistics and its label gets " (normalised)"; one trained with ``normalize: true`` whose
@@ -181,10 +220,15 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
                 specs.append(PolicySpec(label, "sb3", file, tasks, goal_conditioned=True))
             else:
                 specs.append(PolicySpec(label, "sb3", file, tuple(TASKS)))
+        elif item.split("@", 1)[0] in shipped_policy_names():
+            specs.extend(shipped_specs(item))
         elif item in known:
             specs.append(known[item])
         else:
-            raise ValueError(f"unknown policy {item!r}; known: {sorted(known)} or label=path/to/model.zip")
+            raise ValueError(
+                f"unknown policy {item!r}; known: {sorted(known)}, a shipped agent's single seed as name@seed, "
+                "or label=path/to/model.zip"
+            )
     return specs
 
 

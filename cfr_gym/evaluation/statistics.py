@@ -123,22 +123,41 @@ def performance_profiles(
     return library.create_performance_profile(matrices, np.asarray(taus, dtype=np.float64), reps=reps)
 
 
-def score_matrices(episodes: list[dict[str, Any]]) -> dict[str, FloatArray]:
-    """``(runs, scenarios)`` score matrices per policy from benchmark episodes that carry a ``score``.
-
-    A run is the ``seed_run`` entry of an episode (0 when absent); scenarios are ordered by name.
-    Policies missing a scenario are left out.
-    """
+def _score_cells(episodes: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[tuple[int, str], float]]]:
+    """The scored scenarios (by name) and, per policy, score by (run, scenario)."""
     scenarios = sorted({e["scenario"] for e in episodes if "score" in e.get("metrics", {})})
     by_policy: dict[str, dict[tuple[int, str], float]] = {}
     for e in episodes:
         if "score" not in e.get("metrics", {}):
             continue
         by_policy.setdefault(e["policy"], {})[(int(e.get("seed_run", 0)), e["scenario"])] = e["metrics"]["score"]
+    return scenarios, by_policy
+
+
+def score_matrices(episodes: list[dict[str, Any]]) -> dict[str, FloatArray]:
+    """``(runs, scenarios)`` score matrices per policy from benchmark episodes that carry a ``score``.
+
+    A run is the ``seed_run`` entry of an episode (0 when absent); scenarios are ordered by name.
+    A policy missing a (run, scenario) cell has no matrix: :func:`incomplete_scores` names it and says
+    how many cells it lacks, so that a report can say what it left out.
+    """
+    scenarios, by_policy = _score_cells(episodes)
     out = {}
     for policy, cells in by_policy.items():
         runs = sorted({run for run, _ in cells})
         if any((run, s) not in cells for run in runs for s in scenarios):
             continue
         out[policy] = np.array([[cells[(run, s)] for s in scenarios] for run in runs])
+    return out
+
+
+def incomplete_scores(episodes: list[dict[str, Any]]) -> dict[str, str]:
+    """Policies :func:`score_matrices` leaves out, each with what it lacks (e.g. ``"12 of 50 cells missing"``)."""
+    scenarios, by_policy = _score_cells(episodes)
+    out = {}
+    for policy, cells in by_policy.items():
+        runs = sorted({run for run, _ in cells})
+        missing = sum((run, s) not in cells for run in runs for s in scenarios)
+        if missing:
+            out[policy] = f"{missing} of {len(runs) * len(scenarios)} (run, scenario) cells missing"
     return out

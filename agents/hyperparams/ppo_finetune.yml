@@ -1,0 +1,46 @@
+# PPO fine-tuning from a shipped policy (cfr-gym train --init-from FOLDER --config agents/hyperparams/ppo_finetune.yml),
+# rl-zoo layout: ppo.yml's sections (same reward, network, randomisation) with 64 envs and batches of 8,192 for
+# throughput, a third of the learning rate, 1,000,000 steps and an exploration noise of std 0.1
+# (log_std_init -2.3) instead of 0.37. A shipped policy holds no log_std; at std 0.37 a starting policy that parks
+# 81 % deterministically parks 50 % in its own rollouts, and PPO's updates for that noisy policy pulled the
+# deterministic one down to 31 % within 400,000 steps.
+CFRParking-v0:
+  n_envs: 64
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  normalize: true
+  env_kwargs:
+    reward_weights: {progress: 0.2, distance: 0.0, goal: 0.2, heading: 0.1, stop: 0.5, success: 100.0, failure: 10.0}
+    # the robot's spread: friction low enough to slide at the tightest turns, +-10 % plant gains, coarse to fine
+    # encoders, wheel radii known to 0.2 % in odometry (the agent senses what the robot senses; at 1 % the
+    # odometry drift alone exceeds the 2 cm success tolerance on the true pose: the v1 agent parks 38 %, 100 % nominal)
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
+  n_steps: 256
+  batch_size: 8192
+  n_epochs: 10
+  learning_rate: 0.0001
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-2.3)"
+
+CFRPathFollow-v0:
+  n_envs: 64
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  normalize: true
+  env_kwargs:
+    path: random
+    s_des: [0.05, 0.2]
+    start_lateral: 0.35
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
+  n_steps: 256
+  batch_size: 8192
+  n_epochs: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.3)"

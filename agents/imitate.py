@@ -1,0 +1,174 @@
+"""Behaviour cloning of a reference policy into a PPO actor: a starting point for ``cfr-gym train --init-from``.
+
+PPO from scratch is slow to find the forward-only parking manoeuvre (a loop instead of a cusp): its
+dense reward pulls the robot straight at the goal, where a cusp-free robot cannot turn in time.
+A reference policy of the same class already parks (``dubins_track``, plan-then-track on the Dubins
+path). Cloning it gives the actor that manoeuvre; PPO then improves it on the randomised robot.
+
+The teacher runs on the training env with its randomisation and sees only the observation (odometry),
+as the student will. Executed actions carry Gaussian noise (DART: the teacher is labelled on the
+states it reaches after small mistakes, the states the student will visit); the labels are the
+teacher's clean actions. The student is the PPO of the training config (same ``net_arch``), fitted
+by least squares on observations normalised with the data's statistics, and written as a shipped
+policy folder (``policy.npz`` and manifest) that ``--init-from`` reads::
+
+    python -m cfr_gym.agents.imitate --teacher dubins_track --env CFRParking-v0 \\
+        --config agents/hyperparams/ppo_forward_only.yml --steps 200000 --out runs/bc_forward
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def collect(
+    teacher: str, env_id: str, env_kwargs: dict[str, Any], steps: int, n_envs: int, noise: float, seed: int
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``steps`` (observation, teacher action) pairs on ``n_envs`` robots; also the teacher's success rate.
+
+    ``noise``: standard deviation of the Gaussian added to the executed action (in the env's
+    action units, each entry in [-1, 1]); the executed action is clipped to the action space.
+    """
+    import gymnasium as gym
+
+    from cfr_gym.baselines import POLICIES
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    if teacher not in POLICIES:
+        raise ValueError(f"--teacher must be a reference policy ({', '.join(sorted(POLICIES))}), got {teacher!r}")
+    venv = make_sb3_vec_env(env_id, n_envs, seed=seed, **env_kwargs)
+    facts_env = gym.make(env_id, **env_kwargs)  # the teacher reads the env's published facts only
+    policy = POLICIES[teacher](facts_env.unwrapped)
+    low, high = venv.action_space.low, venv.action_space.high
+    rng = np.random.default_rng(seed)
+    rounds = -(-steps // n_envs)
+    observations, actions = [], []
+    obs = venv.reset()
+    starts = np.ones(n_envs, dtype=bool)
+    successes, episodes = 0, 0
+    for _ in range(rounds):
+        action, _ = policy.predict(obs, episode_start=starts)
+        observations.append(np.asarray(obs, dtype=np.float64))
+        actions.append(np.asarray(action, dtype=np.float64))
+        executed = np.clip(action + noise * rng.standard_normal(action.shape), low, high).astype(np.float32)
+        obs, _, dones, infos = venv.step(executed)
+        starts = np.asarray(dones, dtype=bool)
+        for i in np.flatnonzero(starts):
+            episodes += 1
+            successes += bool(infos[i].get("is_success", False))
+    venv.close()
+    facts_env.close()
+    rate = successes / episodes if episodes else float("nan")
+    return np.concatenate(observations)[:steps], np.concatenate(actions)[:steps], rate
+
+
+def fit_actor(model: Any, obs: np.ndarray, actions: np.ndarray, epochs: int, seed: int) -> list[float]:
+    """Least-squares fit of ``model``'s deterministic PPO action to ``actions``; returns the loss per epoch."""
+    import torch
+
+    from cfr_gym.agents.warm_start import actor_layers
+
+    torch.manual_seed(seed)
+    params = [p for layer in actor_layers(model) for p in layer.parameters()]
+    optimiser = torch.optim.Adam(params, lr=1e-3)
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(actions, dtype=torch.float32)
+    losses = []
+    batch = 4096
+    for _ in range(epochs):
+        order = torch.randperm(len(x))
+        total = 0.0
+        for start in range(0, len(x), batch):
+            pick = order[start : start + batch]
+            features = model.policy.mlp_extractor.forward_actor(x[pick])
+            predicted = model.policy.action_net(features)
+            loss = torch.mean((predicted - y[pick]) ** 2)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(pick)
+        losses.append(total / len(x))
+    return losses
+
+
+def clone(
+    teacher: str,
+    env_id: str,
+    out: str | Path,
+    config_file: str | Path | None = None,
+    steps: int = 200_000,
+    n_envs: int = 64,
+    noise: float = 0.1,
+    epochs: int = 30,
+    seed: int = 0,
+) -> Path:
+    """Clone ``teacher`` on ``env_id`` (env kwargs, network and normalisation of the PPO config) into ``out``."""
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cfr_gym.agents.safe_io import export_policy
+    from cfr_gym.agents.train import _make_model, load_config
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    config = load_config(env_id, "ppo", config_file)
+    started = time.perf_counter()
+    obs, actions, teacher_success = collect(teacher, env_id, config.env_kwargs, steps, n_envs, noise, seed)
+    venv = make_sb3_vec_env(env_id, 1, seed=seed, **config.env_kwargs)
+    normalizer = VecNormalize(venv, norm_obs=config.normalize, norm_reward=False) if config.normalize else None
+    if normalizer is not None:
+        normalizer.obs_rms.mean = obs.mean(axis=0)
+        normalizer.obs_rms.var = obs.var(axis=0)
+        normalizer.obs_rms.count = float(len(obs))
+        inputs = normalizer.normalize_obs(obs.astype(np.float32))
+    else:
+        inputs = obs
+    model = _make_model(config, normalizer or venv, seed, None)
+    losses = fit_actor(model, inputs, actions, epochs, seed)
+    record = {
+        "teacher": teacher,
+        "teacher_success_rate": teacher_success,
+        "steps": len(obs),
+        "n_envs": n_envs,
+        "action_noise": noise,
+        "epochs": epochs,
+        "final_mse": losses[-1],
+        "seed": seed,
+        "wall_seconds": round(time.perf_counter() - started, 1),
+        "env_kwargs": config.env_kwargs,
+    }
+    folder = export_policy(model, normalizer, env_id, config.env_kwargs, out, {"behaviour_cloning": record})
+    (Path(out) / "imitation.json").write_text(json.dumps({**record, "losses": losses}, indent=1))
+    venv.close()
+    return folder
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--teacher", required=True, help="a reference policy name, e.g. dubins_track")
+    parser.add_argument("--env", required=True, help="e.g. CFRParking-v0")
+    parser.add_argument("--config", default=None, help="PPO hyperparameter file (default agents/hyperparams/ppo.yml)")
+    parser.add_argument("--steps", type=int, default=200_000, help="observation-action pairs to collect")
+    parser.add_argument("--noise", type=float, default=0.1, help="std of the executed-action noise")
+    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True, help="the policy folder to write")
+    args = parser.parse_args(argv)
+    if args.steps < 1 or args.epochs < 1 or not (0.0 <= args.noise <= 1.0):
+        parser.error("--steps and --epochs must be >= 1 and --noise within [0, 1]")
+    folder = clone(args.teacher, args.env, args.out, args.config, args.steps, noise=args.noise, epochs=args.epochs,
+                   seed=args.seed)  # fmt: skip
+    record = json.loads((folder / "imitation.json").read_text())
+    print(f"cloned {args.teacher}: teacher success {record['teacher_success_rate']:.2f}, "
+          f"final MSE {record['final_mse']:.4f}, {record['steps']} pairs -> {folder}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,85 @@
+"""Start a PPO run from a shipped policy: its actor weights and observation statistics, a critic warmed first.
+
+A shipped policy holds the actor only (``policy.npz``), so the critic of the new run starts from
+scratch. PPO's first updates with an untrained critic have advantages that are mostly noise and
+would pull the good actor off; :class:`CriticWarmup` keeps the actor (its layers and ``log_std``)
+frozen for the first steps, while the critic learns the returns of the actor as it is.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfr_gym.evaluation.array_policy import load_policy
+from cfr_gym.tasks import task_of
+
+#: how much the shipped observation statistics weigh, in observations, against the new run's
+PRIOR_OBSERVATIONS = 1_000_000
+
+
+def actor_layers(model: Any) -> list[Any]:
+    import torch
+
+    layers = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    return [*layers, model.policy.action_net]
+
+
+def warm_start(model: Any, normalizer: Any, folder: str | Path, env_id: str) -> dict[str, Any]:
+    """Copy the actor and observation statistics of the shipped policy ``folder`` into a new PPO ``model``.
+
+    Refuses (``ValueError``) a policy of another task, algorithm or layer shapes, naming both sides.
+    Returns what was copied, for the run's config.
+    """
+    import torch
+
+    policy = load_policy(folder)
+    manifest = policy.manifest
+    if manifest["algo"] != "ppo" or type(model).__name__ != "PPO":
+        raise ValueError(f"--init-from: only a PPO starts from a PPO policy, got {manifest['algo']} into {model}")
+    if task_of(manifest["env"]).name != task_of(env_id).name:
+        raise ValueError(f"--init-from: {folder} was trained on {manifest['env']}, not on the task of {env_id}")
+    layers = actor_layers(model)
+    theirs = [tuple(w.shape) for w in policy.weights]
+    ours = [tuple(layer.weight.shape) for layer in layers]
+    if theirs != ours:
+        raise ValueError(f"--init-from: {folder}'s actor layers {theirs} differ from the config's {ours} (net_arch)")
+    with torch.no_grad():
+        for layer, w, b in zip(layers, policy.weights, policy.biases, strict=True):
+            layer.weight.copy_(torch.as_tensor(w, dtype=torch.float32))
+            layer.bias.copy_(torch.as_tensor(b, dtype=torch.float32))
+    if policy.normalise:
+        if normalizer is None:
+            raise ValueError(f"--init-from: {folder} normalises its observations; the config must say normalize: true")
+        normalizer.obs_rms.mean = np.asarray(policy.obs_mean, dtype=np.float64).copy()
+        normalizer.obs_rms.var = np.asarray(policy.obs_var, dtype=np.float64).copy()
+        normalizer.obs_rms.count = float(PRIOR_OBSERVATIONS)
+    return {"folder": str(folder), "sha256": manifest["sha256"], "env": manifest["env"]}
+
+
+def critic_warmup(steps: int) -> Any:
+    """A callback that freezes the actor (layers and ``log_std``) until ``steps`` environment steps."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CriticWarmup(BaseCallback):
+        def _actor_parameters(self) -> list[Any]:
+            params = [p for layer in actor_layers(self.model) for p in layer.parameters()]
+            return [*params, self.model.policy.log_std]
+
+        def _set(self, trainable: bool) -> None:
+            for parameter in self._actor_parameters():
+                parameter.requires_grad_(trainable)
+
+        def _on_training_start(self) -> None:
+            self._set(steps <= 0)
+
+        def _on_rollout_end(self) -> None:
+            if self.model.num_timesteps >= steps:
+                self._set(True)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return CriticWarmup()

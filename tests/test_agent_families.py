@@ -1,0 +1,115 @@
+"""A shipped agent is a family of training seeds: the benchmark runs every seed and pools them under one label."""
+
+import json
+import shutil
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cfr_gym  # noqa: F401
+from cfr_gym.evaluation import array_policy
+from cfr_gym.evaluation.array_policy import load_policy, policy_digest, shipped_families, shipped_policies
+from cfr_gym.evaluation.benchmark import run_benchmark, summarise
+from cfr_gym.evaluation.fair import motion_class_of
+from cfr_gym.evaluation.policies import parse_policies
+from cfr_gym.evaluation.scenarios import suite
+
+
+def _copy_policy(source, target, **env_kwargs):
+    """A copy of a policy folder; ``env_kwargs`` added to its manifest (and its hash recomputed)."""
+    shutil.copytree(source, target, ignore=shutil.ignore_patterns("sb3", "*.onnx", "MODEL_CARD.md"))
+    if env_kwargs:
+        manifest_file = target / "manifest.json"
+        manifest = json.loads(manifest_file.read_text())
+        manifest["env_kwargs"] = {**manifest.get("env_kwargs", {}), **env_kwargs}
+        manifest["sha256"] = policy_digest(manifest, target / "policy.npz")
+        manifest_file.write_text(json.dumps(manifest))
+    return target
+
+
+@pytest.fixture
+def family_dir(tmp_path, monkeypatch):
+    """A shipped folder holding ``fam`` (seeds 3 and 7, default 7) and a single-seed ``solo``."""
+    source = shipped_policies()["ppo_parking"]
+    shipped = tmp_path / "shipped"
+    family = shipped / "fam"
+    family.mkdir(parents=True)
+    for seed in (3, 7):
+        _copy_policy(source, family / f"seed_{seed}")
+    (family / "family.json").write_text(
+        json.dumps({"format": "cfr-gym-policy-family", "default_seed": 7, "seeds": {"3": "seed_3", "7": "seed_7"}})
+    )
+    (family / "MODEL_CARD.md").write_text("# fam\n")
+    solo = _copy_policy(source, shipped / "solo")
+    (solo / "MODEL_CARD.md").write_text("# solo\n")
+    monkeypatch.setattr(array_policy, "shipped_dir", lambda: shipped)
+    return shipped
+
+
+def test_a_family_lists_its_seeds_and_its_folder_loads_the_default_seed(family_dir):
+    families = shipped_families()
+    assert sorted(families) == ["fam", "solo"]
+    assert sorted(families["fam"].seeds) == [3, 7]
+    assert families["fam"].default_folder == family_dir / "fam" / "seed_7"
+    assert shipped_policies()["fam"] == family_dir / "fam" / "seed_7"
+    default = load_policy(family_dir / "fam")
+    assert default.manifest["sha256"] == load_policy(family_dir / "fam" / "seed_7").manifest["sha256"]
+
+
+def test_a_missing_seed_folder_or_an_unknown_seed_is_refused_by_name(family_dir):
+    with pytest.raises(ValueError, match="no training seed 5; seeds: \\[3, 7\\]"):
+        array_policy.shipped_folder("fam@5")
+    with pytest.raises(ValueError, match="must be a number"):
+        array_policy.shipped_folder("fam@x")
+    (family_dir / "fam" / "seed_3" / "policy.npz").unlink()
+    with pytest.raises(ValueError, match=r"seed 3.*lacks \['policy.npz'\]"):
+        shipped_families()
+
+
+def test_the_benchmark_runs_every_seed_of_a_family_and_pools_them_under_its_name(family_dir):
+    specs = parse_policies("fam,fam@3,solo", [])
+    assert [(s.label, s.target, s.seed_run) for s in specs] == [
+        ("fam", "fam@3", 3), ("fam", "fam@7", 7), ("fam@3", "fam@3", None), ("solo", "solo", None)
+    ]  # fmt: skip
+    scenarios = [s for s in suite("quick") if s.task == "parking"]
+    episodes = run_benchmark(scenarios, specs, workers=1, progress=False)
+    pooled = [e for e in episodes if e["policy"] == "fam"]
+    assert sorted((e["seed_run"], e["scenario"]) for e in pooled) == sorted(
+        (seed, s.name) for seed in (3, 7) for s in scenarios
+    )
+    assert all("seed_run" not in e for e in episodes if e["policy"] != "fam")
+    summary = summarise(episodes)["parking"]
+    assert summary["fam"]["success"]["n"] == 2 * len(scenarios)
+    assert summary["fam@3"]["success"]["n"] == len(scenarios)
+
+
+def test_the_seed_statistics_take_one_run_per_training_seed(family_dir):
+    pytest.importorskip("ompl")
+    from cfr_gym.evaluation.statistics import score_matrices
+
+    scenarios = [s for s in suite("quick") if s.task == "parking"]
+    episodes = run_benchmark(scenarios, parse_policies("fam,solo", []), workers=1, progress=False)
+    matrices = score_matrices(episodes)
+    assert matrices["fam"].shape == (2, len(scenarios))
+    assert matrices["solo"].shape == (1, len(scenarios))
+
+
+def test_a_forward_only_policy_never_reverses_wherever_it_runs(family_dir, tmp_path):
+    forward = load_policy(_copy_policy(family_dir / "solo", tmp_path / "fwd", forward_only=True))
+    reversing = load_policy(family_dir / "solo")
+    assert forward.action_space.low.tolist() == [0.0, -1.0]
+    assert reversing.action_space.low.tolist() == [-1.0, -1.0]
+    env = gym.make("CFRParking-v0")  # the unrestricted env: the policy keeps its own class
+    observations = np.stack([env.reset(seed=s)[0] for s in range(64)])
+    a_forward, a_reversing = forward.predict(observations)[0], reversing.predict(observations)[0]
+    assert np.any(a_reversing[:, 0] < 0.0)  # the reversing agent does back up from some starts
+    assert np.all(a_forward[:, 0] >= 0.0)
+    np.testing.assert_array_equal(a_forward[:, 0], np.maximum(a_reversing[:, 0], 0.0))
+    np.testing.assert_array_equal(a_forward[:, 1], a_reversing[:, 1])
+
+    class Spec:
+        kind = "shipped"
+
+    assert motion_class_of(Spec(), forward, env) == "forward"
+    assert motion_class_of(Spec(), reversing, env) == "reversing"
