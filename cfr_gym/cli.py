@@ -79,6 +79,10 @@ def _benchmark(args: argparse.Namespace) -> int:
 
     if not args.no_plots:
         require("cfr-gym benchmark", {"matplotlib": "render"}, "or run with --no-plots")
+    if args.backend == "ray":
+        require("cfr-gym benchmark --backend ray", {"ray": "ray"})
+    elif args.address is not None:
+        raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     folder = ResultsFolder(Path(args.out), force=args.force, resume=args.resume)  # before anything runs
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
@@ -87,7 +91,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     policies = parse_policies(args.policies, default_policy_names())
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
-                                 on_episode=folder.append, finished=folder.finished)  # fmt: skip
+                                 on_episode=folder.append, finished=folder.finished, backend=args.backend,
+                                 address=args.address)  # fmt: skip
     except BenchmarkInterrupted as stop:
         write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
                       planned=stop.planned, overwrite=True)  # fmt: skip
@@ -115,9 +120,42 @@ def _train(args: argparse.Namespace) -> int:
     require("cfr-gym train", {"stable_baselines3": "train", "torch": "train", "yaml": "train"})
     from cfr_gym.agents.train import train
 
+    if args.seeds is not None:
+        return _train_seeds(args)
+    if args.backend != "local" or args.address is not None:
+        raise UsageError("--backend and --address run several seeds: give them with --seeds (e.g. --seeds 0-4)")
     run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
                 out_dir=args.out, progress_bar=not args.no_progress)  # fmt: skip
     print(f"run folder: {run}")
+    return 0
+
+
+def _train_seeds(args: argparse.Namespace) -> int:
+    from cfr_gym.agents.multi_seed import parse_seeds, train_seeds
+
+    seeds = parse_seeds(args.seeds)
+    if args.backend == "ray":
+        require("cfr-gym train --backend ray", {"ray": "ray"})
+    elif args.address is not None:
+        raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
+    runs = train_seeds(args.env, args.algo, seeds, backend=args.backend, address=args.address,
+                       timesteps=args.timesteps, config_file=args.config, her=args.her, out_dir=args.out,
+                       progress_bar=not args.no_progress, init_from=getattr(args, "init_from", None))  # fmt: skip
+    for seed, run in runs.items():
+        print(f"seed {seed}: run folder {run}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    require("cfr-gym sweep", {"stable_baselines3": "train", "torch": "train", "yaml": "train", "optuna": "sweep",
+                              "rl_zoo3": "sweep"})  # fmt: skip
+    from cfr_gym.agents.sweep import finished_trials, run_sweep
+
+    study = run_sweep(args.env, args.algo, args.trials, args.timesteps, out_dir=args.out, study_name=args.study,
+                      storage=args.storage, journal=args.journal, config_file=args.config, seed=args.seed)  # fmt: skip
+    best = study.best_trial
+    print(f"study {study.study_name!r}: {finished_trials(study)} finished trials; best: trial {best.number}, "
+          f"value {best.value:.4g}, config {best.user_attrs.get('config_file')}")  # fmt: skip
     return 0
 
 
@@ -184,6 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--policies", help="comma-separated names, or label=path/to/sb3_model.zip")
     bench.add_argument("--out", default="benchmark_out", help="output folder (default benchmark_out)")
     bench.add_argument("--workers", type=_at_least(1), default=2, help="processes (default 2)")
+    bench.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="local process pool (default) or ray: a Ray task per episode (see docs/scaling.md)",
+    )
+    bench.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:6379); default: Ray here")
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     bench.add_argument("--no-progress", action="store_true", help="no progress bar")
     rerun = bench.add_mutually_exclusive_group()
@@ -205,11 +250,30 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
-    train.add_argument("--seed", type=int, default=0)
+    seeding = train.add_mutually_exclusive_group()
+    seeding.add_argument("--seed", type=int, default=0)
+    seeding.add_argument("--seeds", default=None, help="one run per seed: a range 0-4 or a list 0,2,5")
+    train.add_argument("--backend", choices=["local", "ray"], default="local",
+                       help="with --seeds: one run after another (default) or each a Ray task")  # fmt: skip
+    train.add_argument("--address", default=None, help="with --backend ray: the cluster to join (default: Ray here)")
     train.add_argument("--config", default=None, help="rl-zoo-style YAML (default agents/hyperparams/ALGO.yml)")
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.set_defaults(func=_train)
+
+    sweep = sub.add_parser("sweep", help="an Optuna hyperparameter sweep in a database (rl-zoo3's search space)")
+    sweep.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
+    sweep.add_argument("--algo", required=True, choices=["ppo", "sac"])
+    sweep.add_argument("--trials", type=_at_least(1), required=True, help="finished trials the study should hold")
+    sweep.add_argument("--timesteps", type=_at_least(1), required=True, help="environment steps per trial")
+    sweep.add_argument("--study", default=None, help="study name (default ENV_ALGO)")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--storage", default=None, help="database URL (default sqlite:///OUT/STUDY.db)")
+    where.add_argument("--journal", default=None, help="an Optuna journal file (a file system the machines share)")
+    sweep.add_argument("--config", default=None, help="base hyperparameters (default agents/hyperparams/ALGO.yml)")
+    sweep.add_argument("--seed", type=int, default=0, help="training seed of every trial and the sampler's seed")
+    sweep.add_argument("--out", default="sweeps", help="trial configs, run folders, the SQLite file (default sweeps)")
+    sweep.set_defaults(func=_sweep)
 
     evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")
     evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")

@@ -63,6 +63,8 @@ TRAJECTORY_POINTS = 400
 EPISODES_FILE = "episodes.jsonl"
 #: what a benchmark writes into its folder (``--force`` removes these before a new run)
 OUTPUT_FILES = ("results.json", "summary.md", EPISODES_FILE)
+#: where the episodes run: this machine's process pool, or Ray tasks (cfr_gym.evaluation.ray_backend)
+BACKENDS = ("local", "ray")
 OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png", "bounds/*.png", "pareto_*.png", "profiles_*.png")
 
 
@@ -299,6 +301,8 @@ def run_benchmark(
     progress: bool = True,
     on_episode: Callable[[Job, dict[str, Any]], None] | None = None,
     finished: dict[str, dict[str, Any]] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Every fitting (scenario, policy) pair; episodes in scenario-then-policy order.
 
@@ -309,11 +313,18 @@ def run_benchmark(
         on_episode: called with each finished job and its episode as it completes (in completion
             order), e.g. to append it to ``episodes.jsonl``.
         finished: episodes already run, by ``dumps(job.key(), sort_keys=True)`` (``--resume``): not run again.
+        backend: ``"local"`` (this process or a process pool) or ``"ray"`` (each episode a Ray task:
+            :mod:`cfr_gym.evaluation.ray_backend`; ``workers`` is then the CPUs of a Ray started here).
+        address: the Ray cluster to join (``backend="ray"`` only; None starts Ray on this machine).
 
     Raises:
         BenchmarkInterrupted: on Ctrl-C, with the episodes finished so far (queued jobs cancelled,
             running workers stopped).
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"--address {address!r} joins a Ray cluster: it needs --backend ray")
     jobs = plan_jobs(scenarios, policies)
     finished = finished or {}
     results: list[dict[str, Any] | None] = [None] * len(jobs)
@@ -335,7 +346,14 @@ def run_benchmark(
     def kept() -> list[dict[str, Any]]:
         return [r for r in results if r is not None]
 
-    if workers <= 1 or len(todo) <= 1:
+    if backend == "ray" and todo:
+        from cfr_gym.evaluation.ray_backend import run_jobs_on_ray
+
+        try:
+            run_jobs_on_ray([jobs[i] for i in todo], lambda k, episode: done(todo[k], episode), address, workers)
+        except KeyboardInterrupt:
+            raise BenchmarkInterrupted(kept(), len(jobs)) from None
+    elif workers <= 1 or len(todo) <= 1:
         try:
             for i in todo:
                 done(i, run_job(jobs[i]))
