@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from collections.abc import Callable, Sequence
+from typing import Any
 
 
 class UsageError(ValueError):
@@ -146,13 +147,27 @@ def _train_seeds(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fixed_parameters(pairs: list[str]) -> dict[str, Any]:
+    """``--fix NAME=VALUE`` (repeatable) as a dict; VALUE is read as YAML (``5`` an int, ``tiny`` a string)."""
+    import yaml
+
+    fixed: dict[str, Any] = {}
+    for pair in pairs:
+        name, equals, value = pair.partition("=")
+        if not equals or not name.strip():
+            raise UsageError(f"--fix {pair!r}: write NAME=VALUE, e.g. --fix n_steps_pow=8")
+        fixed[name.strip()] = yaml.safe_load(value)
+    return fixed
+
+
 def _sweep(args: argparse.Namespace) -> int:
-    require("cfr-gym sweep", {"stable_baselines3": "train", "torch": "train", "yaml": "train", "optuna": "sweep",
+    require("cfr-gym sweep", {"stable_baselines3": "sweep", "torch": "sweep", "yaml": "sweep", "optuna": "sweep",
                               "rl_zoo3": "sweep"})  # fmt: skip
     from cfr_gym.agents.sweep import finished_trials, run_sweep
 
     study = run_sweep(args.env, args.algo, args.trials, args.timesteps, out_dir=args.out, study_name=args.study,
-                      storage=args.storage, journal=args.journal, config_file=args.config, seed=args.seed)  # fmt: skip
+                      storage=args.storage, journal=args.journal, config_file=args.config, seed=args.seed,
+                      fixed=_fixed_parameters(args.fix))  # fmt: skip
     best = study.best_trial
     print(f"study {study.study_name!r}: {finished_trials(study)} finished trials; best: trial {best.number}, "
           f"value {best.value:.4g}, config {best.user_attrs.get('config_file')}")  # fmt: skip
@@ -272,6 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--journal", default=None, help="an Optuna journal file (a file system the machines share)")
     sweep.add_argument("--config", default=None, help="base hyperparameters (default agents/hyperparams/ALGO.yml)")
     sweep.add_argument("--seed", type=int, default=0, help="training seed of every trial and the sampler's seed")
+    sweep.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                       help="hold a parameter of rl-zoo3's search space, e.g. net_arch=small (repeatable)")  # fmt: skip
     sweep.add_argument("--out", default="sweeps", help="trial configs, run folders, the SQLite file (default sweeps)")
     sweep.set_defaults(func=_sweep)
 
