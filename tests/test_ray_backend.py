@@ -173,6 +173,10 @@ def test_several_seeds_on_the_command_line_run_one_after_another_without_ray(tmp
                                                     "seed 5: run folder r5"]  # fmt: skip
     assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--backend", "ray"]) == 2
     assert "give them with --seeds" in capsys.readouterr().err
+    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "0-1", "--address", "auto"]) == 2
+    assert "--address 'auto' joins a Ray cluster: it needs --backend ray" in capsys.readouterr().err
+    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "2-1"]) == 2
+    assert "the range '2-1' runs backwards" in capsys.readouterr().err
 
 
 def test_a_policy_to_start_from_reaches_every_seeds_run_and_a_plain_run_passes_none(monkeypatch, tmp_path):
