@@ -60,16 +60,22 @@ def test_a_sweep_of_two_trials_is_kept_in_sqlite_and_resumed_with_a_third(tmp_pa
     assert len(optuna.load_study(study_name="CFRParking-v0_ppo", storage=f"sqlite:///{database}").trials) == 3
 
 
-def test_a_journal_file_holds_the_study_for_machines_that_share_a_file_system(tmp_path, tiny_config):
+def test_a_journal_file_holds_the_study_for_machines_that_share_a_file_system(tmp_path, tiny_config, capsys):
     journal = tmp_path / "shared" / "study.log"
     journal.parent.mkdir()
-    sweep(tmp_path, tiny_config, trials=1, journal=str(journal))
+    fixes = [arg for name, value in CHEAP.items() for arg in ("--fix", f"{name}={value}")]
+    argv = ["sweep", "--env", "CFRParking-v0", "--algo", "ppo", "--trials", "1", "--timesteps", "256", "--config",
+            str(tiny_config), "--out", str(tmp_path / "sweep"), "--journal", str(journal), *fixes]  # fmt: skip
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith("study 'CFRParking-v0_ppo': 1 finished trials; best: trial 0, value ")
     from optuna.storages.journal import JournalFileBackend
 
     stored = optuna.load_study(study_name="CFRParking-v0_ppo",
                                storage=optuna.storages.JournalStorage(JournalFileBackend(str(journal))))  # fmt: skip
     assert [t.state for t in stored.trials] == [optuna.trial.TrialState.COMPLETE]
-    assert not (tmp_path / "sweep" / "CFRParking-v0_ppo.db").exists()
+    assert stored.trials[0].params["net_arch"] == "tiny"  # --fix read as YAML: held, not drawn
+    assert stored.trials[0].params["n_steps_pow"] == 5
+    assert not (tmp_path / "sweep" / "CFRParking-v0_ppo.db").exists()  # the journal, not SQLite
 
 
 def test_the_search_space_is_rl_zoo3s_and_its_draws_become_config_expressions():
