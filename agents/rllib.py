@@ -5,10 +5,11 @@
     for _ in range(10):
         result = algo.train()
 
-RLlib (its new API stack, Ray >= 2.40) builds each env runner's envs with ``gym.make_vec``, so
-nothing needs registering with RLlib itself: the env is named as Gymnasium knows it,
-``"cfr_gym:CFRParking-v0"`` (the ``cfr_gym:`` prefix imports the package, and so registers the ids,
-in every env-runner process, as SubprocVecEnv workers need too). With ``native=True`` (the default)
+RLlib (its new API stack; Ray 2.61 is the oldest tested, since RLlib hands ``VECTOR_ENTRY_POINT``
+on to Gymnasium only from late 2025) builds each env runner's envs with ``gym.make_vec``, so nothing
+needs registering with RLlib itself: the env is named as Gymnasium knows it, ``"cfr_gym:CFRParking-v0"``
+(the ``cfr_gym:`` prefix imports the package, and so registers the ids, in every env-runner process, as
+SubprocVecEnv workers need too). With ``native=True`` (the default)
 RLlib's ``gym_env_vectorize_mode`` is ``VECTOR_ENTRY_POINT``: the runner gets the package's own
 batched vector env (``CFRParkingVectorEnv``: N robots in one set of arrays, one simulator call per
 step). ``native=False`` lets RLlib vectorise by itself (``SYNC``: N single envs stepped one after
