@@ -107,6 +107,23 @@ def test_a_missing_optional_dependency_is_named_before_the_first_episode(capsys,
     assert capsys.readouterr().out == ""  # refused before any episode ran
 
 
+def test_the_scale_out_commands_name_their_extra_when_it_is_missing(capsys, monkeypatch, tmp_path):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    absent = {"ray", "optuna"}
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in absent else real(name, *a))
+    err = one_line_error(capsys, ["benchmark", "--suite", "quick", "--no-plots", "--backend", "ray", "--out",
+                                  str(tmp_path / "b")])  # fmt: skip
+    assert 'benchmark --backend ray needs ray, which is not installed: pip install "cfr-gym[ray]"' in err
+    err = one_line_error(capsys, ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "0-1", "--backend",
+                                  "ray"])  # fmt: skip
+    assert 'train --backend ray needs ray, which is not installed: pip install "cfr-gym[ray]"' in err
+    err = one_line_error(capsys, ["sweep", "--env", "CFRParking-v0", "--algo", "ppo", "--trials", "1",
+                                  "--timesteps", "10", "--out", str(tmp_path / "s")])  # fmt: skip
+    assert 'sweep needs optuna, which is not installed: pip install "cfr-gym[sweep]"' in err
+
+
 def test_no_plots_does_not_promise_plots(capsys, tmp_path):
     out_dir = tmp_path / "out"
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--no-plots", "--workers", "1",
