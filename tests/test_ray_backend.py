@@ -48,14 +48,14 @@ def local_ray():
 
 
 def test_the_quick_suite_gives_the_same_results_json_episodes_on_ray_as_on_the_process_pool(local_ray, tmp_path):
-    argv = ["benchmark", "--suite", "quick", "--policies", "indiveri,signed_polar,ppo_parking,zero", "--no-plots",
-            "--no-progress"]  # fmt: skip
+    argv = ["benchmark", "--suite", "quick", "--no-plots", "--no-progress"]  # every default policy, as users run it
     assert main([*argv, "--workers", "2", "--out", str(tmp_path / "local")]) == 0
     assert main([*argv, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
     local = json.loads((tmp_path / "local" / "results.json").read_text())
     on_ray = json.loads((tmp_path / "ray" / "results.json").read_text())
-    # 2 parking scenarios x (indiveri, ppo_parking, zero) + 2 path scenarios x (signed_polar, zero)
-    assert len(local["episodes"]) == 10
+    # 2 parking scenarios x (indiveri, signed_polar_parking, ppo_parking, zero)
+    # + 2 path scenarios x (signed_polar, ppo_path, zero)
+    assert len(local["episodes"]) == 14
     assert without_timing(on_ray["episodes"]) == without_timing(local["episodes"])  # every metric, bit for bit
     assert on_ray["aggregates"] == local["aggregates"] and on_ray["complete"] is True
     # streamed as they finished: one line per episode in episodes.jsonl, which --resume reads back
