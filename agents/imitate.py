@@ -28,12 +28,23 @@ import numpy as np
 
 
 def collect(
-    teacher: str, env_id: str, env_kwargs: dict[str, Any], steps: int, n_envs: int, noise: float, seed: int
+    teacher: str,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    steps: int,
+    n_envs: int,
+    noise: float,
+    seed: int,
+    student: Any = None,
+    student_share: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """``steps`` (observation, teacher action) pairs on ``n_envs`` robots; also the teacher's success rate.
+    """``steps`` (observation, teacher action) pairs on ``n_envs`` robots; also the success rate of what ran.
 
     ``noise``: standard deviation of the Gaussian added to the executed action (in the env's
     action units, each entry in [-1, 1]); the executed action is clipped to the action space.
+    ``student`` (a callable: observations -> actions) drives a ``student_share`` of the episodes,
+    drawn per episode (DAgger): the teacher still runs beside it on every step, so its labels are
+    what it would do from the states the student reaches.
     """
     import gymnasium as gym
 
@@ -52,13 +63,16 @@ def collect(
     obs = venv.reset()
     starts = np.ones(n_envs, dtype=bool)
     successes, episodes = 0, 0
+    driven = rng.random(n_envs) < student_share
     for _ in range(rounds):
         action, _ = policy.predict(obs, episode_start=starts)
         observations.append(np.asarray(obs, dtype=np.float64))
         actions.append(np.asarray(action, dtype=np.float64))
-        executed = np.clip(action + noise * rng.standard_normal(action.shape), low, high).astype(np.float32)
+        run = action if student is None else np.where(driven[:, None], student(obs), action)
+        executed = np.clip(run + noise * rng.standard_normal(action.shape), low, high).astype(np.float32)
         obs, _, dones, infos = venv.step(executed)
         starts = np.asarray(dones, dtype=bool)
+        driven[starts] = rng.random(int(starts.sum())) < student_share
         for i in np.flatnonzero(starts):
             episodes += 1
             successes += bool(infos[i].get("is_success", False))
@@ -107,8 +121,13 @@ def clone(
     noise: float = 0.1,
     epochs: int = 30,
     seed: int = 0,
+    dagger_rounds: int = 0,
 ) -> Path:
-    """Clone ``teacher`` on ``env_id`` (env kwargs, network and normalisation of the PPO config) into ``out``."""
+    """Clone ``teacher`` on ``env_id`` (env kwargs, network and normalisation of the PPO config) into ``out``.
+
+    After the first fit, each of ``dagger_rounds`` collects ``steps`` more pairs with the student
+    driving half of the episodes (labels from the teacher), and refits on all pairs so far.
+    """
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -131,6 +150,20 @@ def clone(
         inputs = obs
     model = _make_model(config, normalizer or venv, seed, None)
     losses = fit_actor(model, inputs, actions, epochs, seed)
+    shares = []
+
+    def student(batch: np.ndarray) -> np.ndarray:
+        seen = normalizer.normalize_obs(batch.astype(np.float32)) if normalizer is not None else batch
+        return model.predict(seen, deterministic=True)[0]
+
+    for round_ in range(dagger_rounds):
+        more_obs, more_actions, share = collect(
+            teacher, env_id, config.env_kwargs, steps, n_envs, noise, seed + 1 + round_, student, 0.5
+        )
+        shares.append(share)
+        obs, actions = np.concatenate([obs, more_obs]), np.concatenate([actions, more_actions])
+        inputs = normalizer.normalize_obs(obs.astype(np.float32)) if normalizer is not None else obs
+        losses += fit_actor(model, inputs, actions, epochs, seed + 1 + round_)
     record = {
         "teacher": teacher,
         "teacher_success_rate": teacher_success,
@@ -139,6 +172,8 @@ def clone(
         "action_noise": noise,
         "epochs": epochs,
         "final_mse": losses[-1],
+        "dagger_rounds": dagger_rounds,
+        "dagger_success_rates": shares,
         "seed": seed,
         "wall_seconds": round(time.perf_counter() - started, 1),
         "env_kwargs": config.env_kwargs,
@@ -158,12 +193,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noise", type=float, default=0.1, help="std of the executed-action noise")
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after the first fit")
     parser.add_argument("--out", required=True, help="the policy folder to write")
     args = parser.parse_args(argv)
-    if args.steps < 1 or args.epochs < 1 or not (0.0 <= args.noise <= 1.0):
-        parser.error("--steps and --epochs must be >= 1 and --noise within [0, 1]")
+    if args.steps < 1 or args.epochs < 1 or args.dagger_rounds < 0 or not (0.0 <= args.noise <= 1.0):
+        parser.error("--steps and --epochs must be >= 1, --dagger-rounds >= 0 and --noise within [0, 1]")
     folder = clone(args.teacher, args.env, args.out, args.config, args.steps, noise=args.noise, epochs=args.epochs,
-                   seed=args.seed)  # fmt: skip
+                   seed=args.seed, dagger_rounds=args.dagger_rounds)  # fmt: skip
     record = json.loads((folder / "imitation.json").read_text())
     print(f"cloned {args.teacher}: teacher success {record['teacher_success_rate']:.2f}, "
           f"final MSE {record['final_mse']:.4f}, {record['steps']} pairs -> {folder}")  # fmt: skip

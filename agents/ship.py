@@ -31,11 +31,20 @@ from cfr_gym.tasks import task_of
 
 #: the policy of a run that is shipped: the one EvalCallback rated best on held-out starts, else the last
 POLICY_CHOICES = ("best_policy", "policy")
+#: what the card says of the choice
+CHOICE_TEXT = {
+    "best": "The shipped policy of a run is `best_policy` (the one the training's evaluation on 16 held-out\n"
+    "starts rated best, exported with the normalisation it was evaluated with) when the run has one.",
+    "final": "The shipped policy of a run is its final one (`policy/`, after the last step), not the one its\n"
+    "evaluation on 16 held-out starts rated best: see the notes.",
+}
 
 
-def chosen_policy(run: Path) -> Path:
-    """The policy folder of ``run`` that is shipped (see :data:`POLICY_CHOICES`)."""
-    for name in POLICY_CHOICES:
+def chosen_policy(run: Path, choice: str = "best") -> Path:
+    """The policy folder of ``run`` that is shipped: ``best`` (:data:`POLICY_CHOICES`) or ``final`` (``policy/``)."""
+    if choice not in ("best", "final"):
+        raise ValueError(f"choice must be 'best' or 'final', got {choice!r}")
+    for name in POLICY_CHOICES if choice == "best" else ("policy",):
         if (run / name / "manifest.json").is_file():
             return run / name
     raise ValueError(f"run {run} holds no exported policy ({' or '.join(POLICY_CHOICES)}/manifest.json)")
@@ -113,6 +122,7 @@ def ship(
     robustness: str = "",
     workers: int = 2,
     machine: str = "a 2-core CPU (no GPU)",
+    choice: str = "best",
 ) -> Path:
     """Ship ``runs`` (one per training seed) as agent ``name``; returns its folder."""
     from cfr_gym.agents.publish import MODEL_CARD_SECTION, publish
@@ -132,7 +142,7 @@ def ship(
         shutil.rmtree(target)
     target.mkdir(parents=True)
     for seed, run in sorted(by_seed.items()):
-        shutil.copytree(chosen_policy(run), target / f"seed_{seed}")
+        shutil.copytree(chosen_policy(run, choice), target / f"seed_{seed}")
         publish(target / f"seed_{seed}")
     family = {"format": FAMILY_FORMAT, "default_seed": default, "seeds": {str(s): f"seed_{s}" for s in sorted(by_seed)}}
     (target / FAMILY_FILE).write_text(json.dumps(family, indent=2) + "\n")
@@ -161,7 +171,7 @@ def ship(
         rows.append(
             f"| {seed} | `{training_command(config, config_file)}` "
             f"| {config['n_timesteps']:,} ({config['n_envs']} envs) "
-            f"| {config['wall_seconds'] / 60:.1f} | {chosen_policy(run).name} |"
+            f"| {config['wall_seconds'] / 60:.1f} | {chosen_policy(run, choice).name} |"
         )
     hyper = config_file or f"agents/hyperparams/{manifest['algo']}.yml"
     curve_text = "![learning curves](learning_curve.png)" if curves else "(no evaluation log in the runs)"
@@ -183,8 +193,7 @@ A {manifest["algo"].upper()} agent for `{env_id}` trained with Stable-Baselines3
 |---:|---|---:|---:|---|
 {chr(10).join(rows)}
 
-The shipped policy of a run is `best_policy` (the one the training's evaluation on 16 held-out
-starts rated best, exported with the normalisation it was evaluated with) when the run has one.
+{CHOICE_TEXT[choice]}
 
 ## Learning curves
 
@@ -236,10 +245,12 @@ def main() -> None:
     parser.add_argument("--notes", type=Path, help="a Markdown file of findings for the card")
     parser.add_argument("--robustness", type=Path, help="a Markdown robustness table for the card")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--choice", choices=["best", "final"], default="best", help="which policy of each run")
     args = parser.parse_args()
     notes = args.notes.read_text() if args.notes else ""
     robustness = args.robustness.read_text() if args.robustness else ""
-    print(ship(args.name, args.runs, args.baseline, args.default_seed, args.config, notes, robustness, args.workers))
+    print(ship(args.name, args.runs, args.baseline, args.default_seed, args.config, notes, robustness, args.workers,
+               choice=args.choice))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 A shipped policy holds the actor only (``policy.npz``), so the critic of the new run starts from
 scratch. PPO's first updates with an untrained critic have advantages that are mostly noise and
 would pull the good actor off; :class:`CriticWarmup` keeps the actor (its layers and ``log_std``)
-frozen for the first steps, while the critic learns the returns of the actor as it is.
+frozen for the first steps, while the critic learns the returns of the actor as it is. The
+observation statistics stay those the actor was trained with (:class:`FrozenStatistics`).
 """
 
 from __future__ import annotations
@@ -12,12 +13,25 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from cfr_gym.evaluation.array_policy import load_policy
 from cfr_gym.tasks import task_of
 
-#: how much the shipped observation statistics weigh, in observations, against the new run's
+#: the count recorded with the shipped observation statistics (they are frozen: see :class:`FrozenStatistics`)
 PRIOR_OBSERVATIONS = 1_000_000
+
+
+class FrozenStatistics(RunningMeanStd):
+    """Observation statistics that no longer update: the shipped actor's inputs keep the scaling it learned with.
+
+    ``VecNormalize`` updates its statistics at every step while training. Started from a shipped
+    policy, that drift would change what the copied actor sees, update by update, while PPO tries to
+    improve it; freezing the observation statistics (the reward's keep updating) removes that cause.
+    """
+
+    def update(self, arr: np.ndarray) -> None:
+        """Nothing: the statistics are frozen."""
 
 
 def actor_layers(model: Any) -> list[Any]:
@@ -53,9 +67,11 @@ def warm_start(model: Any, normalizer: Any, folder: str | Path, env_id: str) -> 
     if policy.normalise:
         if normalizer is None:
             raise ValueError(f"--init-from: {folder} normalises its observations; the config must say normalize: true")
-        normalizer.obs_rms.mean = np.asarray(policy.obs_mean, dtype=np.float64).copy()
-        normalizer.obs_rms.var = np.asarray(policy.obs_var, dtype=np.float64).copy()
-        normalizer.obs_rms.count = float(PRIOR_OBSERVATIONS)
+        frozen = FrozenStatistics(shape=np.shape(policy.obs_mean))
+        frozen.mean = np.asarray(policy.obs_mean, dtype=np.float64).copy()
+        frozen.var = np.asarray(policy.obs_var, dtype=np.float64).copy()
+        frozen.count = float(PRIOR_OBSERVATIONS)
+        normalizer.obs_rms = frozen
     return {"folder": str(folder), "sha256": manifest["sha256"], "env": manifest["env"]}
 
 

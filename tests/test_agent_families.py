@@ -113,3 +113,18 @@ def test_a_forward_only_policy_never_reverses_wherever_it_runs(family_dir, tmp_p
 
     assert motion_class_of(Spec(), forward, env) == "forward"
     assert motion_class_of(Spec(), reversing, env) == "reversing"
+
+
+def test_a_run_ships_its_best_evaluated_policy_unless_its_final_one_is_asked_for(tmp_path):
+    from cfr_gym.agents.ship import chosen_policy
+
+    run = tmp_path / "run"
+    for name in ("best_policy", "policy"):
+        (run / name).mkdir(parents=True)
+        (run / name / "manifest.json").write_text("{}")
+    assert chosen_policy(run) == run / "best_policy"
+    assert chosen_policy(run, "final") == run / "policy"
+    (run / "best_policy" / "manifest.json").unlink()
+    assert chosen_policy(run) == run / "policy"
+    with pytest.raises(ValueError, match="choice must be 'best' or 'final'"):
+        chosen_policy(run, "latest")

@@ -71,15 +71,18 @@ def test_during_the_critic_warmup_the_actor_is_frozen_and_the_critic_learns():
     )
 
 
-def test_after_the_warmup_the_actor_trains():
+def test_after_the_warmup_the_actor_trains_on_the_observation_scaling_it_started_with():
     import torch
 
     model, venv = _model_for("CFRParking-v0")
     warm_start(model, venv, shipped_policies()["ppo_parking"], "CFRParking-v0")
+    shipped = load_policy(shipped_policies()["ppo_parking"])
     before = [p.detach().clone() for layer in actor_layers(model) for p in layer.parameters()]
     model.learn(256, callback=critic_warmup(128))  # frozen for the first rollout only
     after = [p.detach() for layer in actor_layers(model) for p in layer.parameters()]
     assert not all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    np.testing.assert_array_equal(venv.obs_rms.mean, shipped.obs_mean)  # the statistics did not drift
+    np.testing.assert_array_equal(venv.obs_rms.var, shipped.obs_var)
 
 
 def test_a_cloned_teacher_is_a_forward_only_policy_folder_that_a_run_starts_from(tmp_path):

@@ -1,6 +1,6 @@
 # PPO fine-tuning from a shipped policy (cfr-gym train --init-from FOLDER --config agents/hyperparams/ppo_finetune.yml),
 # rl-zoo layout: ppo.yml's sections (same reward, network, randomisation) with 64 envs and batches of 8,192 for
-# throughput, a third of the learning rate, 1,000,000 steps and an exploration noise of std 0.1
+# throughput, a tenth of the learning rate, 1,000,000 steps and an exploration noise of std 0.1
 # (log_std_init -2.3) instead of 0.37. A shipped policy holds no log_std; at std 0.37 a starting policy that parks
 # 81 % deterministically parks 50 % in its own rollouts, and PPO's updates for that noisy policy pulled the
 # deterministic one down to 31 % within 400,000 steps.
@@ -18,7 +18,7 @@ CFRParking-v0:
   n_steps: 256
   batch_size: 8192
   n_epochs: 10
-  learning_rate: 0.0001
+  learning_rate: 0.00003
   gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
@@ -38,7 +38,7 @@ CFRPathFollow-v0:
   n_steps: 256
   batch_size: 8192
   n_epochs: 10
-  learning_rate: 0.0001
+  learning_rate: 0.00003
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

@@ -18,7 +18,7 @@ CFRParking-v0:
   n_steps: 256
   batch_size: 8192
   n_epochs: 10
-  learning_rate: 0.0001
+  learning_rate: 0.00003
   gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
