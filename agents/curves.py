@@ -5,8 +5,10 @@
 
 Reads SB3's TensorBoard scalar ``rollout/success_rate`` (the success rate of the last 100 finished
 training episodes, logged by every SB3 algorithm when the env reports ``is_success``) from each
-run's ``tb/`` folder; the steps are environment steps summed over the run's envs. Also prints, per
-run, the first step at which that rate reached 90 % (or that it never did, with its best).
+run's ``tb/`` folder, from the step where every env has lived one whole time limit (before it only
+episodes that ended early have finished, which biases the rate); the steps are environment steps
+summed over the run's envs. Also prints, per
+run, the first step from which that rate stays at or above 90 % (or that it never did, with its best).
 """
 
 from __future__ import annotations
@@ -19,8 +21,29 @@ import numpy as np
 SCALAR = "rollout/success_rate"
 
 
+def unbiased_from(run: str | Path) -> int:
+    """The step from which every env of ``run`` has lived one whole time limit (0 without its ``config.yml``).
+
+    Before it, only episodes that ended early, by succeeding or failing, have finished, and the
+    logged success rate says nothing of the episodes still running.
+    """
+    import yaml
+
+    from cfr_gym.tasks import task_of
+
+    file = Path(run, "config.yml")
+    if not file.is_file():
+        return 0
+    config = yaml.safe_load(file.read_text())
+    limit = (config.get("env_kwargs") or {}).get("max_episode_steps") or task_of(config["env_id"]).max_episode_steps
+    return int(config["n_envs"]) * int(limit)
+
+
 def success_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """(environment steps, training success rate) of ``run``'s TensorBoard log; ValueError if it has none."""
+    """(environment steps, training success rate) of ``run``'s TensorBoard log, from :func:`unbiased_from` on.
+
+    ValueError if the log has no success rate.
+    """
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     steps, values = [], []
@@ -34,13 +57,20 @@ def success_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if not steps:
         raise ValueError(f"run {run} has no {SCALAR} in {Path(run, 'tb')}")
     order = np.argsort(steps, kind="stable")
-    return np.asarray(steps)[order], np.asarray(values)[order]
+    steps_sorted, values_sorted = np.asarray(steps)[order], np.asarray(values)[order]
+    keep = steps_sorted >= unbiased_from(run)
+    return steps_sorted[keep], values_sorted[keep]
 
 
 def steps_to(steps: np.ndarray, success: np.ndarray, level: float = 0.9) -> int | None:
-    """The first logged step at which the training success rate reached ``level``; None if it never did."""
-    reached = np.flatnonzero(success >= level)
-    return int(steps[reached[0]]) if reached.size else None
+    """The first logged step from which the training success rate stays at or above ``level``; None if none.
+
+    "Stays": the rate of the first rollouts is biased upwards (only episodes that end early, by
+    succeeding, have finished), so a first crossing is not a sample-efficiency figure.
+    """
+    below = np.flatnonzero(success < level)
+    start = 0 if below.size == 0 else below[-1] + 1
+    return int(steps[start]) if start < steps.size else None
 
 
 def plot(curves: dict[str, tuple[np.ndarray, np.ndarray]], file: Path, title: str) -> None:
@@ -82,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     plot(curves, args.out, args.title)
     for label, (steps, success) in curves.items():
         reached = steps_to(steps, success)
-        when = f"90 % at {reached:,} steps" if reached is not None else f"never 90 % (best {success.max():.2f})"
+        when = f"90 % from {reached:,} steps on" if reached is not None else f"not at 90 % (best {success.max():.2f})"
         print(f"{label}: {steps[-1]:,} steps logged, final {success[-1]:.2f}, {when}")
     print(f"wrote {args.out}")
     return 0

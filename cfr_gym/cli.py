@@ -159,7 +159,7 @@ def _train_seeds(args: argparse.Namespace) -> int:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     runs = train_seeds(args.env, args.algo, seeds, backend=args.backend, address=args.address,
                        timesteps=args.timesteps, config_file=args.config, her=args.her, out_dir=args.out,
-                       progress_bar=not args.no_progress, init_from=getattr(args, "init_from", None))  # fmt: skip
+                       progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
     for seed, run in runs.items():
         print(f"seed {seed}: run folder {run}")
     return 0

@@ -17,7 +17,7 @@ pytest.importorskip("stable_baselines3")
 from cfr_gym.agents.safe_io import export_policy, load_policy
 from cfr_gym.agents.train import load_config, train
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.array_policy import policy_digest, shipped_policies
+from cfr_gym.evaluation.array_policy import policy_digest, shipped_families, shipped_policies
 
 
 @pytest.mark.parametrize(
@@ -175,13 +175,14 @@ def test_rl_zoo3_trains_on_cfr_gym_with_our_hyperparameters(tmp_path):
 
 
 @pytest.mark.parametrize("name", sorted(shipped_policies()))
-def test_each_shipped_policy_loads_and_runs_an_episode(name):
-    folder = shipped_policies()[name]
-    manifest = json.loads((folder / "manifest.json").read_text())
-    env = gym.make(manifest["env"], **manifest.get("env_kwargs", {}))
-    record = run_episode(env, load_policy(folder, env), seed=0, max_steps=400)
-    assert record.steps > 0 and np.all(np.isfinite(record.actions))
-    assert (folder / "MODEL_CARD.md").is_file()
+def test_every_seed_of_each_shipped_agent_loads_and_runs_an_episode(name):
+    family = shipped_families()[name]
+    assert (family.folder / "MODEL_CARD.md").is_file()
+    for folder in family.seeds.values():
+        manifest = json.loads((folder / "manifest.json").read_text())
+        env = gym.make(manifest["env"], **manifest.get("env_kwargs", {}))
+        record = run_episode(env, load_policy(folder, env), seed=0, max_steps=400)
+        assert record.steps > 0 and np.all(np.isfinite(record.actions))
 
 
 def test_there_is_a_shipped_policy_for_each_env():

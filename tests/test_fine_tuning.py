@@ -173,13 +173,18 @@ def test_learning_curves_are_read_from_the_runs_tensorboard_logs_and_plotted(tmp
 
     run = tmp_path / "run"
     writer = SummaryWriter(str(run / "tb" / "TQC_1"))
-    for step, value in [(1000, 0.0), (2000, 0.5), (3000, 0.95), (4000, 0.9)]:
+    for step, value in [(1000, 0.0), (2000, 0.5), (3000, 0.95), (4000, 0.92)]:
         writer.add_scalar("rollout/success_rate", value, step)
     writer.close()
     steps, success = success_curve(run)
     assert steps.tolist() == [1000, 2000, 3000, 4000]
     assert steps_to(steps, success) == 3000 and steps_to(steps, success, 0.99) is None
+    # an early spike (only the episodes that ended by succeeding had finished) does not count
+    assert steps_to(np.array([1000, 2000, 3000]), np.array([1.0, 0.3, 0.95])) == 3000
     assert main([f"tqc={run}", "--out", str(tmp_path / "curves.png")]) == 0
     assert (tmp_path / "curves.png").stat().st_size > 0
     with pytest.raises(ValueError, match="has no rollout/success_rate"):
         success_curve(tmp_path)
+    # with its config, the steps before every env lived one time limit (2 envs x 1,200 steps) are dropped
+    (run / "config.yml").write_text("env_id: CFRParking-v0\nn_envs: 2\nenv_kwargs: {}\n")
+    assert success_curve(run)[0].tolist() == [3000, 4000]

@@ -1,8 +1,0 @@
-algo: ppo
-env: CFRPathFollow-v0
-env_kwargs:
-  path: random
-  s_des:
-  - 0.05
-  - 0.2
-  start_lateral: 0.35
