@@ -128,3 +128,43 @@ def test_a_run_ships_its_best_evaluated_policy_unless_its_final_one_is_asked_for
     assert chosen_policy(run) == run / "policy"
     with pytest.raises(ValueError, match="choice must be 'best' or 'final'"):
         chosen_policy(run, "latest")
+
+
+def test_every_shipped_agent_is_a_family_of_at_least_three_seeds_that_the_benchmark_expands():
+    families = shipped_families()
+    assert {"ppo_parking", "ppo_parking_forward", "ppo_path"} <= set(families)
+    for name, family in families.items():
+        assert len(family.seeds) >= 3, name
+        specs = parse_policies(name, [])
+        assert [s.label for s in specs] == [name] * len(family.seeds)
+        assert sorted(s.seed_run for s in specs) == sorted(family.seeds)
+        digests = {load_policy(folder).manifest["sha256"] for folder in family.seeds.values()}
+        assert len(digests) == len(family.seeds), f"{name}: two seeds ship the same policy"
+
+
+def test_the_forward_only_family_is_in_the_forward_class():
+    for folder in shipped_families()["ppo_parking_forward"].seeds.values():
+        policy = load_policy(folder)
+        assert policy.action_space.low[0] == 0.0
+        assert motion_class_of(None, policy) == "forward"
+
+
+#: thesis-suite scenarios every training seed of each family was measured to pass (the main command's
+#: run, seeds pooled: ppo_parking 44 of 48, ppo_parking_forward 28 of 48, ppo_path 9 of 9): a floor that
+#: fails if re-training or a simulator change makes a seed lose one
+FAMILY_SCENARIOS = {
+    "ppo_parking": ["park-phi0pi/4-theta3pi/4", "park-phi2pi/4-theta5pi/4", "park-phi4pi/4-theta7pi/4"],
+    "ppo_parking_forward": ["park-phi2pi/4-theta5pi/4", "park-phi4pi/4-theta1pi/4", "park-phi6pi/4-theta1pi/4"],
+    "ppo_path": ["path-line", "path-sine", "path-circle"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(FAMILY_SCENARIOS))
+def test_every_seed_of_each_family_parks_or_follows_on_thesis_scenarios(name):
+    scenarios = [s for s in suite("thesis") if s.name in FAMILY_SCENARIOS[name]]
+    assert len(scenarios) == 3
+    episodes = run_benchmark(scenarios, parse_policies(name, []), workers=1, progress=False)
+    seeds = set(shipped_families()[name].seeds)
+    assert {e["seed_run"] for e in episodes} == seeds and len(episodes) == 3 * len(seeds)
+    failed = [(e["scenario"], e["seed_run"]) for e in episodes if e["metrics"]["success"] != 1.0]
+    assert not failed, failed
