@@ -103,7 +103,7 @@ def test_dubins_track_comes_within_30_percent_of_the_bound_on_90_percent_of_stan
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: 18 of 50 standard starts (36 %) within 30 % of the Reeds-Shepp bound, 35 of 50 park; "
+    reason="measured: 18 of 50 standard starts (36 %) within 30 % of the Reeds-Shepp bound, 25 of 50 park; "
     "the stops at cusps and the frame's finite bending rate on the short arcs near the goal cost it "
     "(docs/benchmark.md)",
 )
