@@ -147,7 +147,7 @@ def test_the_wrong_env_is_refused(shipped_copy):
 
 
 def test_unknown_config_sections_and_algos_are_refused(tmp_path):
-    with pytest.raises(ValueError, match=r"algo must be one of \('ppo', 'sac', 'td3'\)"):
+    with pytest.raises(ValueError, match=r"algo must be one of \('ppo', 'sac', 'td3', 'tqc'\)"):
         load_config("CFRParking-v0", "dqn")
     with pytest.raises(ValueError, match="has no section for 'CFRParkingX-v0'"):
         load_config("CFRParkingX-v0", "ppo")

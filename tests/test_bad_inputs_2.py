@@ -262,8 +262,9 @@ def test_every_shipped_config_section_still_loads():
     from cfr_gym.agents.train import HYPERPARAMS, load_config
 
     for file in sorted(HYPERPARAMS.glob("*.yml")):
+        algo = file.stem.split("_")[0]  # ppo_finetune.yml and ppo_forward_only.yml are PPO files
         for env_id in yaml.safe_load(file.read_text()):
-            config = load_config(env_id, file.stem)
+            config = load_config(env_id, algo, file)
             assert isinstance(config.algo_kwargs.get("policy_kwargs", {}), dict)
 
 

@@ -76,7 +76,7 @@ def test_malformed_yaml_is_named(capsys, tmp_path):
 def test_her_with_an_on_policy_algorithm_or_a_task_without_a_goal_form_is_refused(capsys):
     pytest.importorskip("stable_baselines3")
     err = one_line_error(capsys, ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--her"])
-    assert "HER needs an off-policy algorithm: use --algo sac or td3" in err
+    assert "HER needs an off-policy algorithm: use --algo sac, td3 or tqc" in err
     err = one_line_error(capsys, ["train", "--env", "CFRPathFollow-v0", "--algo", "sac", "--her"])
     assert "--her needs a goal-conditioned env; CFRPathFollow-v0 has none" in err
 

@@ -53,9 +53,9 @@ def test_the_quick_suite_gives_the_same_results_json_episodes_on_ray_as_on_the_p
     assert main([*argv, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
     local = json.loads((tmp_path / "local" / "results.json").read_text())
     on_ray = json.loads((tmp_path / "ray" / "results.json").read_text())
-    # 2 parking scenarios x (indiveri, signed_polar_parking, ppo_parking, zero)
-    # + 2 path scenarios x (signed_polar, ppo_path, zero)
-    assert len(local["episodes"]) == 14
+    # 2 parking scenarios x (indiveri, signed_polar_parking, zero, and 3 seeds each of ppo_parking and
+    # ppo_parking_forward) + 2 path scenarios x (signed_polar, zero, and 3 seeds of ppo_path)
+    assert len(local["episodes"]) == 2 * (3 + 3 + 3) + 2 * (2 + 3)
     assert without_timing(on_ray["episodes"]) == without_timing(local["episodes"])  # every metric, bit for bit
     assert on_ray["aggregates"] == local["aggregates"] and on_ray["complete"] is True
     # streamed as they finished: one line per episode in episodes.jsonl, which --resume reads back

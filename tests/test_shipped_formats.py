@@ -114,11 +114,11 @@ def test_a_shipped_folder_missing_a_file_is_an_error_naming_it(tmp_path, monkeyp
     import cfr_gym.evaluation.array_policy as array_policy
 
     shipped = tmp_path / "shipped"
-    shutil.copytree(shipped_policies()["ppo_parking"], shipped / "ppo_parking")
-    shutil.copytree(shipped_policies()["ppo_path"], shipped / "ppo_path")
-    (shipped / "ppo_path" / "policy.npz").unlink()
+    for name in ("ppo_parking", "ppo_path"):
+        shutil.copytree(array_policy.shipped_families()[name].folder, shipped / name)
+    (shipped / "ppo_path" / "seed_0" / "policy.npz").unlink()
     monkeypatch.setattr(array_policy, "shipped_dir", lambda: shipped)
-    with pytest.raises(ValueError, match=r"shipped policy 'ppo_path' .* lacks \['policy.npz'\]"):
+    with pytest.raises(ValueError, match=r"shipped policy 'ppo_path', seed 0: .* lacks \['policy.npz'\]"):
         array_policy.shipped_policies()
     from cfr_gym.evaluation.policies import default_policy_names
 
@@ -129,7 +129,7 @@ def test_a_shipped_folder_missing_a_file_is_an_error_naming_it(tmp_path, monkeyp
 def test_every_shipped_agent_is_in_the_default_benchmark_list():
     from cfr_gym.evaluation.policies import default_policy_names
 
-    assert set(SHIPPED) == {"ppo_parking", "ppo_path"}
+    assert set(SHIPPED) == {"ppo_parking", "ppo_parking_forward", "ppo_path"}
     assert set(SHIPPED) <= set(default_policy_names())
 
 
