@@ -4,6 +4,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -126,6 +127,17 @@ def test_indiveri_converges_where_its_theory_says_it_must(k1, k2, k3_fraction, t
     active = e[:-1] > 0.03
     assert np.diff(v)[active].max() <= 1e-6 * max(v[0], 1e-9)
     assert record.success
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="found by the property above: from this start V (22) rises by 1.5e-6 V0 within one 10 ms step "
+    "(2.4e-6 at 200 Hz, so not the zero-order hold shrinking with the step); not yet explained",
+)
+def test_indiveri_v_never_rises_from_a_start_the_property_search_found():
+    test_indiveri_converges_where_its_theory_says_it_must.hypothesis.inner_test(
+        k1=0.5, k2=2.0, k3_fraction=0.5, theta0=-1.59375, phi0=-1.5625
+    )
 
 
 @FAST
