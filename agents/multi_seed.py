@@ -95,21 +95,12 @@ def train_seeds(
     if backend == "local":
         return {seed: Path(_train_one(env_id, algo, seed, train_kwargs)) for seed in seeds}
 
-    from cfr_gym.evaluation.ray_backend import connect, ray_module
+    from cfr_gym.evaluation.ray_backend import cancelling, ray_session
 
-    ray = ray_module()
-    connected_here = connect(address, None)
-    try:
+    with ray_session(address, None) as ray:
         task = ray.remote(num_cpus=cpus_per_run, max_retries=TRAIN_RETRIES, retry_exceptions=False)(_train_one)
         quiet = {**train_kwargs, "progress_bar": False}  # a worker's progress bar would reach no terminal
         refs = [task.remote(env_id, algo, seed, quiet) for seed in seeds]
-        try:
+        with cancelling(ray, refs):  # Ctrl-C or a failed run: stop the others
             folders = ray.get(refs)
-        except BaseException:  # Ctrl-C or a failed run: stop the others
-            for ref in refs:
-                ray.cancel(ref, force=True)
-            raise
-    finally:
-        if connected_here:
-            ray.shutdown()
     return {seed: Path(folder) for seed, folder in zip(seeds, folders, strict=True)}

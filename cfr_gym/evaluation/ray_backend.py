@@ -17,7 +17,8 @@ the tasks import it there; nothing is shipped with them but the job itself.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 #: how often a task lost with its worker or node runs again before the benchmark gives up
@@ -51,6 +52,32 @@ def connect(address: str | None, num_cpus: int | None) -> bool:
     else:
         ray.init(address=address, **options)
     return True
+
+
+@contextmanager
+def ray_session(address: str | None, num_cpus: int | None) -> Iterator[Any]:
+    """``ray``, connected for the block (see :func:`connect`); shut down after it only if this call connected it."""
+    ray = ray_module()
+    connected_here = connect(address, num_cpus)
+    try:
+        yield ray
+    finally:
+        if connected_here:
+            ray.shutdown()
+
+
+@contextmanager
+def cancelling(ray: Any, refs: list[Any]) -> Iterator[None]:
+    """On any exception in the block (Ctrl-C, a failed task), cancel the tasks of ``refs`` still running, then re-raise.
+
+    ``refs`` is read when the exception arrives, so a caller may shrink it to the outstanding ones.
+    """
+    try:
+        yield
+    except BaseException:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        raise
 
 
 def _run_job_on_node(job: Any) -> tuple[dict[str, Any] | None, str]:
@@ -93,24 +120,15 @@ def run_jobs_on_ray(
     """
     if max_retries < 0:
         raise ValueError(f"max_retries must be >= 0, got {max_retries}")
-    ray = ray_module()
-    connected_here = connect(address, num_cpus)
-    try:
+    with ray_session(address, num_cpus) as ray:
         task = _episode_task(max_retries)
         index_of = {task.remote(job): i for i, job in enumerate(jobs)}
         pending = list(index_of)
-        try:
+        with cancelling(ray, pending):  # Ctrl-C, a failed episode, a failing done(): nothing outstanding keeps running
             while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
+                ready, pending[:] = ray.wait(pending, num_returns=1)
                 for ref in ready:
                     episode, node = ray.get(ref)
                     if node_of is not None:
                         node_of[index_of[ref]] = node
                     done(index_of[ref], episode)
-        except BaseException:  # Ctrl-C, a failed episode, a failing done(): nothing outstanding keeps running
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            raise
-    finally:
-        if connected_here:
-            ray.shutdown()
