@@ -42,7 +42,7 @@ def unbiased_from(run: str | Path) -> int:
 def success_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(environment steps, training success rate) of ``run``'s TensorBoard log, from :func:`unbiased_from` on.
 
-    ValueError if the log has no success rate.
+    ValueError if the log has no success rate, or none from that step on.
     """
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -58,7 +58,13 @@ def success_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"run {run} has no {SCALAR} in {Path(run, 'tb')}")
     order = np.argsort(steps, kind="stable")
     steps_sorted, values_sorted = np.asarray(steps)[order], np.asarray(values)[order]
-    keep = steps_sorted >= unbiased_from(run)
+    start = unbiased_from(run)
+    keep = steps_sorted >= start
+    if not keep.any():
+        raise ValueError(
+            f"run {run} logged {SCALAR} only before step {start:,}, when not every env had lived one time limit "
+            f"(the rate is biased there): train it longer"
+        )
     return steps_sorted[keep], values_sorted[keep]
 
 
@@ -108,7 +114,10 @@ def main(argv: list[str] | None = None) -> int:
         label, sep, folder = item.partition("=")
         if not sep or not folder:
             parser.error(f"a run is LABEL=RUN_FOLDER, got {item!r}")
-        curves[label] = success_curve(folder)
+        try:
+            curves[label] = success_curve(folder)
+        except ValueError as exc:
+            parser.error(str(exc))
     plot(curves, args.out, args.title)
     for label, (steps, success) in curves.items():
         reached = steps_to(steps, success)

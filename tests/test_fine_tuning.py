@@ -188,3 +188,6 @@ def test_learning_curves_are_read_from_the_runs_tensorboard_logs_and_plotted(tmp
     # with its config, the steps before every env lived one time limit (2 envs x 1,200 steps) are dropped
     (run / "config.yml").write_text("env_id: CFRParking-v0\nn_envs: 2\nenv_kwargs: {}\n")
     assert success_curve(run)[0].tolist() == [3000, 4000]
+    (run / "config.yml").write_text("env_id: CFRParking-v0\nn_envs: 64\nenv_kwargs: {}\n")  # 76,800 steps
+    with pytest.raises(ValueError, match="only before step 76,800"):
+        success_curve(run)
