@@ -36,8 +36,9 @@ def test_wheel_speeds_from_21_move_o_on_an_arc_of_curvature_c(c):
     else:
         np.testing.assert_allclose(points[:, 1], 0.0, atol=1e-12)
     np.testing.assert_allclose(sim.deflection[0], [psi, -psi], atol=1e-12)
-    assert sim.slip_rate[0] == pytest.approx(0.0, abs=1e-9)
-    assert sim.slip_distance[0] == pytest.approx(0.0, abs=1e-9)
+    assert sim.chord_mismatch_rate[0] == pytest.approx(0.0, abs=1e-9)
+    assert sim.chord_mismatch_distance[0] == pytest.approx(0.0, abs=1e-9)
+    assert sim.slip_distance[0] == 0.0
     assert sim.distance_travelled[0] == pytest.approx(0.3 * 4.0, rel=1e-9)
 
 
@@ -59,7 +60,11 @@ def _axle_midpoints(pose: np.ndarray, deflection: np.ndarray, length: float) -> 
 
 
 def test_general_kinematics_agree_with_finite_differences_of_the_geometry():
-    """Under arbitrary wheel speeds each axle midpoint moves along its own heading, up to chord slip."""
+    """Under arbitrary wheel speeds each axle midpoint moves along its own heading, up to the chord mismatch.
+
+    Ideal wheels turn at their set-points whatever the frame asks, so the strip's tension cannot
+    act on them: the along-chord mismatch is what the kinematic frame drops, bookkept (not slip).
+    """
     sim = CFRSimulator(1, config=IDEAL)
     sim.reset(deflections=[[0.2, 0.1]])  # an S-shaped start, far from pure bending
     frame = sim.robot_params().frame
@@ -89,11 +94,12 @@ def test_general_kinematics_agree_with_finite_differences_of_the_geometry():
         # axle headings turn as their wheels say: phi_f' = phi' + delta_f'
         assert (pose1[2] + defl1[0] - pose0[2] - defl0[0]) / dt == pytest.approx(w_f, rel=1e-9)
         assert (pose1[2] + defl1[1] - pose0[2] - defl0[1]) / dt == pytest.approx(w_r, rel=1e-9)
-        # along the chord the mismatch is the reported slip
+        # along the chord the mismatch is the reported chord mismatch
         tangent = np.array([normal[1], -normal[0]])
         mismatch = tangent @ (driven_f - driven_r) - tangent @ (v_f - v_r)
-        assert mismatch == pytest.approx(sim.slip_rate[0], abs=1e-5)
-    assert abs(sim.slip_rate[0]) > 1e-3  # an S-shaped frame driven like this does slip
+        assert mismatch == pytest.approx(sim.chord_mismatch_rate[0], abs=1e-5)
+    assert abs(sim.chord_mismatch_rate[0]) > 1e-3  # an S-shaped frame driven like this does not fit its chord
+    assert sim.slip_distance[0] == 0.0  # and no contact slides (rolling contact)
 
 
 def test_wheel_commands_cannot_bend_the_frame_past_its_stop():
@@ -103,7 +109,7 @@ def test_wheel_commands_cannot_bend_the_frame_past_its_stop():
     sim.advance(5000)
     stop = sim.robot_params().frame.deflection_stop
     np.testing.assert_allclose(np.abs(sim.deflection[0]), stop)
-    assert sim.slip_distance[0] > 0.1
+    assert sim.chord_mismatch_distance[0] > 0.1  # the motion lost at the stop
 
 
 def test_steady_pure_bending_uses_the_traction_of_table_1_case_1(pctr):
@@ -122,9 +128,10 @@ def test_steady_pure_bending_uses_the_traction_of_table_1_case_1(pctr):
 
 
 def test_tightest_turn_at_the_assumed_parameters_keeps_inside_the_friction_limit(pctr):
-    """The defaults are chosen so: EI = 2 N m^2, 12 kg, mu = 0.6 take 0.68 mu N at psi_max and 0.1 m/s."""
+    """On ideal wheels the tightest turn at 0.1 m/s asks the couple: EI = 1.5 N m^2, 12 kg, mu = 0.6 take
+    0.51 mu N at psi_max (the loaded wheels add the strip's tension: test_contact_friction.py)."""
     sim, _ = _bent_robot(pctr.frame.c_max)
     sim.command_wheels(wheel_speeds_from_command(0.1, pctr.frame.c_max, pctr.frame)[None, :])
     sim.advance(10)
     sim.advance(10)
-    assert sim.traction_usage[0].max() == pytest.approx(0.68, abs=0.01)
+    assert sim.traction_usage[0].max() == pytest.approx(0.51, abs=0.01)

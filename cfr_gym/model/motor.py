@@ -13,24 +13,25 @@ robot's mass (the mass is lumped at the wheels: ``m/2`` and a yaw inertia ``(m/2
 so each contact is an independent ``m/4`` along and across its wheel):
 ``m_q \\dot v = F_x + B_x`` with ``B_x`` the beam end load along the wheel.
 
-**Rolling** (``v = r_w omega``): eliminating ``F_x`` gives the calibrated plant of chapter V,
+**Rolling** (``v = r_w omega``): eliminating ``F_x`` gives the loaded plant
 
 .. math::
-    J_{eff} \\dot\\omega = K V - C \\omega, \\quad J_{eff} = J_w + m_q r_w^2, \\quad
+    J_{eff} \\dot\\omega = K V - C \\omega + r_w B_x, \\quad J_{eff} = J_w + m_q r_w^2, \\quad
     \\frac{\\Theta}{V} = \\frac{b}{s (s + p)},\\ b = \\frac{K}{J_{eff}},\\ p = \\frac{C}{J_{eff}}
 
-exactly, so ``K = b J_eff`` and ``C = p J_eff`` follow from the calibrated ``b, p``. Like the
-thesis's step tests, the calibrated plant is the wheel under its rolling load: the beam's end
-loads change the ground force the rolling wheel needs (and so whether it can roll), not the
-rolling wheel's speed, which the wheel loop holds.
+whose voltage channel is the calibrated plant of chapter V (the thesis's step tests drove straight,
+where ``B_x = 0``), so ``K = b J_eff`` and ``C = p J_eff`` follow from the calibrated ``b, p``. The
+beam's load torque ``r_w B_x`` is the plant's second input (physics v3): a wheel holding a bend
+needs voltage, and bending the frame costs motor work (tests/test_energy.py). ``B_x`` gathers the
+beam's end loads (9), (10) on the contact (the couple of its axle's end moment and the along-wheel
+part of the transverse force) and the strip's axial tension, the multiplier that keeps the chord
+the strip's (``cfr_gym.sim.kernels``).
 
-**Sliding**: the ground gives ``F`` (at most ``mu N``, against the contact's slip velocity)
-instead of the force ``F_need`` rolling would need. The wheel keeps the speed its loop and this
-plant give it, in both regimes (the rolling plant is the only wheel model the thesis's data
-support); the deficit ``dF = F_need - F`` holds the contact's quarter of the mass back by
-``dF / m_q``, so the slip velocity (body minus wheel surface) changes at ``-dF / m_q`` along and
-across the wheel. A sliding wheel that also felt its lost load (``r_w dF / J_w``) but not the
-beam's, as the rolling plant does not, would be pushed by the beam twice and gain energy.
+**Sliding**: the ground gives ``F`` (at most ``mu N``, against the contact's slip velocity) and the
+wheel and its quarter mass part: ``J_w omega' = K V - C omega - r_w F_x`` turns the wheel alone and
+``m_q v' = F_x + B_x`` moves the mass, so a spinning wheel speeds up on its own small inertia
+while the robot lags. Both are stepped exactly over the tick with the friction force found
+implicitly (stick when the force that stops the slip lies inside the friction circle).
 """
 
 from __future__ import annotations

@@ -59,9 +59,10 @@ class FrameParams:
         length: ``l`` [m], arc length of the frame strip between the axle midpoints (assumed 0.50).
         half_track: ``a`` [m], axle midpoint to each wheel's contact point (assumed 0.20).
         wheel_radius: ``r_w`` [m] (thesis (96): 0.073).
-        bending_stiffness: ``EI`` [N m^2] of the spring-steel strip (assumed 2.0: E = 200 GPa,
-            a strip of about 50 mm x 1.34 mm; chosen with ``mass`` so that steady pure bending at
-            c_max and 0.3 m/s takes at most 0.85 mu N per wheel, see docs/model.md).
+        bending_stiffness: ``EI`` [N m^2] of the spring-steel strip (assumed 1.5: E = 200 GPa,
+            a strip of about 50 mm x 1.22 mm; chosen with ``mass`` so that the steady tightest turn,
+            c_max at 0.3 m/s, asks at most 0.85 mu N of any wheel on the loaded model, see
+            docs/model.md; physics v2 took 2.0, which its unloaded wheels allowed).
         psi_max: largest deflection angle ``psi`` [rad] the steering may command (assumed 0.6,
             giving c_max of about 2.9 1/m; a tighter bound makes the thesis's figure-20 start
             saturate the curvature).
@@ -77,7 +78,7 @@ class FrameParams:
     length: float = 0.50
     half_track: float = 0.20
     wheel_radius: float = 0.073
-    bending_stiffness: float = 2.0
+    bending_stiffness: float = 1.5
     psi_max: float = 0.6
     deflection_stop: float = 0.9
     mass: float = 12.0
@@ -148,6 +149,12 @@ class WheelLoopParams:
             change the rolling plant (calibrated as a whole); with the mass it splits the plant's
             inertia into motor and robot and so fixes the motor constants in SI units (see
             :mod:`cfr_gym.model.motor`).
+        holding_brake_torque: [N m] at the wheel axle, what each wheel's holding brake holds
+            (assumed 2.0, above the 1.29 N m of the tyre's grip ``mu N r_w`` at mu = 0.6). The firmware
+            sets the brake and switches the drive off when a wheel's set-point is zero and it turns
+            slower than one count per 0.1 s, and releases it on the next non-zero set-point; a
+            braked wheel stands still while the load on it stays within this torque. 0: no brake,
+            a parked wheel's PI keeps holding it (which hunts a count on quantised encoders).
     """
 
     plant_poles: tuple[float, float, float, float] = (12.6, 13.4, 14.2, 15.0)
@@ -161,6 +168,7 @@ class WheelLoopParams:
     no_load_speed: float = 10.0
     target_overshoot: float = 0.05
     wheel_inertia: float = 0.004
+    holding_brake_torque: float = 2.0
 
     def __post_init__(self) -> None:
         _per_wheel("WheelLoopParams.plant_poles", self.plant_poles)
@@ -176,6 +184,10 @@ class WheelLoopParams:
             _positive("WheelLoopParams.k_c_scale", self.k_c_scale)
         for name in ("pi_zero", "filter_cutoff", "supply_voltage", "no_load_speed", "wheel_inertia"):
             _positive(f"WheelLoopParams.{name}", getattr(self, name))
+        _require(
+            "WheelLoopParams.holding_brake_torque", self.holding_brake_torque, 0.0, math.inf,
+            low_open=False, high_open=True,
+        )  # fmt: skip
         if isinstance(self.encoder_counts, bool) or not isinstance(self.encoder_counts, int) or self.encoder_counts < 1:
             raise ValueError(f"WheelLoopParams.encoder_counts must be an integer >= 1, got {self.encoder_counts!r}")
         _require("WheelLoopParams.target_overshoot", self.target_overshoot, 0.0, 1.0, low_open=True, high_open=True)

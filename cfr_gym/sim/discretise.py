@@ -7,6 +7,7 @@ discretised exactly with a zero-order hold (``scipy.signal.cont2discrete``), not
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -14,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from cfr_gym.model.motor import motor_model
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.sim import layout as L
 
@@ -31,7 +33,8 @@ class SimConfig:
     Attributes:
         dt: [s] physics tick (thesis: the DSP ran at 1 kHz).
         wheel_dynamics: simulate the four wheel loops (``False``: each wheel turns exactly at its
-            set-point and its speed is sensed exactly, i.e. ideal kinematics).
+            set-point and its speed is sensed exactly, i.e. ideal kinematics; it needs
+            ``contact="rolling"``, since an ideal wheel's speed jumps would ask unbounded forces).
         encoder_quantisation: quantise wheel angles to encoder counts (``False``: an ideal encoder).
         deflection_rate_limit: [rad/s] fastest change of the deflection ``psi`` that the
             set-point generator commands when the curvature command jumps (assumed 1.5 rad/s:
@@ -74,19 +77,32 @@ class SimConfig:
             raise ValueError(f"SimConfig.chord_feedforward must be a bool, got {self.chord_feedforward!r}")
         if self.contact not in CONTACT_MODELS:
             raise ValueError(f"SimConfig.contact must be one of {CONTACT_MODELS}, got {self.contact!r}")
+        if not self.wheel_dynamics and self.contact == "friction":
+            # an ideal wheel changes speed within one tick: the force that takes is unbounded, so
+            # against a friction limit every command change would be an impulsive slide
+            raise ValueError(
+                "SimConfig.wheel_dynamics=False (ideal wheels, which change speed within a tick) needs "
+                "contact='rolling': against the friction limit each command change would slide impulsively"
+            )
 
 
 def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:
-    """ZOH discretisation of ``Theta'' = -p Theta' + b V`` (state ``(Theta, omega)``).
+    r"""Exact ZOH discretisation of ``Theta'' = -p Theta' + b V`` (state ``(Theta, omega)``), closed form.
 
     Returns ``(angle_from_speed, speed_decay, angle_from_volt, speed_from_volt)``, so that per tick
     ``Theta += angle_from_speed * omega + angle_from_volt * V`` and
-    ``omega = speed_decay * omega + speed_from_volt * V``.
+    ``omega = speed_decay * omega + speed_from_volt * V``:
+
+    .. math::
+        e = e^{-p\,dt}, \quad \omega^+ = e\,\omega + \frac{b (1 - e)}{p} V, \quad
+        \Theta^+ = \Theta + \frac{1 - e}{p}\,\omega + \frac{b}{p}\Big(dt - \frac{1 - e}{p}\Big) V
+
+    ``1 - e`` comes from ``expm1`` so that a slow pole keeps its digits. ``gain`` [rad/(V s^2)] (or
+    [rad/(N m s^2)] for a torque input), ``pole`` [1/s], ``dt`` [s].
     """
-    a = np.array([[0.0, 1.0], [0.0, -pole]])
-    b = np.array([[0.0], [gain]])
-    ad, bd, *_ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method="zoh")
-    return float(ad[0, 1]), float(ad[1, 1]), float(bd[0, 0]), float(bd[1, 0])
+    one_minus_e = -math.expm1(-pole * dt)
+    lag = one_minus_e / pole  # [s]
+    return lag, 1.0 - one_minus_e, gain * (dt - lag) / pole, gain * lag
 
 
 def speed_sensor_zoh(omega_f: float, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -127,10 +143,26 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
     row[L.DT] = config.dt
     row[L.BEND_GAIN] = config.bend_feedback_gain
     fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, config.dt)
+    motor = motor_model(robot)
+    j_w, j_eff = motor.wheel_inertia, motor.effective_inertia
     for w in range(4):
         base = L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE
-        plant = plant_zoh(wheels.plant_gains[w], wheels.plant_poles[w], config.dt)
+        pole = wheels.plant_poles[w]
+        plant = plant_zoh(wheels.plant_gains[w], pole, config.dt)
         row[base + L.P_ANGLE_FROM_SPEED : base + L.P_SPEED_FROM_VOLT + 1] = plant
+        # the load torque enters the rolling plant J_eff w' = K V - C w + tau as V does, scaled 1/K
+        _, _, angle_load, speed_load = plant_zoh(1.0 / j_eff, pole, config.dt)
+        row[base + L.P_ANGLE_FROM_LOAD] = angle_load
+        row[base + L.P_SPEED_FROM_LOAD] = speed_load
+        # the wheel alone, J_w w' = K V - C w - r F_x: the same motor, a faster pole C / J_w
+        k, c = motor.torque_per_volt[w], motor.damping[w]
+        alone = plant_zoh(k / j_w, c / j_w, config.dt)
+        row[base + L.S_ANGLE_FROM_SPEED : base + L.S_SPEED_FROM_VOLT + 1] = alone
+        _, _, angle_torque, speed_torque = plant_zoh(1.0 / j_w, c / j_w, config.dt)
+        row[base + L.S_ANGLE_FROM_TORQUE] = angle_torque
+        row[base + L.S_SPEED_FROM_TORQUE] = speed_torque
+        row[base + L.TORQUE_PER_VOLT] = k
+        row[base + L.DAMPING] = c
         row[base + L.F_A00 : base + L.F_A11 + 1] = fa.ravel()
         row[base + L.F_B0 : base + L.F_B1 + 1] = fb
         row[base + L.F_C0 : base + L.F_C1 + 1] = fc
@@ -140,5 +172,6 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
         row[base + L.ODOMETRY_SCALE] = 1.0
     row[L.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
     row[L.CHORD_FEEDFORWARD] = 1.0 if config.chord_feedforward else 0.0
+    row[L.BRAKE_TORQUE] = wheels.holding_brake_torque
     row.setflags(write=False)
     return row

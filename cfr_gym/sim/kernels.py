@@ -16,8 +16,19 @@ its own heading: ``u_f = r_w (w_fl + w_fr) / 2`` and ``phi_f' = r_w (w_fr - w_fl
            = \\frac{u_f \\sin\\delta_f - u_r \\sin\\delta_r}{d}, \\quad
     \\delta_f' = \\phi_f' - \\phi', \\quad \\delta_r' = \\phi_r' - \\phi'
 
-and the along-chord mismatch ``t . (v_Pf - v_Pr) - d'`` is wheel slip. In pure bending
-(``delta_f = -delta_r = psi``, wheels from (21)) this is exactly ``phi' = u c`` of (14), (16).
+In pure bending (``delta_f = -delta_r = psi``, wheels from (21)) this is exactly ``phi' = u c`` of
+(14), (16).
+
+Loads (physics v3). Each wheel's motor drives the loaded plant ``J_eff w' = K V - C w + r_w B_x``
+(:mod:`cfr_gym.model.motor`): ``B_x`` is what the frame pushes the contact with along its wheel,
+the couple of the axle's end moment (9), (10), the along-wheel part of the transverse force
+``R = (m_f - m_r) / d`` and the strip's axial tension. Four driven wheels over-determine the
+frame's three velocities by one, the chord's rate; the tension is the multiplier of that
+constraint, solved each tick so that the axles' along-chord motion ends equal to ``d'`` (what is
+left, the along-chord mismatch ``t . (v_Pf - v_Pr) - d'``, is bookkept as
+``chord_mismatch_distance``, not as slip). A contact whose demand leaves the friction circle
+slides: the wheel (``J_w``) and its quarter mass (``m_q``) then move apart under ``mu N``, solved
+implicitly over the tick. The simulator keeps the energy books (``CFRSimulator.energy``).
 
 Integration: the explicit midpoint rule for the deflections, the exact arc for the pose over each tick
 (velocity constant in the chord frame while the chord turns at a constant rate), and sines and
@@ -198,6 +209,71 @@ def _deadband(x: float, width: float) -> float:
     return 0.0
 
 
+@nb.njit(inline="always", cache=True)
+def _strip_tension(
+    defl: tuple[float, float, float, float, float, float, float],
+    dtheta: FloatArray,
+    sx: FloatArray,
+    sy: FloatArray,
+    braked: NDArray[np.bool_],
+    wp: FloatArray,
+    r: float,
+    a: float,
+    qm: float,
+    length: float,
+    dt: float,
+    inv_dt: float,
+) -> tuple[float, float, float, float, float, float]:
+    """The strip's axial tension this tick, as forces on the four contacts.
+
+    Returns the along-wheel force [N] on LF, RF, LR, RR (forward positive) and the across-wheel
+    force [N] on each front and each rear contact (left positive), from the tension ``T`` [N]
+    that makes ``t . (v_Pf - v_Pr) = d'`` at the end of the tick. ``T`` pulls the front axle back
+    along the chord (``-T t``) and the rear one forward; in an axle's own frame the chord lies at
+    ``-delta``, so each of its wheels takes ``-/+ T cos(delta) / 2`` along and ``+/- T sin(delta) / 2``
+    across. Each contact's velocity along its wheel answers a force on it with a compliance over
+    the tick: ``r_w^2`` times the loaded plant's speed per unit torque while it rolls, ``dt / m_q``
+    (the quarter mass alone) while it slides, none while its brake holds it (four held wheels: no
+    motion, no tension).
+
+    ``dtheta`` are the wheel turns this tick without ``T`` [rad], ``sx, sy`` the contacts' slip
+    velocities [m/s]; ``d'`` is the chord's rate from the deflection rates those turns give.
+    """
+    df, sdf, cdf, dr, sdr, cdr, d = defl
+    v0 = r * dtheta[0] * inv_dt + sx[0]
+    v1 = r * dtheta[1] * inv_dt + sx[1]
+    v2 = r * dtheta[2] * inv_dt + sx[2]
+    v3 = r * dtheta[3] * inv_dt + sx[3]
+    uf, ur = 0.5 * (v0 + v1), 0.5 * (v2 + v3)
+    side_f, side_r = 0.5 * (sy[0] + sy[1]), 0.5 * (sy[2] + sy[3])
+    wf, wr = (v1 - v0) / (2.0 * a), (v3 - v2) / (2.0 * a)
+    along = (uf * cdf - side_f * sdf) - (ur * cdr - side_r * sdr)
+    phi_rate = ((uf * sdf + side_f * cdf) - (ur * sdr + side_r * cdr)) / d
+    # d = l sinc(psi_m) / (1 + beta^2 / 10): psi_m' = (w_f - w_r)/2, beta' = (w_f + w_r)/2 - phi'
+    psi_m, beta = 0.5 * (df - dr), 0.5 * (df + dr)
+    den = 1.0 + 0.1 * beta * beta
+    d_rate = length * (
+        _chord_rate_factor(psi_m) * 0.5 * (wf - wr) / den
+        - _sinc(psi_m) * 0.2 * beta / (den * den) * (0.5 * (wf + wr) - phi_rate)
+    )
+    mismatch = along - d_rate
+    compliance = 0.0
+    for w in range(4):
+        sliding = sx[w] != 0.0 or sy[w] != 0.0
+        if sliding:
+            c = dt / qm
+        elif braked[w]:
+            c = 0.0
+        else:
+            c = r * r * wp[w, L.P_SPEED_FROM_LOAD]
+        compliance += c * (cdf * cdf if w < 2 else cdr * cdr)
+    if compliance == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    tension = 4.0 * mismatch / compliance
+    front, rear = -0.5 * tension * cdf, 0.5 * tension * cdr
+    return front, front, rear, rear, 0.5 * tension * sdf, -0.5 * tension * sdr
+
+
 @nb.njit(cache=True)
 def _advance_robot(
     s: FloatArray,
@@ -219,20 +295,17 @@ def _advance_robot(
     inv_dt = 1.0 / dt
     ei2_l = 2.0 * p[L.STIFFNESS] / length
     inv_two_a = 1.0 / (2.0 * a)
-    inv_l = 1.0 / length
     qm = p[L.QUARTER_MASS]
     qmr = qm * r
     bend_gain = p[L.BEND_GAIN]
     # one count of one wheel turns its axle by this much; no deadband for an ideal encoder
     bend_deadband = r * step * inv_two_a if (quantise and wheel_dynamics) else 0.0
-    park_speed = 10.0 * step  # [rad/s] one count per 0.1 s
     friction = p[L.CONTACT_FRICTION] != 0.0
     limit = p[L.TRACTION_LIMIT]
     limit2 = limit * limit
-    # a force deficit dF (rolling's need minus what the ground gives) holds the contact's quarter
-    # of the mass back by dF / m_q; the wheel keeps the speed its loop gives it (the rolling
-    # plant), so the slip is the body's motion over the ground relative to the wheel surface
-    c_slide = dt * limit / qm
+    inv_qm = 1.0 / qm
+    brake = p[L.BRAKE_TORQUE]  # [N m]
+    park_speed = 10.0 * step  # [rad/s] one count per 0.1 s
 
     # per-wheel constants and states as local arrays
     wp = np.empty((4, L.WHEEL_PARAM_SIZE))
@@ -251,7 +324,10 @@ def _advance_robot(
     dtheta = np.empty(4)
     omega_new = np.empty(4)
     odo_rate = np.empty(4)
-    force = np.empty(4)
+    load = np.empty(4)
+    braked = np.zeros(4, dtype=np.bool_)
+    dtheta_roll = np.empty(4)
+    omega_roll = np.empty(4)
     peak = np.zeros(4)
     fx = np.empty(4)
     fy = np.empty(4)
@@ -297,7 +373,11 @@ def _advance_robot(
 
     slip_distance = s[L.SLIP_DISTANCE]
     distance = s[L.DISTANCE]
-    slip = s[L.SLIP_RATE]
+    mismatch = s[L.CHORD_MISMATCH_RATE]
+    mismatch_distance = s[L.CHORD_MISMATCH_DISTANCE]
+    motor_work = s[L.MOTOR_WORK]
+    damping_loss = s[L.DAMPING_LOSS]
+    friction_loss = s[L.FRICTION_LOSS]
 
     for _ in range(ticks):
         if mode == L.MODE_MOTION:
@@ -314,10 +394,18 @@ def _advance_robot(
             s_shape = _deadband(0.5 * (odo_defl[0] + odo_defl[3]), bend_deadband)
             psi_rate = dpsi * inv_dt + bend_gain * bend_error
             turn = u_cmd * c_ref - bend_gain * s_shape  # (14)
-            # (19) with the chord feedforward: the axle midpoints close in at d' while the frame bends
+            # (19) with the chord feedforward: the axle midpoints close in at d' while the frame bends,
+            # each axle's speed over the cosine of its own (odometry) deflection, so that the two
+            # axles' motion along the chord is consistent with the strip even off pure bending (with
+            # both at cos psi_ref an S-bend's mismatch would wind the four PI loops up against the
+            # strip's tension)
             half_chord_rate = chord_gain * psi_rate * chord_factor
-            speed_f = (u_cmd + half_chord_rate) / cos_ref
-            speed_r = (u_cmd - half_chord_rate) / cos_ref
+            if chord_gain != 0.0:
+                speed_f = (u_cmd + half_chord_rate) / odo_defl[2]
+                speed_r = (u_cmd - half_chord_rate) / odo_defl[5]
+            else:
+                speed_f = u_cmd / cos_ref
+                speed_r = speed_f
             wf_cmd, wr_cmd = turn + psi_rate, turn - psi_rate  # (20)
             setpoint[0] = (speed_f - a * wf_cmd) / r  # (21)
             setpoint[1] = (speed_f + a * wf_cmd) / r
@@ -327,6 +415,23 @@ def _advance_robot(
             for w in range(4):
                 setpoint[w] = command[w]
 
+        # the beam end loads (9), (10) of the actual bend on the axles: the bending moment m at an
+        # axle is carried as the couple +-m / (2a) by its two contacts; the transverse force R,
+        # perpendicular to the chord, balances the strip's end moments, R d = m_f - m_r (the
+        # massless strip's moment balance; (9) writes l for d). In an axle's frame the chord's
+        # normal lies at (sin delta, cos delta): R pushes each contact by R sin(delta) / 2 along
+        # its wheel and R cos(delta) / 2 across it, front and rear in opposite senses
+        psi_f, psi_r = defl[0], -defl[3]
+        m_f = ei2_l * (2.0 * psi_f - psi_r)
+        m_r = ei2_l * (2.0 * psi_r - psi_f)
+        fm_f = m_f * inv_two_a
+        fm_r = m_r * inv_two_a
+        half_r = 0.5 * (m_f - m_r) / defl[6]
+        push_f, push_r = half_r * defl[1], -half_r * defl[4]  # along each front / rear wheel
+        lat_f, lat_r = -half_r * defl[2], half_r * defl[5]  # ground force across that balances R
+        load[0], load[1] = fm_f + push_f, -fm_f + push_f
+        load[2], load[3] = -fm_r + push_r, fm_r + push_r
+
         for w in range(4):
             if wheel_dynamics:
                 q = count[w] * step if quantise else theta[w]
@@ -335,9 +440,12 @@ def _advance_robot(
                 xb[w] = wp[w, L.F_A10] * xa[w] + wp[w, L.F_A11] * xb[w] + wp[w, L.F_B1] * q
                 xa[w] = xa_new
                 err = setpoint[w] - sensed[w]
-                if setpoint[w] == 0.0 and abs(sensed[w]) < park_speed:
-                    # parked: a zero set-point on a (nearly) still wheel switches its drive off and
-                    # clears the integral; the PI on quantised counts would otherwise hunt a count
+                # parked: a zero set-point on a (nearly) still wheel sets its holding brake and
+                # switches its drive off, clearing the integral (a PI on quantised counts would
+                # hunt a count); the gearbox is back-drivable, so it is the brake, not the drive
+                # off, that holds the frame's load (physics v3)
+                braked[w] = brake > 0.0 and setpoint[w] == 0.0 and abs(sensed[w]) < park_speed
+                if braked[w]:
                     v = 0.0
                     xi[w] = 0.0
                 else:
@@ -348,56 +456,134 @@ def _advance_robot(
                     # that the PI output tracks the limit, with tracking time K_P / K_I = 1/z
                     xi[w] += dt * (err + (v - v_free) / kp)
                 volt[w] = v
-                dtheta[w] = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
-                omega_new[w] = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
+                if braked[w]:
+                    dtheta_roll[w] = 0.0  # held, provisionally: checked once the strip's tension is known
+                    omega_roll[w] = 0.0
+                else:
+                    # the loaded rolling plant: J_eff w' = K V - C w + r_w B_x, the beam's load torque
+                    # a second input held over the tick (the wheel carries its m/4)
+                    torque = r * load[w]
+                    dtheta_roll[w] = (
+                        wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
+                        + wp[w, L.P_ANGLE_FROM_LOAD] * torque
+                    )  # fmt: skip
+                    omega_roll[w] = (
+                        wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
+                        + wp[w, L.P_SPEED_FROM_LOAD] * torque
+                    )  # fmt: skip
             else:
                 sensed[w] = setpoint[w]
-                dtheta[w] = setpoint[w] * dt
-                omega_new[w] = setpoint[w]
-            # the ground force rolling needs to carry this wheel's quarter of the mass along
-            force[w] = qmr * (omega_new[w] - omega[w]) * inv_dt
+                dtheta_roll[w] = setpoint[w] * dt
+                omega_roll[w] = setpoint[w]
+            # the ground force rolling needs along the wheel: the quarter mass's inertia minus the
+            # beam's push, m_q r_w w' - B_x
+            fx[w] = qmr * (omega_roll[w] - omega[w]) * inv_dt - load[w]
 
-        # ground force each wheel must give for the frame to roll (wheel frame, forward / left):
-        # inertia of its quarter of the mass plus the beam end loads (9), (10) of the actual bend
-        psi_f, psi_r = defl[0], -defl[3]
-        m_f = ei2_l * (2.0 * psi_f - psi_r)
-        m_r = ei2_l * (2.0 * psi_r - psi_f)
-        fm_f = m_f * inv_two_a
-        fm_r = m_r * inv_two_a
-        lat_f = -0.5 * (m_f - m_r) * inv_l  # the transverse force R of (9), half per wheel
-        rate0, rate1 = r * dtheta[0] * inv_dt, r * dtheta[1] * inv_dt
-        rate2, rate3 = r * dtheta[2] * inv_dt, r * dtheta[3] * inv_dt
+        if wheel_dynamics:
+            # the strip does not stretch: four driven wheels over-determine the frame's three
+            # velocities by one, the chord's rate d'. The strip's axial tension T (the multiplier of
+            # that constraint) pulls the axle midpoints together along the chord just enough that
+            # the motion this tick ends without an along-chord mismatch (physics v3; v2 dropped the
+            # mismatch with no force)
+            tension = _strip_tension(defl, dtheta_roll, sx, sy, braked, wp, r, a, qm, length, dt, inv_dt)
+            for w in range(4):
+                along_t = tension[w]
+                load[w] += along_t
+                if braked[w]:
+                    # the brake torque that stops the wheel this tick, if the brake can give it
+                    torque = r * load[w]
+                    free = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_LOAD] * torque
+                    hold = -free / wp[w, L.P_SPEED_FROM_LOAD]
+                    if abs(hold) > brake:
+                        hold = brake if hold > 0.0 else -brake  # the brake slips
+                    dtheta_roll[w] = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_LOAD] * (
+                        torque + hold
+                    )
+                    omega_roll[w] = free + wp[w, L.P_SPEED_FROM_LOAD] * hold
+                else:
+                    torque = r * along_t
+                    dtheta_roll[w] += wp[w, L.P_ANGLE_FROM_LOAD] * torque
+                    omega_roll[w] += wp[w, L.P_SPEED_FROM_LOAD] * torque
+                fx[w] = qmr * (omega_roll[w] - omega[w]) * inv_dt - load[w]
+            lat_tf, lat_tr = tension[4], tension[5]
+        else:
+            lat_tf, lat_tr = 0.0, 0.0
+
+        # across the wheel: the centripetal force of each quarter mass at its contact's velocity
+        # (the wheel surface plus the slide along it) and the beam's transverse force
+        rate0, rate1 = r * dtheta_roll[0] * inv_dt + sx[0], r * dtheta_roll[1] * inv_dt + sx[1]
+        rate2, rate3 = r * dtheta_roll[2] * inv_dt + sx[2], r * dtheta_roll[3] * inv_dt + sx[3]
         turn_f = (rate1 - rate0) * inv_two_a
         turn_r = (rate3 - rate2) * inv_two_a
-        fx[0] = force[0] - fm_f
-        fx[1] = force[1] + fm_f
-        fx[2] = force[2] + fm_r
-        fx[3] = force[3] - fm_r
-        fy[0] = qm * rate0 * turn_f + lat_f  # centripetal force of the wheel's quarter mass
-        fy[1] = qm * rate1 * turn_f + lat_f
-        fy[2] = qm * rate2 * turn_r - lat_f
-        fy[3] = qm * rate3 * turn_r - lat_f
+        fy[0] = qm * rate0 * turn_f + lat_f - lat_tf
+        fy[1] = qm * rate1 * turn_f + lat_f - lat_tf
+        fy[2] = qm * rate2 * turn_r + lat_r - lat_tr
+        fy[3] = qm * rate3 * turn_r + lat_r - lat_tr
         slipping = False
         for w in range(4):
             demand = fx[w] * fx[w] + fy[w] * fy[w]
             peak[w] = max(peak[w], demand)
             if not friction or (sx[w] == 0.0 and sy[w] == 0.0 and demand <= limit2):
-                continue  # rolling: the wheel follows its plant exactly
-            # backward-Euler Coulomb step of the slip velocity sigma' = -(f_need - f) / m: stick if
-            # the force that stops the slip this tick lies inside the friction circle, else slide at
-            # mu N against the new slip velocity (no chatter, no energy gain)
-            tx = sx[w] - dt * fx[w] / qm
-            ty = sy[w] - dt * fy[w] / qm
-            trial = math.sqrt(tx * tx + ty * ty)
-            if qm * trial * inv_dt <= limit:
+                # rolling: the wheel and its quarter mass move as one (the loaded plant above)
+                dtheta[w] = dtheta_roll[w]
+                omega_new[w] = omega_roll[w]
+                continue
+            # sliding, or about to: the wheel (J_w) and its quarter mass (m_q) part, and the ground
+            # force F acts on both, +F on the mass and -r_w F on the wheel. Without F the slip
+            # velocity (contact minus wheel surface) would become sigma0; F changes it by
+            # compliance * F. Backward Euler on Coulomb friction: stick if the F that stops the
+            # slip this tick lies inside the friction circle, else slide at mu N against the new
+            # slip velocity (exact for the tick: no chatter, no energy gain)
+            # A braked wheel stays locked while its contact slides (the brake, 2 N m by default, holds
+            # more than the tyre's grip mu N r_w passes to it at the envs' mu <= 0.9)
+            v = volt[w]
+            if braked[w]:
+                omega_free = 0.0
+                comp_x = dt * inv_qm
+            else:
+                omega_free = wp[w, L.S_SPEED_DECAY] * omega[w] + wp[w, L.S_SPEED_FROM_VOLT] * v
+                comp_x = dt * inv_qm + r * r * wp[w, L.S_SPEED_FROM_TORQUE]
+            along0 = r * omega[w] + sx[w] + dt * load[w] * inv_qm - r * omega_free
+            across0 = sy[w] - dt * fy[w] * inv_qm
+            comp_y = dt * inv_qm
+            stick_x = -along0 / comp_x
+            stick_y = -across0 / comp_y
+            if stick_x * stick_x + stick_y * stick_y <= limit2:
+                gx = stick_x
                 sx[w], sy[w] = 0.0, 0.0
             else:
-                keep = 1.0 - c_slide / trial  # the slip slows by mu N dt / m_q against its direction
-                sx[w] = tx * keep
-                sy[w] = ty * keep
+                # |sigma| = rho solves sum_i sigma0_i^2 / (rho + mu N c_i)^2 = 1 (decreasing, convex:
+                # Newton from 0 climbs monotonically onto the root)
+                kx, ky = limit * comp_x, limit * comp_y
+                rho = 0.0
+                for _ in range(30):
+                    ex, ey = along0 / (rho + kx), across0 / (rho + ky)
+                    g = ex * ex + ey * ey - 1.0
+                    slope = 2.0 * (ex * ex / (rho + kx) + ey * ey / (rho + ky))
+                    step_rho = g / slope
+                    rho += step_rho
+                    if step_rho <= 1e-13 * (rho + 1e-6):
+                        break
+                sx[w] = along0 * rho / (rho + kx)
+                sy[w] = across0 * rho / (rho + ky)
+                gx = -limit * sx[w] / rho
+                friction_loss += limit * rho * dt
                 slipping = True
+            if braked[w]:
+                omega_new[w] = 0.0
+                dtheta[w] = 0.0
+                continue
+            torque = -r * gx
+            omega_new[w] = omega_free + wp[w, L.S_SPEED_FROM_TORQUE] * torque
+            dtheta[w] = (
+                wp[w, L.S_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.S_ANGLE_FROM_VOLT] * v
+                + wp[w, L.S_ANGLE_FROM_TORQUE] * torque
+            )  # fmt: skip
 
         for w in range(4):
+            if wheel_dynamics:
+                motor_work += wp[w, L.TORQUE_PER_VOLT] * volt[w] * dtheta[w]
+                damping_loss += wp[w, L.DAMPING] * dtheta[w] * dtheta[w] * inv_dt
             omega[w] = omega_new[w]
             theta[w] += dtheta[w]
             new_count = math.floor(theta[w] * inv_step) if quantise else theta[w] * inv_step
@@ -424,8 +610,10 @@ def _advance_robot(
         ur = 0.5 * (vx[2] + vx[3])
         wf = (vx[1] - vx[0]) * inv_two_a
         wr = (vx[3] - vx[2]) * inv_two_a
-        pose, defl, slip, speed, lost = _frame_tick(pose, defl, uf, ur, wf, wr, side_f, side_r, length, stop, dt)
-        slip_distance += abs(slip) * dt + a * lost
+        pose, defl, mismatch, speed, lost = _frame_tick(pose, defl, uf, ur, wf, wr, side_f, side_r, length, stop, dt)
+        # the kinematic frame's along-chord mismatch and the motion lost at the stop: no force, no
+        # sliding, bookkept apart from the contact slide
+        mismatch_distance += abs(mismatch) * dt + a * lost
         distance += speed * dt
 
         # odometry: the same kinematics, driven by encoder counts alone (a tick without a count
@@ -459,7 +647,11 @@ def _advance_robot(
     if mode != L.MODE_MOTION:
         psi_ref = 0.5 * (odo_defl[0] - odo_defl[3])  # a later (u, c) command starts from the bend
     s[L.PSI_REF] = psi_ref
-    s[L.SLIP_RATE] = slip
+    s[L.CHORD_MISMATCH_RATE] = mismatch
+    s[L.CHORD_MISMATCH_DISTANCE] = mismatch_distance
+    s[L.MOTOR_WORK] = motor_work
+    s[L.DAMPING_LOSS] = damping_loss
+    s[L.FRICTION_LOSS] = friction_loss
     s[L.SLIP_DISTANCE] = slip_distance
     s[L.DISTANCE] = distance
     s[L.TIME] += ticks * dt

@@ -33,8 +33,8 @@ SETPOINT = 42  # wheel-speed set-point of the last tick [rad/s]
 PEAK_TRACTION = 46  # largest traction usage during the last advance (1.0 = at mu N)
 # --- scalars
 PSI_REF = 50  # deflection the set-point generator is steering towards now [rad]
-SLIP_RATE = 51  # wheel slip along the chord, last tick [m/s]
-SLIP_DISTANCE = 52  # accumulated |slip| [m]: chord mismatch, stop losses, mean contact slip
+CHORD_MISMATCH_RATE = 51  # the axles' along-chord mismatch t . (v_Pf - v_Pr) - d', last tick [m/s]
+SLIP_DISTANCE = 52  # accumulated contact sliding [m]: the mean over the four wheels of their slide
 MEASURED_U = 53  # speed of O from sensed wheel speeds [m/s]
 MEASURED_C = 54  # curvature from the odometry deflection (16) [1/m]
 TIME = 55  # simulated time [s]
@@ -44,7 +44,12 @@ SLIP_ALONG = 57  # slip velocity of the contact along the wheel, body minus whee
 SLIP_ACROSS = 61  # slip velocity of the contact across the wheel (left positive) [m/s]
 WHEEL_SLIP_DISTANCE = 65  # accumulated |slip velocity| of each contact [m]
 TRUE_SPEED = 69  # true speed of O along the chord at the end of the last advance [m/s]
-STATE_SIZE = 70
+# --- bookkeeping (physics v3): kinematic mismatch and energy, accumulated since reset
+CHORD_MISMATCH_DISTANCE = 70  # |along-chord mismatch| dt plus motion lost at the deflection stop [m]
+MOTOR_WORK = 71  # sum over the wheels of K V dTheta: work the motor torques K V did [J]
+DAMPING_LOSS = 72  # sum over the wheels of C omega^2 dt: back-EMF and viscous loss [J]
+FRICTION_LOSS = 73  # sum over the wheels of the sliding contacts' friction work [J]
+STATE_SIZE = 74
 
 # --- params: frame
 LENGTH, HALF_TRACK, WHEEL_RADIUS, STIFFNESS = 0, 1, 2, 3
@@ -56,11 +61,19 @@ WHEEL_PARAMS = 16
 P_ANGLE_FROM_SPEED, P_SPEED_DECAY, P_ANGLE_FROM_VOLT, P_SPEED_FROM_VOLT = 0, 1, 2, 3
 F_A00, F_A01, F_A10, F_A11, F_B0, F_B1, F_C0, F_C1 = 4, 5, 6, 7, 8, 9, 10, 11
 K_PROPORTIONAL, K_INTEGRAL, ODOMETRY_SCALE = 12, 13, 14
-WHEEL_PARAM_SIZE = 15
+# the rolling plant's response to a load torque [N m] held over the tick (physics v3)
+P_ANGLE_FROM_LOAD, P_SPEED_FROM_LOAD = 15, 16
+# the wheel alone (inertia J_w, no body mass), while its contact slides: speed, voltage, torque inputs
+S_ANGLE_FROM_SPEED, S_SPEED_DECAY, S_ANGLE_FROM_VOLT, S_SPEED_FROM_VOLT = 17, 18, 19, 20
+S_ANGLE_FROM_TORQUE, S_SPEED_FROM_TORQUE = 21, 22
+# the motor constants, for the energy bookkeeping: K [N m/V] and C [N m s/rad]
+TORQUE_PER_VOLT, DAMPING = 23, 24
+WHEEL_PARAM_SIZE = 25
 # --- params: contact (physics v2), after the wheel blocks
 CONTACT_FRICTION = WHEEL_PARAMS + 4 * WHEEL_PARAM_SIZE  # 1.0: friction-circle contact; 0.0: rolling (v1)
 CHORD_FEEDFORWARD = CONTACT_FRICTION + 1  # 1.0: set-points carry the chord's rate d'; 0.0: v1's (19)
-PARAM_SIZE = CONTACT_FRICTION + 2
+BRAKE_TORQUE = CONTACT_FRICTION + 2  # [N m] each wheel's holding brake (physics v3); 0: no brake
+PARAM_SIZE = CONTACT_FRICTION + 3
 
 # command modes
 MODE_MOTION = 0  # (u, c) commands through the pure-bending set-point generator (16)-(21)

@@ -313,18 +313,62 @@ class CFRSimulator:
         return np.hypot(self._state[:, L.ODO_X] - self._state[:, L.X], self._state[:, L.ODO_Y] - self._state[:, L.Y])
 
     @property
-    def slip_rate(self) -> FloatArray:
-        """Wheel slip along the chord in the last tick, ``(N,)`` [m/s]."""
-        return self._columns(L.SLIP_RATE, 1)[:, 0]
+    def chord_mismatch_rate(self) -> FloatArray:
+        """The kinematic frame's along-chord mismatch in the last tick, ``(N,)`` [m/s].
+
+        ``t . (v_Pf - v_Pr) - d'``: how fast the axle midpoints' motion along the chord differs from
+        the change of the strip's chord. The kinematic frame drops it each tick with no force and
+        no effect on odometry; it is not contact sliding (see :attr:`slip_distance`).
+        """
+        return self._columns(L.CHORD_MISMATCH_RATE, 1)[:, 0]
+
+    @property
+    def chord_mismatch_distance(self) -> FloatArray:
+        """Accumulated ``|chord_mismatch_rate| dt`` plus motion lost at the deflection stop, ``(N,)`` [m]."""
+        return self._columns(L.CHORD_MISMATCH_DISTANCE, 1)[:, 0]
 
     @property
     def slip_distance(self) -> FloatArray:
-        """Accumulated slip since reset, ``(N,)`` [m].
+        """Contact sliding since reset, ``(N,)`` [m]: the mean of :attr:`wheel_slip_distance` over the wheels.
 
-        The frame's along-chord mismatch and motion lost at the deflection stop (as in v1), plus
-        the mean of :attr:`wheel_slip_distance` over the four wheels.
+        Only what the contacts slid over the ground under the friction limit; 0 under
+        ``SimConfig(contact="rolling")``. The kinematic mismatch is :attr:`chord_mismatch_distance`.
         """
         return self._columns(L.SLIP_DISTANCE, 1)[:, 0]
+
+    @property
+    def energy(self) -> dict[str, FloatArray]:
+        """Energy bookkeeping since reset, each ``(N,)`` [J].
+
+        * ``motor_work``: the motor torques' work, sum over the wheels of ``K V dTheta``;
+        * ``damping_loss``: back-EMF and viscous loss, sum of ``C omega^2 dt``;
+        * ``friction_loss``: work of friction at the sliding contacts (``mu N |sigma| dt``);
+        * ``strain_energy``: the strip's bending energy now, ``(2 EI / l)(psi_f^2 - psi_f psi_r + psi_r^2)``
+          (whose derivatives are the end moments (9), (10));
+        * ``kinetic_energy``: the wheels' ``J_w omega^2 / 2`` and each contact's quarter mass
+          ``m_q |v|^2 / 2`` now.
+
+        From rest, ``motor_work = strain_energy + kinetic_energy + damping_loss + friction_loss``
+        up to the integration error (tests/test_energy.py).
+        """
+        s, p = self._state, self._params
+        psi_f, psi_r = s[:, L.DELTA_F], -s[:, L.DELTA_R]
+        strain = 2.0 * p[:, L.STIFFNESS] / p[:, L.LENGTH] * (psi_f**2 - psi_f * psi_r + psi_r**2)
+        r = p[:, L.WHEEL_RADIUS][:, None]
+        omega = s[:, L.WHEEL_SPEED : L.WHEEL_SPEED + 4]
+        along = r * omega + s[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
+        across = s[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        inertia = np.array([robot.wheels.wheel_inertia for robot in self._robots])
+        kinetic = 0.5 * inertia * np.sum(omega**2, axis=1) + 0.5 * p[:, L.QUARTER_MASS] * np.sum(
+            along**2 + across**2, axis=1
+        )
+        return {
+            "motor_work": s[:, L.MOTOR_WORK].copy(),
+            "damping_loss": s[:, L.DAMPING_LOSS].copy(),
+            "friction_loss": s[:, L.FRICTION_LOSS].copy(),
+            "strain_energy": strain,
+            "kinetic_energy": kinetic,
+        }
 
     @property
     def distance_travelled(self) -> FloatArray:
