@@ -27,7 +27,10 @@ INFO_DESCRIPTIONS: dict[str, str] = {
     "measured_speed": "speed of O measured from the sensed wheel speeds [m/s]",
     "measured_curvature": "curvature measured from the sensed wheel speeds [1/m]",
     "traction_usage": "peak traction demand of the step per wheel (LF, RF, LR, RR) / (mu N); 1 = friction limit",
-    "slip_distance": "slip accumulated since the reset [m]",
+    "slip_distance": "contact sliding since the reset, the mean over the four wheels [m]",
+    "chord_mismatch_distance": (
+        "the kinematic frame's along-chord mismatch and stop losses since the reset: no force, not sliding [m]"
+    ),
     "wheel_slip_velocity": "slip speed of each wheel's contact (LF, RF, LR, RR), body against wheel surface [m/s]",
     "wheel_slip_distance": "slip accumulated by each wheel's contact since the reset (LF, RF, LR, RR) [m]",
     "wheel_voltages": "motor voltages of the last tick (LF, RF, LR, RR) [V]",

@@ -230,6 +230,7 @@ class RobotBatch:
             "measured_curvature": sim.measured_curvature,
             "traction_usage": sim.traction_usage,
             "slip_distance": sim.slip_distance,
+            "chord_mismatch_distance": sim.chord_mismatch_distance,
             "wheel_slip_velocity": sim.wheel_slip_velocity,
             "wheel_slip_distance": sim.wheel_slip_distance,
             "wheel_voltages": sim.wheel_voltages,

@@ -33,6 +33,7 @@ def _common(record: EpisodeRecord) -> dict[str, float]:
         "max_abs_curvature_rate": float(np.max(np.abs(np.diff(curvature))) / dt) if curvature.size > 1 else 0.0,
         "max_traction_usage": float(np.max(info["traction_usage"])),
         "slip_distance": float(info["slip_distance"][-1]),
+        "chord_mismatch": float(info["chord_mismatch_distance"][-1]) if "chord_mismatch_distance" in info else math.nan,
         "control_effort": float(np.sqrt(np.mean(np.square(voltages)))) if voltages.size else 0.0,
         "reversals": float(_reversals(info["speed"] if "speed" in info else info["measured_speed"])),
         "duration": record.duration,

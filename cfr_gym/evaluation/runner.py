@@ -30,8 +30,8 @@ class Policy(Protocol):
 #: per-step info entries recorded when the env reports them
 RECORDED = (
     "true_pose", "odometry_pose", "deflection", "measured_speed", "measured_curvature", "traction_usage",
-    "slip_distance", "wheel_voltages", "time", "position_error", "heading_error", "speed", "lateral_error",
-    "along_error", "s", "s_ref",
+    "slip_distance", "chord_mismatch_distance", "wheel_voltages", "time", "position_error", "heading_error",
+    "speed", "lateral_error", "along_error", "s", "s_ref",
 )  # fmt: skip
 
 
