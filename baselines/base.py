@@ -135,6 +135,59 @@ def unicycle_point(
     return x - h * np.sin(phi), y + h * np.cos(phi)
 
 
+STEER_POINTS = ("O", "Q")
+"""Which point of the frame a thesis law steers as its unicycle: O, as the thesis writes the laws,
+or the unicycle point Q of :func:`unicycle_point`, which moves along the chord under the chord
+feedforward."""
+
+
+def resolve_steer_point(steer_point: str | None, chord_feedforward: bool) -> str:
+    """The point a thesis law steers: ``steer_point`` if given, else Q under the chord feedforward, else O.
+
+    Without the chord feedforward O itself moves along the chord (Q is O), so the default steers O
+    there; with it, the laws as written (steering O) do not complete the thesis paths on the
+    default robot (docs/baselines.md), so the default steers Q.
+    """
+    if steer_point is None:
+        return "Q" if chord_feedforward else "O"
+    if steer_point not in STEER_POINTS:
+        raise ValueError(f"steer_point must be one of {STEER_POINTS} or None, got {steer_point!r}")
+    return steer_point
+
+
+class SteeredPoint:
+    """The point a thesis law steers, and the commands for O that make that point the law's unicycle.
+
+    With ``point == "Q"`` (and the chord feedforward on), :meth:`position` moves the observed O
+    to Q, and :meth:`commands_for_o` turns the law's ``(u_Q, c_Q)`` into the commands O needs: Q
+    sits ``h`` to the left of O, so when O moves at ``u`` on curvature ``c`` Q moves at
+    ``u (1 - h c)`` on curvature ``c / (1 - h c)``; inverted, ``c = c_Q / (1 + h c_Q)`` and
+    ``u = u_Q / (1 - h c)`` (``h c`` is at most 1.8 % at ``c_max``; ``h'`` while bending is left out).
+    """
+
+    def __init__(self, point: str, chord_feedforward: bool, length: float) -> None:
+        self.point = point
+        self.active = point == "Q" and chord_feedforward
+        self.length = float(length)
+        self._offset = np.zeros(0)
+
+    def position(self, x: FloatArray, y: FloatArray, phi: FloatArray, c: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(x, y)`` [m] of the steered point from O's pose and the measured curvature ``c`` [1/m]."""
+        if not self.active:
+            self._offset = np.zeros_like(np.asarray(x, dtype=np.float64))
+            return x, y
+        self._offset = unicycle_point_offset(c, self.length)
+        return x - self._offset * np.sin(phi), y + self._offset * np.cos(phi)
+
+    def commands_for_o(self, u: FloatArray, c: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """O's ``(u [m/s], c [1/m])`` that move the point of the last :meth:`position` at the law's ``(u, c)``."""
+        if not self.active:
+            return u, c
+        h = self._offset
+        c_o = c / (1.0 + h * c)
+        return u / (1.0 - h * c_o), c_o
+
+
 def positive(name: str, value: float) -> float:
     """``value`` as a float; a non-positive or non-finite gain raises ``ValueError`` naming it."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:

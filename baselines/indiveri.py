@@ -12,9 +12,10 @@ from cfr_gym.baselines.base import (
     BasePolicy,
     DynamicExtension,
     FloatArray,
+    SteeredPoint,
     positive,
+    resolve_steer_point,
     sin_over,
-    unicycle_point,
 )
 from cfr_gym.model.angles import wrap_angle as wrap
 
@@ -87,6 +88,8 @@ class IndiveriParking(BasePolicy):
         cutoff: [m/s] low-speed cut-off; 0 disables it.
         dynamic_extension: send (u_a, c_a) of (42)-(43); False sends (u_d, c_d) directly.
         on_bad_gains: "raise" or "warn".
+        steer_point: "O" (the law as the thesis writes it) or "Q" (the unicycle point, see
+            :class:`~cfr_gym.baselines.base.SteeredPoint`); default Q under the chord feedforward, else O.
     """
 
     def __init__(
@@ -102,8 +105,11 @@ class IndiveriParking(BasePolicy):
         cutoff: float = 0.003,
         dynamic_extension: bool = True,
         on_bad_gains: str = "raise",
+        steer_point: str | None = None,
     ) -> None:
         super().__init__(env)
+        self.steer_point = resolve_steer_point(steer_point, self.facts.chord_feedforward)
+        self.steered = SteeredPoint(self.steer_point, self.facts.chord_feedforward, self.facts.robot.frame.length)
         if on_bad_gains not in ("raise", "warn"):
             raise ValueError(f"on_bad_gains must be 'raise' or 'warn', got {on_bad_gains!r}")
         self.k1, self.k2, self.k3 = positive("k1", k1), positive("k2", k2), positive("k3", k3)
@@ -129,13 +135,13 @@ class IndiveriParking(BasePolicy):
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(u_d, c_d, e)`` of (34) and (26) from goal-frame observations, before the guards."""
         x, y, phi = self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
-        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
-            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
+        x, y = self.steered.position(x, y, phi, self.read(obs, "curvature"))
         e, theta, alpha = parking_polar(x, y, phi)
         u_d = np.minimum(self.k1 * e, self.u_max)
         safe_e = np.maximum(e, 1e-9)
         c_d = (np.sin(alpha) + self.k2 * theta * sin_over(alpha) + self.k3 * alpha) / safe_e
-        return u_d, c_d, e
+        u_d, c_d = self.steered.commands_for_o(u_d, c_d)
+        return np.minimum(u_d, self.u_max), c_d, e
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         self.in_region[mask] = False

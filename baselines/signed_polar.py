@@ -12,9 +12,10 @@ from cfr_gym.baselines.base import (
     BasePolicy,
     DynamicExtension,
     FloatArray,
+    SteeredPoint,
     positive,
+    resolve_steer_point,
     sin_over,
-    unicycle_point,
 )
 from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.paths import Path
@@ -98,6 +99,8 @@ class SignedPolarParking(BasePolicy):
     ``ValueError``. Within ``|e| <= epsilon`` (guard (75)) the commands are zero: parked.
 
     Gains breaking (88), ``2 k1 < k2 < k1 (1 + k3)``, raise ``ValueError`` (or warn).
+    ``steer_point`` is "O" (the law as written) or "Q" (the unicycle point,
+    :class:`~cfr_gym.baselines.base.SteeredPoint`); default Q under the chord feedforward, else O.
     """
 
     def __init__(
@@ -113,8 +116,11 @@ class SignedPolarParking(BasePolicy):
         allow_reverse: bool = True,
         dynamic_extension: bool = True,
         on_bad_gains: str = "raise",
+        steer_point: str | None = None,
     ) -> None:
         super().__init__(env)
+        self.steer_point = resolve_steer_point(steer_point, self.facts.chord_feedforward)
+        self.steered = SteeredPoint(self.steer_point, self.facts.chord_feedforward, self.facts.robot.frame.length)
         self.k1, self.k2, self.k3 = positive("k1", k1), positive("k2", k2), positive("k3", k3)
         _gain_check(check_gains_88(self.k1, self.k2, self.k3), on_bad_gains)
         self.u_max = self.speed_limit(u_max)
@@ -129,11 +135,10 @@ class SignedPolarParking(BasePolicy):
         self.stopped = np.zeros(n, dtype=bool)
 
     def polar(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(e, theta, alpha)`` of the goal-frame observation (of the unicycle point Q, see ``unicycle_point``)."""
+        """``(e, theta, alpha)`` of the goal-frame observation, of the steered point (``steer_point``)."""
         x, y = self.read(obs, "x"), self.read(obs, "y")
         phi = self.heading(obs, "sin_heading", "cos_heading")
-        if self.facts.chord_feedforward:
-            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
+        x, y = self.steered.position(x, y, phi, self.read(obs, "curvature"))
         return signed_polar(x, y, phi)
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -146,7 +151,8 @@ class SignedPolarParking(BasePolicy):
         u = np.clip(-self.k1 * safe_e / cos_alpha, -self.u_max, self.u_max)
         rate = _heading_rate(safe_e, theta, alpha, u, np.zeros_like(u), self.k2, self.k3)
         safe_u = np.where(np.abs(u) < 1e-9, 1e-9, u)
-        c = rate / safe_u
+        u, c = self.steered.commands_for_o(u, rate / safe_u)
+        u = np.clip(u, -self.u_max, self.u_max)
         return np.where(self.stopped, 0.0, u), np.where(self.stopped, 0.0, c)
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
@@ -216,7 +222,8 @@ class SignedPolarPathFollower(BasePolicy):
     not a slow start). Pass a larger ``max_s_des`` to run it anyway.
 
     The path of each episode comes from the env's published ``current_path(i)`` (or its fixed
-    ``path``).
+    ``path``). ``steer_point`` is "O" (the law as written) or "Q" (the unicycle point,
+    :class:`~cfr_gym.baselines.base.SteeredPoint`); default Q under the chord feedforward, else O.
     """
 
     def __init__(
@@ -235,8 +242,11 @@ class SignedPolarPathFollower(BasePolicy):
         variant: str = "thesis",
         dynamic_extension: bool = True,
         on_bad_gains: str = "raise",
+        steer_point: str | None = None,
     ) -> None:
         super().__init__(env)
+        self.steer_point = resolve_steer_point(steer_point, self.facts.chord_feedforward)
+        self.steered = SteeredPoint(self.steer_point, self.facts.chord_feedforward, self.facts.robot.frame.length)
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         self.k1, self.k2, self.k3, self.k4 = (
@@ -310,8 +320,7 @@ class SignedPolarPathFollower(BasePolicy):
 
     def _law(self, obs: FloatArray, advance: bool) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self._pose(obs)
-        if self.facts.chord_feedforward:  # the law steers the unicycle point Q, not O
-            x, y = unicycle_point(x, y, phi, self.read(obs, "curvature"), self.facts.robot.frame.length)
+        x, y = self.steered.position(x, y, phi, self.read(obs, "curvature"))
         s_des = self._s_des(obs)
         pose_s = np.array(
             [p.pose_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(self.paths, self.s_ref, strict=True)]
@@ -337,7 +346,7 @@ class SignedPolarPathFollower(BasePolicy):
         c2 = _heading_rate(e_eval, theta, alpha, u, s_dot, self.k2, self.k3)
         self.last_rates = (s_dot, s_dot * c_path)
         safe_u = np.where(np.abs(u) < 1e-6, 1e-6, u)
-        c = (c2 + s_dot * c_path) / safe_u  # (76)
+        u, c = self.steered.commands_for_o(u, (c2 + s_dot * c_path) / safe_u)  # (76)
         if advance:
             lengths = np.array([p.length for p in self.paths])  # type: ignore[union-attr]
             self.s_ref = np.clip(self.s_ref + s_dot * self.dt, 0.0, lengths)

@@ -196,7 +196,7 @@ def region_entry_time(policy_cls: type = IndiveriParking, ideal: bool = False, *
     """[s] when the robot enters the 5 cm region from figure 20-21's start (theta0 = 5 pi/4, phi0 = 0)."""
     from cfr_gym.envs.robot_batch import SimConfig  # the envs publish the settings they take
 
-    config = SimConfig(wheel_dynamics=False, encoder_quantisation=False) if ideal else None
+    config = SimConfig(wheel_dynamics=False, encoder_quantisation=False, contact="rolling") if ideal else None
     env = parking_env(sim_config=config)
     policy = policy_cls(env, **policy_kwargs)
     obs, info = env.reset(seed=0, options={"start_pose": list(polar_start(3.0, 5 * math.pi / 4, 0.0))})
