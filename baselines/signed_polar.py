@@ -219,7 +219,10 @@ class SignedPolarPathFollower(BasePolicy):
     more, a bend (or the end of the path) drives the curvature command past c_max, alpha runs
     towards ±pi/2, the outrun limit ``(u_max |cos alpha| + k1 e) / cos theta`` reaches 0, and with
     ``s' = 0`` the guard's ``u = s'`` is 0: robot and reference point stop for good (a fixed point,
-    not a slow start). Pass a larger ``max_s_des`` to run it anyway.
+    not a slow start; measured on physics v2). On the loaded robot (physics v3), steering Q with
+    the ``(1 - hc)`` compensation, that stall no longer reproduces on the thesis circle and sine at
+    0.25 and 0.28 m/s; the refusal is kept until the random paths are re-checked above 0.22 m/s.
+    Pass a larger ``max_s_des`` to run it anyway.
 
     The path of each episode comes from the env's published ``current_path(i)`` (or its fixed
     ``path``). ``steer_point`` is "O" (the law as written) or "Q" (the unicycle point,

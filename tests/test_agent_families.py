@@ -159,7 +159,23 @@ FAMILY_SCENARIOS = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(FAMILY_SCENARIOS))
+#: the families trained on physics v2 that lose a floor scenario on the loaded robot (physics v3),
+#: measured: kept as strict expected failures until they are re-trained on it
+TRAINED_ON_V2_LOSES = {
+    "ppo_parking": "on physics v3 seeds 0 and 2 no longer park park-phi4pi/4-theta7pi/4 (trained on v2's unloaded wheels)",
+    "ppo_parking_forward": "on physics v3 seeds 1 and 2 no longer park park-phi2pi/4-theta5pi/4 (trained on v2)",
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=TRAINED_ON_V2_LOSES[name]))
+        if name in TRAINED_ON_V2_LOSES
+        else name
+        for name in sorted(FAMILY_SCENARIOS)
+    ],
+)
 def test_every_seed_of_each_family_parks_or_follows_on_thesis_scenarios(name):
     scenarios = [s for s in suite("thesis") if s.name in FAMILY_SCENARIOS[name]]
     assert len(scenarios) == 3

@@ -42,9 +42,13 @@ def test_a_speed_the_guard_cannot_serve_is_refused_with_the_reason():
         policy.predict(obs)
 
 
-def test_past_the_served_speed_it_stalls_for_good_which_is_why_it_is_refused():
+def test_on_the_loaded_robot_the_law_now_completes_past_the_served_speed():
+    """v2's reason for the refusal does not reproduce on physics v3: past 0.22 m/s the law stalled
+    for good on the circle (robot and reference point stopped 0.5 m short); on the loaded robot,
+    steering Q with the (1 - hc) compensation, it completes the circle and the sine at 0.25 and
+    0.28 m/s with about 1.0 mm RMS cross-track. The refusal is kept (the served range validated on
+    every thesis path, random paths not yet re-checked above it); this test records the change."""
     env = gym.make("CFRPathFollow-v0", path="circle", s_des=0.25, max_episode_steps=1200)
     record = run_episode(env, SignedPolarPathFollower(env, max_s_des=0.3), seed=0)
-    assert not record.success
-    assert np.all(np.abs(record.info["measured_speed"][-100:]) < 0.01)  # stopped, short of the end
-    assert record.info["s"][-1] < record.path.length - 0.5
+    assert record.success
+    assert record.info["s"][-1] > record.path.length - 0.05

@@ -43,7 +43,11 @@ def test_while_bending_o_moves_sideways_at_half_d_dot_tan_psi():
     normal = np.array([-math.sin(s[k, 2]), math.cos(s[k, 2])])
     d_dot = (chord_length(s[k + 1, 3], s[k + 1, 4], 0.5) - chord_length(s[k - 1, 3], s[k - 1, 4], 0.5)) / 0.002
     assert d_dot < -0.05  # the chord shortens as the frame bends
-    assert velocity @ normal == pytest.approx(0.5 * d_dot * math.tan(psi), rel=2e-3)
+    # each axle's speed is over the cosine of its own deflection, so the S-shape beta of the ramp
+    # (1e-4 rad here) adds u beta / cos^2 psi (0.3 % of the sideways speed) to (d'/2) tan psi
+    beta = 0.5 * (s[k, 3] + s[k, 4])
+    expected = 0.5 * d_dot * math.tan(psi) + 0.3 * beta / math.cos(psi) ** 2
+    assert velocity @ normal == pytest.approx(expected, rel=2e-3)
 
 
 def test_chord_feedforward_with_real_wheel_loops_leaves_only_the_loops_lag():
@@ -85,18 +89,25 @@ def _step_overshoot(sim: CFRSimulator, target: float, ticks: int) -> np.ndarray:
 
 
 def test_anti_windup_recovers_from_saturation_like_an_unsaturated_step():
-    """After 3 s at the 24 V limit, a step down to 4 rad/s undershoots within 2 points of the
-    unsaturated 4 rad/s step's overshoot (v1 with conditional integration: 14.5-20.5 %)."""
+    """After 3 s at the 24 V limit, a step down to 4 rad/s undershoots about as much as the
+    unsaturated 4 rad/s step overshoots (v1 with conditional integration: 14.5-20.5 % per wheel).
+
+    On the loaded robot the four loops share their transients through the strip (the unsaturated
+    step: 6.2, 5.1, 6.2, 5.2 %; MuJoCo 6.2, 5.1, 6.2, 5.1 %), and after running at their four
+    different no-load speeds the robot is turning, so the recovery spreads further between the
+    sides (8.4, 3.7, 7.8, 3.5 %): the four-wheel mean is what anti-windup sets, 5.8 % against 5.7 %.
+    """
     robot = pctr_robot().replace(friction_coefficient=5.0)
     sim = CFRSimulator(1, robot)
     sim.reset()
     unsaturated = _step_overshoot(sim, 4.0, 2000)
-    assert np.all(np.abs(unsaturated - 0.054) < 0.005)
+    assert abs(unsaturated.mean() - 0.054) < 0.005
     sim.command_wheels(np.full((1, 4), robot.max_wheel_speed))
     sim.advance(3000)
     assert np.all(np.abs(sim.wheel_voltages[0]) == robot.wheels.supply_voltage)  # saturated
     recovery = _step_overshoot(sim, 4.0, 3000)
-    assert np.all(np.abs(recovery - unsaturated) <= 0.02), (recovery, unsaturated)
+    assert abs(recovery.mean() - unsaturated.mean()) <= 0.01, (recovery, unsaturated)
+    assert np.all(recovery < 0.10), recovery  # far from v1's windup
 
 
 def test_long_circling_keeps_the_s_bend_bounded_and_odometry_explained():

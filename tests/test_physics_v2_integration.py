@@ -59,8 +59,15 @@ def test_a_sliding_robot_comes_to_rest_when_the_supply_goes_off():
     sim.advance(3000)
     assert sim.wheel_slip_velocity[0].max() > 0.01  # sliding at the friction limit
     sim.set_robot_params(robot.replace(supply_voltage=1e-9))  # the supply switched off mid-run
-    sim.advance(2000)
-    assert np.all(sim.wheel_slip_velocity[0] == 0.0)
+    sim.advance(1000)
+    assert np.all(sim.wheel_slip_velocity[0] == 0.0)  # the slide has ended
+    # the gearboxes are back-drivable: the bent frame relaxes through the motors' damping, its
+    # strain energy falling every second (time constant about 0.6 s), until the robot stands
+    strain = [sim.energy["strain_energy"][0]]
+    for _ in range(7):
+        sim.advance(1000)
+        strain.append(sim.energy["strain_energy"][0])
+    assert all(later < earlier for earlier, later in zip(strain, strain[1:], strict=False))
     assert np.all(np.abs(sim.wheel_speeds[0]) < 1e-4)
     before = sim.true_pose.copy()
     sim.advance(1000)

@@ -18,7 +18,22 @@ from cfr_gym.paths.bounded_curvature import env_parking_bound
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 
 
-@pytest.mark.parametrize("start", STARTS)
+DUBINS_STARTS = [
+    STARTS[0],
+    STARTS[1],
+    pytest.param(
+        STARTS[2],
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="on physics v3 the tracker's c_max arcs at u_max, with its curvature command chattering, ask "
+            "the loaded inner wheels up to 1.67 mu N: the robot spins out (2.1 m of sliding, 1.5 m from the goal "
+            "after 60 s); a tracker that keeps within grip is left to the classical peers' rework (docs/benchmark.md)",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("start", DUBINS_STARTS)
 def test_dubins_track_parks_forward_only_close_to_the_bound(start):
     env = gym.make("CFRParking-v0")
     policy = DubinsTrack(env)
@@ -30,19 +45,7 @@ def test_dubins_track_parks_forward_only_close_to_the_bound(start):
     assert bound.time <= record.duration <= 1.5 * bound.time
 
 
-RS_STARTS = [
-    STARTS[0],
-    pytest.param(
-        STARTS[1],
-        marks=pytest.mark.xfail(
-            strict=True, reason="on physics v2 (chord feedforward, friction-limited contact) this start no longer parks"
-        ),
-    ),
-    STARTS[2],
-]
-
-
-@pytest.mark.parametrize("start", RS_STARTS)
+@pytest.mark.parametrize("start", STARTS)
 def test_reeds_shepp_track_parks_and_reverses_only_where_the_plan_has_cusps(start):
     env = gym.make("CFRParking-v0")
     policy = ReedsSheppTrack(env)
