@@ -1,7 +1,6 @@
 """The thesis path follower drives at the desired speed, and refuses speeds its guard cannot serve."""
 
 import gymnasium as gym
-import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401

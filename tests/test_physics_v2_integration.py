@@ -1,5 +1,7 @@
 """The stiff contact at the 1 kHz tick: no energy gain, coming to rest, no chatter."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -67,7 +69,7 @@ def test_a_sliding_robot_comes_to_rest_when_the_supply_goes_off():
     for _ in range(7):
         sim.advance(1000)
         strain.append(sim.energy["strain_energy"][0])
-    assert all(later < earlier for earlier, later in zip(strain, strain[1:], strict=False))
+    assert all(later < earlier for earlier, later in itertools.pairwise(strain))
     assert np.all(np.abs(sim.wheel_speeds[0]) < 1e-4)
     before = sim.true_pose.copy()
     sim.advance(1000)
