@@ -225,8 +225,13 @@ def print_region_entry_table() -> None:
     for label, cls, kwargs in rows:
         full = region_entry_time(cls, **kwargs)
         ideal = region_entry_time(cls, ideal=True, **kwargs)
-        print(f"| {label} | full simulator | {full:.1f} |")
-        print(f"| {label} | ideal wheels and encoders | {ideal:.1f} |")
+        print(f"| {label} | full simulator | {_entry(full)} |")
+        print(f"| {label} | ideal wheels and encoders | {_entry(ideal)} |")
+
+
+def _entry(seconds: float) -> str:
+    """An entry time [s], or "never" when the robot does not enter the region within the episode."""
+    return "never" if math.isnan(seconds) else f"{seconds:.1f}"
 
 
 def epsilon_sweep_row(
