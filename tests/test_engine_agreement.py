@@ -1,4 +1,4 @@
-"""The fast kernel against an independent engine: the same robot built in MuJoCo (``mujoco_robot.py``).
+"""The fast kernel against an independent engine: the same robot built in MuJoCo (``cfr_gym.sim.mujoco_engine``).
 
 Both engines run the same robot software (wheel loops, set-point generator, odometry) on the
 same parameters; they differ in the physics: MuJoCo has a strip of hinged segments, soft
@@ -32,11 +32,10 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from mujoco_robot import MujocoRobot, Scenario, Trace, run_fast, run_mujoco, standard_scenarios
-
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig
+from cfr_gym.sim.mujoco_engine import MujocoRobot, Scenario, Trace, run_fast, run_mujoco, standard_scenarios
 
 DURATION = 10.0  # [s] simulated per turning scenario
 STRAIGHT_DURATION = 6.0  # [s] of the straight rolling run

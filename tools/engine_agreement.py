@@ -7,25 +7,20 @@
 For every scenario and friction coefficient: the pose of O after the run, the final bend
 ``psi_m = (delta_f - delta_r)/2`` and S-shape ``beta = (delta_f + delta_r)/2``, the first time a
 contact slides faster than 5 mm/s, the slip distance summed over the four wheels and the largest
-motor voltage, for MuJoCo (``tests/mujoco_robot.py``), the fast model (``SimConfig()``) and its
-rolling ablation (``SimConfig(contact="rolling")``). Needs the ``test`` extra (MuJoCo).
+motor voltage, for MuJoCo (``cfr_gym.sim.mujoco_engine``), the fast model (``SimConfig()``) and its
+rolling ablation (``SimConfig(contact="rolling")``). Needs the ``mujoco`` extra.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from mujoco_robot import EngineSettings, Trace, run_fast, run_mujoco, standard_scenarios
-
 from cfr_gym.model.wheel_loop import pctr_robot
+from cfr_gym.sim.mujoco_engine import EngineSettings, Trace, run_fast, run_mujoco, standard_scenarios
 
 ONSET_THRESHOLD = 0.005  # [m/s] well above MuJoCo's creep of sticking contacts (below 0.5 mm/s)
 

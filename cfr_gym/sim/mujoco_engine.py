@@ -1,4 +1,10 @@
-"""A MuJoCo model of the PCTR: an independent engine to check the fast kernel (``cfr_gym.sim``) against.
+"""A MuJoCo model of the PCTR: a second, independent engine (``SimConfig(engine="mujoco")``).
+
+It serves twice: as the engine of :class:`MujocoSimulator`, which the envs run in place of the
+fast kernel (``cfr_gym.sim.CFRSimulator``) when ``SimConfig(engine="mujoco")``, and as the
+reference the fast kernel is checked against (``tests/test_engine_agreement.py``,
+``tools/engine_agreement.py``). MuJoCo is the ``mujoco`` extra (``pip install "cfr-gym[mujoco]"``),
+imported only when a MuJoCo robot is built.
 
 The robot as MuJoCo bodies, every number taken from the same ``RobotParams`` the fast model uses:
 
@@ -41,20 +47,40 @@ each contact (the wheel's material point at the contact relative to the floor) a
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
+from types import ModuleType
 
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cfr_gym.model.parameters import STANDARD_GRAVITY, WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
+from cfr_gym.sim import layout as L
 from cfr_gym.sim.discretise import SimConfig, speed_sensor_zoh
+from cfr_gym.sim.simulator import CFRSimulator
 
 FloatArray = NDArray[np.float64]
 
 _WHEEL_SIDE = (1.0, -1.0, 1.0, -1.0)  # LF, RF, LR, RR: left is +y in the axle frame
 _WHEEL_MASS = 0.01  # [kg] of each wheel's own body (part of m/2 per axle, not extra)
+
+
+MUJOCO_EXTRA_HINT = 'pip install "cfr-gym[mujoco]"'
+"""How a user gets MuJoCo (the ``mujoco`` extra)."""
+
+
+@cache
+def _mujoco() -> ModuleType:
+    """The ``mujoco`` module, imported on first use; without it one line naming the extra."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ImportError(
+            f"the MuJoCo engine needs the mujoco package, which is not installed: {MUJOCO_EXTRA_HINT}"
+        ) from None
+    return mujoco
 
 
 @dataclass(frozen=True)
@@ -224,6 +250,46 @@ def _deflection_for_curvature(c: float, length: float) -> float:
     return math.copysign(psi, c)
 
 
+def odometry_tick(
+    pose: tuple[float, float, float],
+    deflection: tuple[float, float],
+    uf: float,
+    ur: float,
+    wf: float,
+    wr: float,
+    length: float,
+    stop: float,
+    dt: float,
+) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """One tick of the fast model's two-axle kinematics without side slip, as its odometry runs it.
+
+    ``pose`` = (x [m], y [m], phi [rad]) of O and the chord, ``deflection`` = (delta_f, delta_r)
+    [rad]; axle speeds ``uf, ur`` [m/s] and heading rates ``wf, wr`` [rad/s] held over the tick
+    ``dt`` [s]. With the axle midpoints at ``O +/- (d/2) t``: ``phi' = (u_f sin delta_f - u_r sin
+    delta_r) / d``, ``delta' = omega_axle - phi'`` (``cfr_gym.sim.kernels``): an explicit midpoint
+    step for the deflections and the exact arc for the pose (the chord-frame velocity held while
+    the chord turns at the midpoint rate). Deflections stop at ``+/- stop`` [rad], as the fast
+    model's.
+    """
+    x, y, phi = pose
+    df, dr = deflection
+    turn0 = (uf * math.sin(df) - ur * math.sin(dr)) / _chord(df, dr, length)
+    df_mid = df + 0.5 * dt * (wf - turn0)
+    dr_mid = dr + 0.5 * dt * (wr - turn0)
+    nf, nr = uf * math.sin(df_mid), ur * math.sin(dr_mid)
+    tf, tr = uf * math.cos(df_mid), ur * math.cos(dr_mid)
+    phi_rate = (nf - nr) / _chord(df_mid, dr_mid, length)
+    v_t, v_n = 0.5 * (tf + tr), 0.5 * (nf + nr)
+    h = 0.5 * dt * phi_rate
+    arc = math.sin(h) / h if h != 0.0 else 1.0
+    mid = phi + h
+    x += dt * arc * (v_t * math.cos(mid) - v_n * math.sin(mid))
+    y += dt * arc * (v_t * math.sin(mid) + v_n * math.cos(mid))
+    df = min(max(df + dt * (wf - phi_rate), -stop), stop)
+    dr = min(max(dr + dt * (wr - phi_rate), -stop), stop)
+    return (x, y, phi + 2.0 * h), (df, dr)
+
+
 class MujocoRobot:
     """One PCTR in MuJoCo with the robot's 1 kHz wheel loops; the reading names of ``CFRSimulator``.
 
@@ -232,8 +298,8 @@ class MujocoRobot:
             is the floor's ``mu``.
         settings: how the robot is built in MuJoCo.
         config: the fast model's simulator settings whose robot software this runner shares: the
-            control tick ``dt``, ``deflection_rate_limit``, ``bend_feedback_gain`` and
-            ``chord_feedforward`` (default ``SimConfig()``).
+            control tick ``dt``, ``deflection_rate_limit``, ``bend_feedback_gain``,
+            ``chord_feedforward`` and ``encoder_quantisation`` (default ``SimConfig()``).
     """
 
     def __init__(
@@ -242,22 +308,26 @@ class MujocoRobot:
         settings: EngineSettings | None = None,
         config: SimConfig | None = None,
     ) -> None:
+        mj = _mujoco()
         self.robot = robot if robot is not None else pctr_robot()
         self.settings = settings if settings is not None else EngineSettings()
         config = config if config is not None else SimConfig()
         dt = config.dt
-        deflection_rate_limit = config.deflection_rate_limit
-        bend_feedback_gain = config.bend_feedback_gain
         self._chord_feedforward = config.chord_feedforward
+        self._quantise = config.encoder_quantisation
         self.dt = dt
         wheels, frame = self.robot.wheels, self.robot.frame
         if wheels.plant_gains is None or wheels.k_c_scale is None:
             raise ValueError("robot.wheels is not calibrated: use calibrate_wheel_loops() or pctr_robot()")
         self.mu = frame.friction_coefficient
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, self.mu, self.settings, dt))
-        self.data = mujoco.MjData(self.model)
+        self.model = mj.MjModel.from_xml_string(build_mjcf(self.robot, self.mu, self.settings, dt))
+        self.data = mj.MjData(self.model)
         self._wheel_qpos = [self.model.jnt_qposadr[self.model.joint(w).id] for w in WHEEL_NAMES]
         self._wheel_dof = [self.model.jnt_dofadr[self.model.joint(w).id] for w in WHEEL_NAMES]
+        self._bend_qpos = [
+            self.model.jnt_qposadr[self.model.joint(f"bend{i}").id] for i in range(self.settings.segments)
+        ]
+        self._bend_dof = [self.model.jnt_dofadr[self.model.joint(f"bend{i}").id] for i in range(self.settings.segments)]
         self._wheel_body = [self.model.body(w).id for w in WHEEL_NAMES]
         self._wheel_geom = {self.model.geom(w).id: k for k, w in enumerate(WHEEL_NAMES)}
         self._front = self.model.body("front_axle").id
@@ -269,22 +339,40 @@ class MujocoRobot:
         self._ki = self._kp * wheels.pi_zero
         self._vsat = wheels.supply_voltage
         self._step = wheels.encoder_step
-        self._rate_limit = deflection_rate_limit
-        self._bend_gain = bend_feedback_gain
+        self._rate_limit = config.deflection_rate_limit
+        self._bend_gain = config.bend_feedback_gain
+        # one count of one wheel turns its axle by this much; no deadband for an ideal encoder (as the fast model)
+        self._bend_deadband = frame.wheel_radius * self._step / (2.0 * frame.half_track) if self._quantise else 0.0
+        #: odometry's belief of each wheel's travel per count, relative to the truth (``set_odometry_scale``)
+        self.odometry_scale = np.ones(4)
         self.reset()
 
     # ------------------------------------------------------------------ set-up
-    def reset(self, pose: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        """Put the robot straight and at rest with O at ``pose`` = (x [m], y [m], phi [rad])."""
+    def reset(self, pose: ArrayLike = (0.0, 0.0, 0.0), deflection: ArrayLike = (0.0, 0.0)) -> None:
+        """Put the robot at rest with O at ``pose`` = (x [m], y [m], phi [rad]) and the chord heading phi.
+
+        ``deflection`` = (delta_f, delta_r) [rad] bends the strip at the start (default straight):
+        the hinge angles vary linearly along the strip (the moment of two end loads does) and
+        are solved so that each axle's heading relative to the chord is the one asked for.
+        Odometry starts at ``pose`` and ``deflection`` (the robot is told where it starts).
+        """
+        mj = _mujoco()
         x, y, phi = (float(v) for v in np.asarray(pose, dtype=np.float64))
-        mujoco.mj_resetData(self.model, self.data)
-        half = 0.5 * self.robot.frame.length
-        # the front axle's midpoint sits l/2 ahead of O on the straight strip; settle the
-        # contacts' static penetration so that the start is at rest
-        self.data.qpos[0:3] = (x + half * math.cos(phi), y + half * math.sin(phi), self.robot.frame.wheel_radius)
-        self.data.qpos[3:7] = (math.cos(phi / 2.0), 0.0, 0.0, math.sin(phi / 2.0))
-        mujoco.mj_forward(self.model, self.data)
-        self._settle()
+        delta_f, delta_r = (float(v) for v in np.asarray(deflection, dtype=np.float64))
+        mj.mj_resetData(self.model, self.data)
+        hinges = self._hinges_for(delta_f, delta_r)
+        o_local, chord_local = self._chain_geometry(hinges)[:2]
+        # place the front axle so that O sits at (x, y) and the chord points along phi
+        heading = phi - chord_local
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        front_x = x - (cos_h * o_local[0] - sin_h * o_local[1])
+        front_y = y - (sin_h * o_local[0] + cos_h * o_local[1])
+        self.data.qpos[0:3] = (front_x, front_y, self.robot.frame.wheel_radius)
+        self.data.qpos[3:7] = (math.cos(heading / 2.0), 0.0, 0.0, math.sin(heading / 2.0))
+        for address, angle in zip(self._bend_qpos, hinges, strict=True):
+            self.data.qpos[address] = angle
+        mj.mj_forward(self.model, self.data)
+        self._settle(hinges)
         self.time = 0.0
         self._theta0 = np.array([self.data.qpos[i] for i in self._wheel_qpos])
         self.counts = np.zeros(4)
@@ -295,21 +383,82 @@ class MujocoRobot:
         self.setpoints = np.zeros(4)
         self._mode = "motion"
         self._command = np.zeros(4)
-        self._psi_ref = 0.0
-        self._odo = [0.0, 0.0]  # odometry deflections (delta_f, delta_r) from encoder counts
-        self._phi_unwrapped = self._chord_heading()
+        self._psi_ref = 0.5 * (delta_f - delta_r)
+        self._odo = [delta_f, delta_r]  # odometry deflections (delta_f, delta_r) from encoder counts
+        self.odometry_pose = np.array([x, y, phi])  # odometry's O and chord heading [m, m, rad]
+        self._phi_unwrapped = phi + _wrap(self._chord_heading() - phi)
         self.slip_distance = np.zeros(4)
+        self.slip = np.zeros((4, 2))  # (along, across) each wheel, the last tick's end [m/s]
+        self.tick_forces = self.contact_forces()
+        self.peak_traction = np.zeros(4)
+        self.distance = 0.0
+        self.speed_along_chord = 0.0
+        self._bad_qacc = int(self.data.warning[mj.mjtWarning.mjWARN_BADQACC].number)
 
-    def _settle(self) -> None:
-        """Let the robot sink into its soft contacts with the motors off and the wheels held."""
+    def _chain_geometry(self, hinges: FloatArray) -> tuple[tuple[float, float], float, float, float]:
+        """The straight-axle chain with ``hinges`` [rad], front axle at the origin heading 0.
+
+        Returns (O, chord heading, delta_f, delta_r) [m, rad, rad, rad]: the hinges sit at the
+        middles of ``segments`` equal parts of the strip (see :func:`build_mjcf`).
+        """
+        h = self.robot.frame.length / self.settings.segments
+        px = py = theta = 0.0
+        for i, q in enumerate(hinges):
+            offset = h / 2.0 if i == 0 else h
+            px -= offset * math.cos(theta)
+            py -= offset * math.sin(theta)
+            theta += float(q)
+        px -= 0.5 * h * math.cos(theta)
+        py -= 0.5 * h * math.sin(theta)
+        chord = math.atan2(-py, -px)  # from the rear axle's midpoint to the front one's
+        return (0.5 * px, 0.5 * py), chord, -chord, theta - chord
+
+    def _hinges_for(self, delta_f: float, delta_r: float) -> FloatArray:
+        """Hinge angles [rad], linear along the strip, giving the deflections (delta_f, delta_r) [rad]."""
+        n = self.settings.segments
+        ramp = (np.arange(n) + 0.5) / n - 0.5
+        if delta_f == 0.0 and delta_r == 0.0:
+            return np.zeros(n)
+        # total turn delta_r - delta_f spread evenly; the ramp makes the S-shape delta_f + delta_r
+        params = np.array([(delta_r - delta_f) / n, -6.0 * (delta_f + delta_r) / n])
+        target = np.array([delta_f, delta_r])
+
+        def residual(v: FloatArray) -> FloatArray:
+            _, _, df, dr = self._chain_geometry(v[0] + v[1] * ramp)
+            return np.array([df, dr]) - target
+
+        for _ in range(30):
+            res = residual(params)
+            if np.max(np.abs(res)) < 1e-13:
+                break
+            jac = np.empty((2, 2))
+            for k in range(2):
+                probe = params.copy()
+                probe[k] += 1e-7
+                jac[:, k] = (residual(probe) - res) / 1e-7
+            params = params - np.linalg.solve(jac, res)
+        else:
+            raise ValueError(f"no strip shape of {n} hinges gives deflections ({delta_f!r}, {delta_r!r}) rad")
+        return params[0] + params[1] * ramp
+
+    def _settle(self, hinges: FloatArray) -> None:
+        """Let the robot sink into its soft contacts (height only): motors off, pose, wheels and strip held."""
+        mj = _mujoco()
+        target_xy = self.data.qpos[0:2].copy()
+        target_attitude = self.data.qpos[3:7].copy()
         for _ in range(int(0.2 / self.model.opt.timestep)):
-            mujoco.mj_step(self.model, self.data)
+            mj.mj_step(self.model, self.data)
             for dof in self._wheel_dof:
                 self.data.qvel[dof] = 0.0
+            for address, dof, angle in zip(self._bend_qpos, self._bend_dof, hinges, strict=True):
+                self.data.qpos[address] = angle
+                self.data.qvel[dof] = 0.0
+            self.data.qpos[0:2] = target_xy
+            self.data.qpos[3:7] = target_attitude
             self.data.qvel[0:2] = 0.0
             self.data.qvel[3:6] = 0.0
         self.data.qvel[:] = 0.0
-        mujoco.mj_forward(self.model, self.data)
+        mj.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ commands
     def command_motion(self, u: float, c: float) -> None:
@@ -351,7 +500,7 @@ class MujocoRobot:
         cos_ref = math.cos(psi)
         c_ref = 2.0 * psi / (length * cos_ref)
         # bend feedback from the odometry deflections, with a deadband of one count's deflection
-        deadband = r * self._step / (2.0 * a)
+        deadband = self._bend_deadband
         bend_error = _deadband(psi - 0.5 * (self._odo[0] - self._odo[1]), deadband)
         s_shape = _deadband(0.5 * (self._odo[0] + self._odo[1]), deadband)
         psi_rate = dpsi / self.dt + self._bend_gain * bend_error
@@ -369,25 +518,41 @@ class MujocoRobot:
             (speed_r + a * wr) / r,
         )  # (21)
 
-    def _odometry_deflections(self, count_rates: FloatArray) -> None:
-        """Advance the odometry deflections from one tick of encoder increments (midpoint rule)."""
+    def _park_wheels(self, voltages: FloatArray) -> FloatArray:
+        """The firmware's parked-wheel logic, in this one place: ``voltages`` [V] with parked wheels at 0 V.
+
+        A zero set-point on a nearly still wheel (sensed under one count per 0.1 s) switches its
+        drive off and clears its PI integral, as the fast model's loop (``cfr_gym.sim.kernels``):
+        the PI on quantised counts would otherwise hunt a count.
+        """
+        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step)
+        self.integral[parked] = 0.0
+        return np.where(parked, 0.0, voltages)
+
+    def _odometry_tick(self, count_rates: FloatArray) -> None:
+        """Advance odometry's pose and deflections by one tick of encoder increments [rad/s].
+
+        The fast model's odometry (:func:`odometry_tick`, the kinematics of ``cfr_gym.sim.kernels``)
+        on the counts, each wheel's travel scaled by :attr:`odometry_scale`.
+        """
+        if not np.any(count_rates):
+            return  # a tick without a count changes nothing, exactly (the fast model skips it too)
         frame = self.robot.frame
-        r, a, length = frame.wheel_radius, frame.half_track, frame.length
-        uf = 0.5 * r * (count_rates[0] + count_rates[1])
-        ur = 0.5 * r * (count_rates[2] + count_rates[3])
-        wf = r * (count_rates[1] - count_rates[0]) / (2.0 * a)
-        wr = r * (count_rates[3] - count_rates[2]) / (2.0 * a)
-        df, dr = self._odo
-
-        def rates(df: float, dr: float) -> tuple[float, float]:
-            phi_rate = (uf * math.sin(df) - ur * math.sin(dr)) / _chord(df, dr, length)
-            return wf - phi_rate, wr - phi_rate
-
-        kf, kr = rates(df, dr)
-        kf, kr = rates(df + 0.5 * self.dt * kf, dr + 0.5 * self.dt * kr)
-        self._odo = [df + self.dt * kf, dr + self.dt * kr]
+        r, a = frame.wheel_radius, frame.half_track
+        rates = count_rates * self.odometry_scale
+        uf = 0.5 * r * (rates[0] + rates[1])
+        ur = 0.5 * r * (rates[2] + rates[3])
+        wf = r * (rates[1] - rates[0]) / (2.0 * a)
+        wr = r * (rates[3] - rates[2]) / (2.0 * a)
+        pose, deflections = odometry_tick(
+            (float(self.odometry_pose[0]), float(self.odometry_pose[1]), float(self.odometry_pose[2])),
+            (self._odo[0], self._odo[1]), uf, ur, wf, wr, frame.length, frame.deflection_stop, self.dt,
+        )  # fmt: skip
+        self.odometry_pose = np.array(pose)
+        self._odo = [deflections[0], deflections[1]]
 
     def _tick(self) -> None:
+        mj = _mujoco()
         fa, fb, fc = self._filter
         if self._mode == "motion":
             self._motion_setpoints()
@@ -401,35 +566,62 @@ class MujocoRobot:
         v = np.clip(v_free, -self._vsat, self._vsat)
         # back-calculation anti-windup, tracking time K_P / K_I, as the fast model's loop
         self.integral += self.dt * (err + (v - v_free) / self._kp)
-        # parked: a zero set-point on a nearly still wheel (under one count per 0.1 s) switches
-        # its drive off and clears the integral, as the fast model's loop
-        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step)
-        v[parked] = 0.0
-        self.integral[parked] = 0.0
-        self.voltages = v
+        self.voltages = self._park_wheels(v)
         self.data.ctrl[:] = self.voltages
-        mujoco.mj_step(self.model, self.data, nstep=self.settings.substeps)
+        before = self._o_position()
+        # the voltages are held over the substeps; the contact forces are averaged over them, which
+        # removes the normal-force chatter of sliding contacts from the traction reading
+        forces = np.zeros((4, 3))
+        for _ in range(self.settings.substeps):
+            mj.mj_step(self.model, self.data)
+            forces += self.contact_forces()
+        self.tick_forces = forces / self.settings.substeps
+        usage = np.hypot(self.tick_forces[:, 1], self.tick_forces[:, 2]) / (
+            self.mu * self.robot.frame.normal_load_per_wheel
+        )
+        self.peak_traction = np.maximum(self.peak_traction, usage)
         self._account_contacts(self.dt)
         theta = self.wheel_angles
-        new_counts = np.floor(theta / self._step)
-        self._odometry_deflections((new_counts - self.counts) * self._step / self.dt)
+        new_counts = np.floor(theta / self._step) if self._quantise else theta / self._step
+        self._odometry_tick((new_counts - self.counts) * self._step / self.dt)
         self.counts = new_counts
         self.time += self.dt
         phi = self._chord_heading()
         self._phi_unwrapped += _wrap(phi - _wrap(self._phi_unwrapped))
+        after = self._o_position()
+        self.distance += math.hypot(after[0] - before[0], after[1] - before[1])
         if np.any(np.abs(self.deflection) > self.robot.frame.deflection_stop):
-            raise RuntimeError("a deflection passed the mechanical stop, which the MuJoCo model does not have")
+            raise RuntimeError(
+                "a deflection passed the mechanical stop "
+                f"(+/-{self.robot.frame.deflection_stop:g} rad), which the MuJoCo model does not have"
+            )
 
     def advance(self, ticks: int = 1) -> None:
-        """Run ``ticks`` control ticks (``ticks * dt`` seconds) under the last command."""
+        """Run ``ticks`` control ticks (``ticks * dt`` seconds) under the last command.
+
+        Raises ``FloatingPointError`` when MuJoCo's state goes non-finite or MuJoCo reports an
+        unstable acceleration (it would otherwise reset the robot silently).
+        """
+        mj = _mujoco()
+        self.peak_traction = np.zeros(4)
         for _ in range(int(ticks)):
             self._tick()
-        if not np.all(np.isfinite(self.data.qpos)):
+        if int(self.data.warning[mj.mjtWarning.mjWARN_BADQACC].number) != self._bad_qacc:
+            raise FloatingPointError("MuJoCo's acceleration became non-finite or huge (the simulation is unstable)")
+        if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             raise FloatingPointError("MuJoCo state became non-finite")
+        velocity = self._o_velocity()
+        phi = self._chord_heading()
+        self.speed_along_chord = float(velocity[0] * math.cos(phi) + velocity[1] * math.sin(phi))
 
     # ------------------------------------------------------------------ contacts
     def contact_forces(self) -> FloatArray:
-        """Per wheel ``(normal, along the wheel, across the wheel)`` ground force [N], ``(4, 3)``."""
+        """Per wheel ``(normal, along the wheel, across the wheel)`` ground force [N], ``(4, 3)``, now.
+
+        In a slide MuJoCo's normal forces chatter from substep to substep (0 to 26 times the
+        static load with 1 ms contacts): :attr:`tick_forces` is the mean over a tick's substeps.
+        """
+        mj = _mujoco()
         out = np.zeros((4, 3))
         force = np.zeros(6)
         for i in range(self.data.ncon):
@@ -437,7 +629,7 @@ class MujocoRobot:
             k = self._wheel_geom.get(int(contact.geom1), self._wheel_geom.get(int(contact.geom2)))
             if k is None:
                 continue
-            mujoco.mj_contactForce(self.model, self.data, i, force)
+            mj.mj_contactForce(self.model, self.data, i, force)
             frame = contact.frame.reshape(3, 3)  # rows: normal, two tangents (world)
             tangential = force[1] * frame[1] + force[2] * frame[2]
             axle = self.data.xmat[self._front if k < 2 else self._rear].reshape(3, 3)
@@ -447,12 +639,13 @@ class MujocoRobot:
         return out
 
     def slip_velocities(self) -> FloatArray:
-        """Per wheel, the floor-plane velocity of the wheel's material point at its contact [m/s], ``(4, 2)``."""
+        """Per wheel, the floor-plane (world) velocity of the wheel's point at its contact [m/s], ``(4, 2)``."""
+        mj = _mujoco()
         out = np.zeros((4, 2))
         vel = np.zeros(6)
         r = self.robot.frame.wheel_radius
         for k, body in enumerate(self._wheel_body):
-            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
+            mj.mj_objectVelocity(self.model, self.data, mj.mjtObj.mjOBJ_BODY, body, vel, 0)
             # v + omega x (0, 0, -r): the velocity of the wheel's lowest point
             out[k] = (vel[3] - r * vel[1], vel[4] + r * vel[0])
         return out
@@ -461,6 +654,9 @@ class MujocoRobot:
         """Accumulate each contact's slip over a tick of ``h`` [s] (sampled at the tick's end)."""
         slip = self.slip_velocities()
         self.slip_distance += np.sqrt(slip[:, 0] ** 2 + slip[:, 1] ** 2) * h
+        for k in range(4):
+            axle = self.data.xmat[self._front if k < 2 else self._rear].reshape(3, 3)
+            self.slip[k] = (slip[k] @ axle[:2, 0], slip[k] @ axle[:2, 1])
 
     def traction_usage(self) -> FloatArray:
         """Per wheel, ground force in the floor plane over ``mu N`` (N the nominal m g / 4), now."""
@@ -478,12 +674,25 @@ class MujocoRobot:
         xr, yr, _ = self._axle_pose(self._rear)
         return math.atan2(yf - yr, xf - xr)
 
+    def _o_position(self) -> tuple[float, float]:
+        front, rear = self.data.xpos[self._front], self.data.xpos[self._rear]
+        return 0.5 * float(front[0] + rear[0]), 0.5 * float(front[1] + rear[1])
+
+    def _o_velocity(self) -> FloatArray:
+        """Floor-plane velocity of O, the mean of the axle midpoints' velocities [m/s]."""
+        mj = _mujoco()
+        out = np.zeros(2)
+        vel = np.zeros(6)
+        for body in (self._front, self._rear):
+            mj.mj_objectVelocity(self.model, self.data, mj.mjtObj.mjOBJ_BODY, body, vel, 0)
+            out += 0.5 * vel[3:5]
+        return out
+
     @property
     def true_pose(self) -> FloatArray:
         """O (the chord midpoint) and the chord heading (unwrapped): (x [m], y [m], phi [rad])."""
-        xf, yf, _ = self._axle_pose(self._front)
-        xr, yr, _ = self._axle_pose(self._rear)
-        return np.array([0.5 * (xf + xr), 0.5 * (yf + yr), self._phi_unwrapped])
+        x, y = self._o_position()
+        return np.array([x, y, self._phi_unwrapped])
 
     @property
     def deflection(self) -> FloatArray:
@@ -517,6 +726,58 @@ class MujocoRobot:
     def odometry_deflection(self) -> FloatArray:
         """Deflections the robot's odometry estimates from encoder counts [rad]."""
         return np.array(self._odo)
+
+    def write_state(self, row: FloatArray) -> None:
+        """Fill a state row in the layout of :mod:`cfr_gym.sim.layout` with this robot's readings.
+
+        Every column the readers and ``CFRSimulator``'s properties read; where MuJoCo's physics
+        has no counterpart of a fast-model quantity the column holds the nearest physical one:
+
+        * ``TRUE_SPEED``: the velocity of O (the mean of the axle midpoints') along the chord,
+          which is the fast model's ``(u_f cos delta_f + u_r cos delta_r) / 2`` when the wheels roll;
+        * ``PEAK_TRACTION``: the largest, over the advance, of each wheel's ground force in the
+          floor plane (averaged over the tick's substeps) over ``mu m g / 4``. The fast model
+          reports the force *rolling would need*, which exceeds 1 in a slide; MuJoCo's ground
+          gives at most ``mu N``, so in a slide it reads about 1: not comparable there;
+        * ``SLIP_RATE``, ``SLIP_DISTANCE``: the mean over the four contacts of the sliding speed
+          and of the distance slid (the fast model adds its chord mismatch, which a chain of
+          rigid bodies does not have);
+        * ``PSI_REF``, the filter states, the PI integrals: the firmware's own.
+        """
+        pose = self.true_pose
+        deflection = self.deflection
+        row[L.X], row[L.Y], row[L.PHI] = pose
+        row[L.DELTA_F], row[L.DELTA_R] = deflection
+        row[L.ODO_X], row[L.ODO_Y], row[L.ODO_PHI] = self.odometry_pose
+        row[L.ODO_DELTA_F], row[L.ODO_DELTA_R] = self._odo
+        row[L.WHEEL_ANGLE : L.WHEEL_ANGLE + 4] = self.wheel_angles
+        row[L.WHEEL_SPEED : L.WHEEL_SPEED + 4] = self.wheel_speeds
+        row[L.ENCODER_COUNT : L.ENCODER_COUNT + 4] = self.counts
+        row[L.FILTER_STATE_A : L.FILTER_STATE_A + 4] = self._xa[:, 0]
+        row[L.FILTER_STATE_B : L.FILTER_STATE_B + 4] = self._xa[:, 1]
+        row[L.PI_INTEGRAL : L.PI_INTEGRAL + 4] = self.integral
+        row[L.VOLTAGE : L.VOLTAGE + 4] = self.voltages
+        row[L.SENSED_SPEED : L.SENSED_SPEED + 4] = self.sensed
+        row[L.SETPOINT : L.SETPOINT + 4] = self.setpoints
+        row[L.PEAK_TRACTION : L.PEAK_TRACTION + 4] = self.peak_traction
+        # after wheel-mode ticks a later (u, c) command starts from the odometry bend, as in the fast model
+        bend = 0.5 * (self._odo[0] - self._odo[1])
+        row[L.PSI_REF] = bend if self._mode == "wheels" else self._psi_ref
+        row[L.SLIP_RATE] = float(np.mean(np.hypot(self.slip[:, 0], self.slip[:, 1])))
+        row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
+        frame = self.robot.frame
+        r, length = frame.wheel_radius, frame.length
+        u_f = 0.5 * r * (self.sensed[0] + self.sensed[1])
+        u_r = 0.5 * r * (self.sensed[2] + self.sensed[3])
+        row[L.MEASURED_U] = 0.5 * (u_f * math.cos(self._odo[0]) + u_r * math.cos(self._odo[1]))
+        psi_hat = 0.5 * (self._odo[0] - self._odo[1])
+        row[L.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
+        row[L.TIME] = self.time
+        row[L.DISTANCE] = self.distance
+        row[L.SLIP_ALONG : L.SLIP_ALONG + 4] = self.slip[:, 0]
+        row[L.SLIP_ACROSS : L.SLIP_ACROSS + 4] = self.slip[:, 1]
+        row[L.WHEEL_SLIP_DISTANCE : L.WHEEL_SLIP_DISTANCE + 4] = self.slip_distance
+        row[L.TRUE_SPEED] = self.speed_along_chord
 
 
 # ---------------------------------------------------------------------- side-by-side scenarios
@@ -658,3 +919,123 @@ def run_fast(scenario: Scenario, robot: RobotParams, contact: str = "friction", 
             sim.advance(sample)
             record()
     return Trace(**{k: np.array(v) for k, v in rows.items()})
+
+
+# ---------------------------------------------------------------------- the engine behind the envs
+
+
+class MujocoSimulator(CFRSimulator):
+    """``CFRSimulator``'s interface on the MuJoCo robot: what ``SimConfig(engine="mujoco")`` runs.
+
+    Commands are checked exactly as the fast simulator checks them (same errors); the state rows
+    keep the layout of :mod:`cfr_gym.sim.layout`, filled after every reset and advance from the
+    MuJoCo robot by :meth:`MujocoRobot.write_state`, so the envs' task kernels, observations,
+    rewards and success tests read them unchanged. ``N > 1`` runs ``N`` independent MuJoCo
+    robots one after another (a vector env works, at ``N`` times the cost of one).
+
+    What differs from the fast simulator:
+
+    * parameters: a robot given new :class:`RobotParams` (randomisation) gets a new MuJoCo model
+      and must be :meth:`reset` before it advances again (``RobotBatch`` always resets it);
+    * ``SimConfig(wheel_dynamics=False)`` (ideal wheels without motors) and
+      ``SimConfig(contact="rolling")`` (wheels that never slide) have no MuJoCo counterpart and
+      are refused; ``deflection_rate_limit``, ``bend_feedback_gain``, ``chord_feedforward``,
+      ``encoder_quantisation`` and ``dt`` are the firmware's and apply;
+    * a deflection past the mechanical stop raises ``RuntimeError`` (the strip has no stop);
+    * a non-finite state, or MuJoCo reporting an unstable acceleration, raises ``FloatingPointError``.
+
+    Args:
+        num_robots: ``N`` (>= 1).
+        robot: the robot parameters, shared by all robots; default the PCTR.
+        config: simulator settings (``engine`` is not read here: this class is the MuJoCo engine).
+        settings: how the robot is built in MuJoCo (segments, substeps, contact softness).
+    """
+
+    def __init__(
+        self,
+        num_robots: int = 1,
+        robot: RobotParams | None = None,
+        config: SimConfig | None = None,
+        settings: EngineSettings | None = None,
+    ) -> None:
+        super().__init__(num_robots, robot, config)
+        if not self.config.wheel_dynamics:
+            raise ValueError(
+                "SimConfig.wheel_dynamics=False (ideal wheels) has no MuJoCo counterpart: MuJoCo's wheels are "
+                "driven by their motors; use engine='fast' for ideal wheels"
+            )
+        if self.config.contact != "friction":
+            raise ValueError(
+                f"SimConfig.contact={self.config.contact!r} has no MuJoCo counterpart: MuJoCo's contacts are "
+                "friction-limited; use engine='fast' for the rolling ablation"
+            )
+        self.settings = settings if settings is not None else EngineSettings()
+        if not isinstance(self.settings, EngineSettings):
+            raise ValueError(f"settings must be an EngineSettings, got {type(self.settings).__name__}")
+        self._engines = [MujocoRobot(r, self.settings, self.config) for r in self._robots]
+        self._needs_reset = np.zeros(self.num_robots, dtype=bool)
+        for i, engine in enumerate(self._engines):
+            engine.write_state(self._state[i])
+
+    def set_robot_params(self, robots: RobotParams | Sequence[RobotParams], indices: ArrayLike | None = None) -> None:
+        """As :meth:`CFRSimulator.set_robot_params`; a robot whose parameters change gets a new MuJoCo model
+        and must be reset before it advances."""
+        super().set_robot_params(robots, indices)
+        for i in self._indices(indices):
+            if self._robots[i] != self._engines[i].robot:
+                scale = self._engines[i].odometry_scale
+                self._engines[i] = MujocoRobot(self._robots[i], self.settings, self.config)
+                self._engines[i].odometry_scale = scale
+                self._needs_reset[i] = True
+
+    def set_odometry_scale(self, scale: ArrayLike, indices: ArrayLike | None = None) -> None:
+        """As :meth:`CFRSimulator.set_odometry_scale` (the same range and error)."""
+        super().set_odometry_scale(scale, indices)
+        for i in self._indices(indices):
+            columns = [L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + L.ODOMETRY_SCALE for w in range(4)]
+            self._engines[i].odometry_scale = self._params[i, columns].copy()
+
+    def reset(
+        self, poses: ArrayLike | None = None, indices: ArrayLike | None = None, deflections: ArrayLike | None = None
+    ) -> None:
+        """As :meth:`CFRSimulator.reset`: robots ``indices`` at rest at ``poses`` ``(n, 3)`` [m, m, rad],
+        bent to ``deflections`` ``(n, 2)`` [rad] (default straight); odometry starts at the request.
+
+        The MuJoCo robot first sinks into its soft contacts (0.2 s with its wheels and strip held),
+        so its true pose differs from the request by that settling (micrometres).
+        """
+        super().reset(poses, indices, deflections)  # validates, and writes the request into the rows
+        for i in self._indices(indices):
+            row = self._state[i]
+            pose = row[L.X : L.PHI + 1].copy()
+            bend = row[L.DELTA_F : L.DELTA_R + 1].copy()
+            self._engines[i].reset(pose, bend)
+            self._engines[i].write_state(row)
+            self._needs_reset[i] = False
+
+    def advance(self, ticks: int = 1) -> None:
+        """Run every robot ``ticks`` ticks (``ticks * dt`` seconds) under the last command, one robot after another."""
+        if isinstance(ticks, bool) or not isinstance(ticks, int | np.integer) or ticks < 0:
+            raise ValueError(f"ticks must be an integer >= 0, got {ticks!r}")
+        stale = np.flatnonzero(self._needs_reset)
+        if stale.size:
+            raise RuntimeError(f"robot(s) {stale.tolist()} got new parameters: reset them before advancing")
+        if ticks == 0:
+            return
+        bad = []
+        for i, engine in enumerate(self._engines):
+            command = self._commands[i]
+            if self._mode == L.MODE_MOTION:
+                engine.command_motion(float(command[0]), float(command[1]))
+            else:
+                engine.command_wheels(command)
+            try:
+                engine.advance(int(ticks))
+            except FloatingPointError:
+                bad.append(i)
+                continue
+            engine.write_state(self._state[i])
+            if not np.all(np.isfinite(self._state[i])):
+                bad.append(i)
+        if bad:
+            raise FloatingPointError(f"simulator state became non-finite for robot(s) {bad} (MuJoCo engine)")
