@@ -109,7 +109,8 @@ class RobotBatch:
         u_max: [m/s] speed at full action.
         randomisation: what to redraw at each reset.
         observe_true_pose: observations from the true pose instead of odometry.
-        sim_config: simulator settings.
+        sim_config: simulator settings, a ``SimConfig`` or a dict of its fields; ``engine="mujoco"``
+            runs the robots on the MuJoCo engine (``cfr_gym.sim.mujoco_engine.MujocoSimulator``).
     """
 
     def __init__(
@@ -137,7 +138,13 @@ class RobotBatch:
         if not isinstance(observe_true_pose, bool):
             raise ValueError(f"observe_true_pose must be a bool, got {observe_true_pose!r}")
         self.observe_true = observe_true_pose
-        self.sim = CFRSimulator(num_envs, self.robot, sim_config)
+        config = from_mapping(SimConfig, sim_config, "sim_config")
+        if config.engine == "mujoco":
+            from cfr_gym.sim.mujoco_engine import MujocoSimulator
+
+            self.sim: CFRSimulator = MujocoSimulator(num_envs, self.robot, config)
+        else:
+            self.sim = CFRSimulator(num_envs, self.robot, config)
         self.num_envs = num_envs
         self.previous_action = np.zeros((num_envs, self.scaling.action_dim))
         self.robots: list[RobotParams] = [self.robot] * num_envs

@@ -23,6 +23,9 @@ FloatArray = NDArray[np.float64]
 CONTACT_MODELS = ("friction", "rolling")
 """Wheel-ground contact models: physics v2 (friction circle) and v1 (always rolling)."""
 
+ENGINES = ("fast", "mujoco")
+"""Physics engines: the compiled kernel (``CFRSimulator``) and the MuJoCo robot (``MujocoSimulator``)."""
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -50,6 +53,10 @@ class SimConfig:
             follow the chord's change ``d'`` while the frame bends (physics v2; O then moves
             sideways at ``(d'/2) tan psi``). ``False`` is v1's (19), ``u / cos psi`` for both:
             the equivalent unicycle of (16)-(21), whose chord mismatch is lost as slip.
+        engine: ``"fast"`` (the default): the compiled kernel, ``CFRSimulator``; ``"mujoco"``: the
+            same robot software on an independent MuJoCo model of the robot
+            (``cfr_gym.sim.mujoco_engine.MujocoSimulator``, the ``mujoco`` extra), for the
+            sim-to-sim gap (docs/benchmark.md).
     """
 
     dt: float = 1e-3
@@ -60,6 +67,7 @@ class SimConfig:
     parallel_threshold: int = 64
     contact: str = "friction"
     chord_feedforward: bool = True
+    engine: str = "fast"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.dt, float | int) and 0.0 < self.dt <= 0.01):
@@ -74,6 +82,8 @@ class SimConfig:
             raise ValueError(f"SimConfig.chord_feedforward must be a bool, got {self.chord_feedforward!r}")
         if self.contact not in CONTACT_MODELS:
             raise ValueError(f"SimConfig.contact must be one of {CONTACT_MODELS}, got {self.contact!r}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"SimConfig.engine must be one of {ENGINES}, got {self.engine!r}")
 
 
 def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:
