@@ -329,9 +329,12 @@ class MujocoRobot:
         ]
         self._bend_dof = [self.model.jnt_dofadr[self.model.joint(f"bend{i}").id] for i in range(self.settings.segments)]
         self._wheel_body = [self.model.body(w).id for w in WHEEL_NAMES]
-        self._wheel_geom = {self.model.geom(w).id: k for k, w in enumerate(WHEEL_NAMES)}
+        self._wheel_of_geom = np.full(self.model.ngeom, -1)  # wheel index of each geom, -1 for the others
+        for k, w in enumerate(WHEEL_NAMES):
+            self._wheel_of_geom[self.model.geom(w).id] = k
         self._front = self.model.body("front_axle").id
         self._rear = self.model.body("rear_axle").id
+        self._axle_of_wheel = np.array([self._front, self._front, self._rear, self._rear])
         # the robot's wheel loops: the fast model's gains and exact ZOH discretisation
         fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, dt)
         self._filter = (fa, fb, fc)
@@ -393,7 +396,7 @@ class MujocoRobot:
         self.peak_traction = np.zeros(4)
         self.distance = 0.0
         self.speed_along_chord = 0.0
-        self._bad_qacc = int(self.data.warning[mj.mjtWarning.mjWARN_BADQACC].number)
+        self._instabilities = self._instability_warnings()
 
     def _chain_geometry(self, hinges: FloatArray) -> tuple[tuple[float, float], float, float, float]:
         """The straight-axle chain with ``hinges`` [rad], front axle at the origin heading 0.
@@ -569,17 +572,13 @@ class MujocoRobot:
         self.voltages = self._park_wheels(v)
         self.data.ctrl[:] = self.voltages
         before = self._o_position()
-        # the voltages are held over the substeps; the contact forces are averaged over them, which
-        # removes the normal-force chatter of sliding contacts from the traction reading
+        # the voltages are held over the substeps; the contact forces are averaged over them
         forces = np.zeros((4, 3))
         for _ in range(self.settings.substeps):
             mj.mj_step(self.model, self.data)
             forces += self.contact_forces()
         self.tick_forces = forces / self.settings.substeps
-        usage = np.hypot(self.tick_forces[:, 1], self.tick_forces[:, 2]) / (
-            self.mu * self.robot.frame.normal_load_per_wheel
-        )
-        self.peak_traction = np.maximum(self.peak_traction, usage)
+        self.peak_traction = np.maximum(self.peak_traction, self._traction_usage(self.tick_forces))
         self._account_contacts(self.dt)
         theta = self.wheel_angles
         new_counts = np.floor(theta / self._step) if self._quantise else theta / self._step
@@ -600,19 +599,24 @@ class MujocoRobot:
         """Run ``ticks`` control ticks (``ticks * dt`` seconds) under the last command.
 
         Raises ``FloatingPointError`` when MuJoCo's state goes non-finite or MuJoCo reports an
-        unstable acceleration (it would otherwise reset the robot silently).
+        unstable position, velocity or acceleration (it would otherwise reset the robot silently).
         """
-        mj = _mujoco()
         self.peak_traction = np.zeros(4)
         for _ in range(int(ticks)):
             self._tick()
-        if int(self.data.warning[mj.mjtWarning.mjWARN_BADQACC].number) != self._bad_qacc:
-            raise FloatingPointError("MuJoCo's acceleration became non-finite or huge (the simulation is unstable)")
+        if self._instability_warnings() != self._instabilities:
+            raise FloatingPointError("MuJoCo's state became non-finite or huge (the simulation is unstable)")
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             raise FloatingPointError("MuJoCo state became non-finite")
         velocity = self._o_velocity()
         phi = self._chord_heading()
         self.speed_along_chord = float(velocity[0] * math.cos(phi) + velocity[1] * math.sin(phi))
+
+    def _instability_warnings(self) -> int:
+        """How often MuJoCo found a non-finite or huge position, velocity or acceleration (it then resets its data)."""
+        mj = _mujoco()
+        kinds = (mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)
+        return sum(int(self.data.warning[kind].number) for kind in kinds)
 
     # ------------------------------------------------------------------ contacts
     def contact_forces(self) -> FloatArray:
@@ -621,21 +625,27 @@ class MujocoRobot:
         In a slide MuJoCo's normal forces chatter from substep to substep (0 to 26 times the
         static load with 1 ms contacts): :attr:`tick_forces` is the mean over a tick's substeps.
         """
-        mj = _mujoco()
         out = np.zeros((4, 3))
-        force = np.zeros(6)
-        for i in range(self.data.ncon):
-            contact = self.data.contact[i]
-            k = self._wheel_geom.get(int(contact.geom1), self._wheel_geom.get(int(contact.geom2)))
-            if k is None:
-                continue
-            mj.mj_contactForce(self.model, self.data, i, force)
-            frame = contact.frame.reshape(3, 3)  # rows: normal, two tangents (world)
-            tangential = force[1] * frame[1] + force[2] * frame[2]
-            axle = self.data.xmat[self._front if k < 2 else self._rear].reshape(3, 3)
-            forward = axle[:, 0]
-            across = axle[:, 1]
-            out[k] += (force[0], float(tangential @ forward), float(tangential @ across))
+        data = self.data
+        n = data.ncon
+        if n == 0:
+            return out
+        contacts = data.contact
+        wheel = self._wheel_of_geom[contacts.geom[:n]].max(axis=1)  # the floor's entry is -1
+        address = contacts.efc_address[:n]
+        keep = (wheel >= 0) & (address >= 0)
+        if not np.any(keep):
+            return out
+        wheel, address = wheel[keep], address[keep]
+        # with the elliptic cone a contact's constraint forces are its (normal, tangent 1, tangent 2)
+        # components in the contact frame, as mj_contactForce returns them
+        force = data.efc_force[address[:, None] + np.arange(3)]
+        frame = contacts.frame[:n][keep].reshape(-1, 3, 3)  # rows: normal, two tangents (world)
+        tangential = force[:, 1, None] * frame[:, 1] + force[:, 2, None] * frame[:, 2]
+        axle = data.xmat[self._axle_of_wheel[wheel]].reshape(-1, 3, 3)
+        along = np.einsum("ij,ij->i", tangential, axle[:, :, 0])
+        across = np.einsum("ij,ij->i", tangential, axle[:, :, 1])
+        np.add.at(out, wheel, np.column_stack([force[:, 0], along, across]))
         return out
 
     def slip_velocities(self) -> FloatArray:
@@ -658,10 +668,22 @@ class MujocoRobot:
             axle = self.data.xmat[self._front if k < 2 else self._rear].reshape(3, 3)
             self.slip[k] = (slip[k] @ axle[:2, 0], slip[k] @ axle[:2, 1])
 
+    def _traction_usage(self, forces: FloatArray) -> FloatArray:
+        """Per wheel, the share of its friction circle that ``forces`` ``(4, 3)`` [N] use: ``|F_t| / (mu N)``.
+
+        ``N`` is the wheel's own normal force in ``forces``, not the nominal ``m g / 4``: while the
+        robot rolls the two are equal (measured: within 0.1 % on straight runs and turns up to
+        c_max), and in a slide MuJoCo's normal force chatters (0 to 10 times the static load in a
+        tick, 0 to 26 in a 1 ms contact's substep) while ``|F_t| <= mu N`` holds at every instant,
+        so the ratio reads the slide (1) and not the chatter. A wheel off the ground uses none (0).
+        """
+        normal = forces[:, 0]
+        tangential = np.hypot(forces[:, 1], forces[:, 2])
+        return np.divide(tangential, self.mu * normal, out=np.zeros(4), where=normal > 0.0)
+
     def traction_usage(self) -> FloatArray:
-        """Per wheel, ground force in the floor plane over ``mu N`` (N the nominal m g / 4), now."""
-        forces = self.contact_forces()
-        return np.hypot(forces[:, 1], forces[:, 2]) / (self.mu * self.robot.frame.normal_load_per_wheel)
+        """Per wheel, the share of its friction circle the ground forces use now (see :meth:`_traction_usage`)."""
+        return self._traction_usage(self.contact_forces())
 
     # ------------------------------------------------------------------ readings
     def _axle_pose(self, body: int) -> tuple[float, float, float]:
@@ -736,9 +758,10 @@ class MujocoRobot:
         * ``TRUE_SPEED``: the velocity of O (the mean of the axle midpoints') along the chord,
           which is the fast model's ``(u_f cos delta_f + u_r cos delta_r) / 2`` when the wheels roll;
         * ``PEAK_TRACTION``: the largest, over the advance, of each wheel's ground force in the
-          floor plane (averaged over the tick's substeps) over ``mu m g / 4``. The fast model
-          reports the force *rolling would need*, which exceeds 1 in a slide; MuJoCo's ground
-          gives at most ``mu N``, so in a slide it reads about 1: not comparable there;
+          floor plane over ``mu N`` (both averaged over the tick's substeps, ``N`` the wheel's own
+          normal force: :meth:`_traction_usage`). While the wheels roll this is the fast model's
+          reading; in a slide the fast model reports the force *rolling would need* (above 1),
+          MuJoCo's ground gives at most ``mu N`` and the reading is 1: not comparable there;
         * ``SLIP_RATE``, ``SLIP_DISTANCE``: the mean over the four contacts of the sliding speed
           and of the distance slid (the fast model adds its chord mismatch, which a chain of
           rigid bodies does not have);
