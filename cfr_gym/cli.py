@@ -84,6 +84,8 @@ def _benchmark(args: argparse.Namespace) -> int:
         require("cfr-gym benchmark --backend ray", {"ray": "ray"})
     elif args.address is not None:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
+    if args.engine == "mujoco":
+        require("cfr-gym benchmark --engine mujoco", {"mujoco": "mujoco"})
     folder = ResultsFolder(Path(args.out), force=args.force, resume=args.resume)  # before anything runs
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
@@ -93,14 +95,15 @@ def _benchmark(args: argparse.Namespace) -> int:
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,
-                                 address=args.address)  # fmt: skip
+                                 address=args.address, engine=args.engine)  # fmt: skip
     except BenchmarkInterrupted as stop:
         write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
-                      planned=stop.planned, overwrite=True)  # fmt: skip
+                      planned=stop.planned, overwrite=True, engine=args.engine)  # fmt: skip
         print(f"\ninterrupted: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ "
               f"(results.json says complete: false); run again with --resume to finish", file=sys.stderr)  # fmt: skip
         return 130
-    markdown = write_outputs(folder.folder, name, 0, episodes, scenarios, plots=not args.no_plots, overwrite=True)
+    markdown = write_outputs(folder.folder, name, 0, episodes, scenarios, plots=not args.no_plots, overwrite=True,
+                             engine=args.engine)  # fmt: skip
     print(markdown)
     plots = "" if args.no_plots else " and plots"
     print(f"\nresults.json, summary.md, {folder.episodes_file.name}{plots} in {args.out}/")
@@ -213,9 +216,12 @@ def _evaluate(args: argparse.Namespace) -> int:
             goal_ids = [t.goal_env_id for t in TASKS.values() if t.goal_env_id is not None]
             allowed = (task.goal_env_id or " or ".join(goal_ids)) if policy.goal_conditioned else task.env_id
             raise UsageError(f"policy {policy.label!r} is {form}: evaluate it with --env {allowed}, not {args.env}")
+    if args.engine == "mujoco":
+        require("cfr-gym evaluate --engine mujoco", {"mujoco": "mujoco"})
     # run_benchmark refuses a plan with no episode (e.g. an SB3 model whose spaces fit none of them)
-    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=False)
-    print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}"))
+    episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=False, engine=args.engine)
+    engine = "" if args.engine == "fast" else f", {args.engine} engine"
+    print(summary_markdown(summarise(episodes), f"{args.policy} on {args.env}, suite {args.suite!r}{engine}"))
     return 0
 
 
@@ -262,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="local process pool (default) or ray: a Ray task per episode (see docs/scaling.md)",
     )
     bench.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:6379); default: Ray here")
+    bench.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
+                       help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     bench.add_argument("--no-progress", action="store_true", help="no progress bar")
     rerun = bench.add_mutually_exclusive_group()
@@ -326,6 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--env", default="CFRParking-v0")
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
     evaluate.add_argument("--workers", type=_at_least(1), default=2)
+    evaluate.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
+                          help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     evaluate.set_defaults(func=_evaluate)
 
     soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")

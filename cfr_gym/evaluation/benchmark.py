@@ -13,6 +13,8 @@ what finished and ``--resume`` runs only what is missing. At the end come ``resu
 time to success of an episode that never succeeded, is ``null``), schema ``cfr-gym-benchmark/2``:
 
 * ``schema``, ``suite``, ``suite_version``, ``seed``: what was run;
+* ``engine``: the physics every episode ran on, ``"fast"`` (the compiled kernel) or ``"mujoco"``
+  (``SimConfig(engine="mujoco")``, ``--engine mujoco``: see docs/benchmark.md);
 * ``complete``: true when every planned episode ran, false for an interrupted run;
 * ``episodes_planned``, ``episodes_done``: how many of the fitting (scenario, policy) pairs;
 * ``versions``: the versions of what produced the numbers (cfr_gym, python, numpy, ...);
@@ -65,6 +67,8 @@ EPISODES_FILE = "episodes.jsonl"
 OUTPUT_FILES = ("results.json", "summary.md", EPISODES_FILE)
 #: where the episodes run: this machine's process pool, or Ray tasks (cfr_gym.evaluation.ray_backend)
 BACKENDS = ("local", "ray")
+#: the physics engines a benchmark can run on (``SimConfig.engine``)
+ENGINES = ("fast", "mujoco")
 OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png", "bounds/*.png", "pareto_*.png", "profiles_*.png")
 
 
@@ -106,6 +110,27 @@ def strict_json(value: Any) -> Any:
 def dumps(value: Any, **kwargs: Any) -> str:
     """Strict JSON text of ``value`` (NaN and infinities as null)."""
     return json.dumps(strict_json(value), allow_nan=False, **kwargs)
+
+
+def with_engine(scenarios: list[Scenario], engine: str) -> list[Scenario]:
+    """``scenarios`` as they run on ``engine``: for ``"mujoco"`` each env gets ``sim_config`` with
+    ``engine="mujoco"`` (added to a ``sim_config`` dict the scenario gives); ``"fast"`` leaves them as they are."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if engine == "fast":
+        return list(scenarios)
+    out = []
+    for scenario in scenarios:
+        given = scenario.env_kwargs.get("sim_config") or {}
+        if not isinstance(given, dict):
+            raise ValueError(
+                f"scenario {scenario.name!r}: env_kwargs['sim_config'] must be a dict to run on engine {engine!r}, "
+                f"got {type(given).__name__}"
+            )
+        kwargs = {**scenario.env_kwargs, "sim_config": {**given, "engine": engine}}
+        out.append(Scenario(scenario.name, scenario.env, kwargs, scenario.start_pose, scenario.max_seconds,
+                            scenario.seed))  # fmt: skip
+    return out
 
 
 def _make_env(scenario: Scenario, goal_conditioned: bool = False) -> Any:
@@ -305,6 +330,7 @@ def run_benchmark(
     finished: dict[str, dict[str, Any]] | None = None,
     backend: str = "local",
     address: str | None = None,
+    engine: str = "fast",
 ) -> list[dict[str, Any]]:
     """Every fitting (scenario, policy) pair; episodes in scenario-then-policy order.
 
@@ -318,6 +344,7 @@ def run_benchmark(
         backend: ``"local"`` (this process or a process pool) or ``"ray"`` (each episode a Ray task:
             :mod:`cfr_gym.evaluation.ray_backend`; ``workers`` is then the CPUs of a Ray started here).
         address: the Ray cluster to join (``backend="ray"`` only; None starts Ray on this machine).
+        engine: the physics of every env, ``"fast"`` or ``"mujoco"`` (:func:`with_engine`).
 
     Raises:
         BenchmarkInterrupted: on Ctrl-C, with the episodes finished so far (queued jobs cancelled,
@@ -327,7 +354,7 @@ def run_benchmark(
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if address is not None and backend != "ray":
         raise ValueError(f"--address {address!r} joins a Ray cluster: it needs --backend ray")
-    jobs = plan_jobs(scenarios, policies)
+    jobs = plan_jobs(with_engine(scenarios, engine), policies)
     finished = finished or {}
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     todo = []
@@ -530,6 +557,7 @@ def write_outputs(
     complete: bool = True,
     planned: int | None = None,
     overwrite: bool = False,
+    engine: str = "fast",
 ) -> str:
     """results.json, summary.md and plots in ``out_dir``; returns the summary markdown.
 
@@ -546,6 +574,7 @@ def write_outputs(
         "suite": suite_name,
         "suite_version": SUITE_VERSION,
         "seed": seed,
+        "engine": engine,
         "complete": bool(complete),
         "episodes_planned": len(episodes) if planned is None else int(planned),
         "episodes_done": len(episodes),
@@ -558,7 +587,7 @@ def write_outputs(
         "aggregates": summary,
     }
     (out_dir / "results.json").write_text(dumps(results, indent=1))
-    title = f"cfr-gym benchmark: suite {suite_name!r}"
+    title = f"cfr-gym benchmark: suite {suite_name!r}" + ("" if engine == "fast" else f" on the {engine} engine")
     if not complete:
         title += f" (interrupted: {len(episodes)} of {results['episodes_planned']} episodes)"
     classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
