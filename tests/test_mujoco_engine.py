@@ -1,0 +1,312 @@
+"""The MuJoCo engine behind the envs: ``SimConfig(engine="mujoco")`` and ``cfr-gym benchmark --engine mujoco``.
+
+The robot software is the same on both engines; the physics differs (``cfr_gym.sim.mujoco_engine``).
+Where the tolerances of the side-by-side runs come from:
+
+* straight, 0.3 m/s for 2 s: no load on the beam and no slide, so only numerics separate the
+  engines: MuJoCo's own discretisation (0.004 rad and 7 mm over 6 s, ``tools/engine_agreement.py
+  --convergence``) and one encoder count that the two runs' bend feedback reads differently,
+  ``r_w step / a`` = 0.0046 rad of heading, 2.8 mm over the 0.6 m driven. 1 cm and 0.01 rad;
+  measured (``tools/mujoco_engine_figures.py --only runs``): 0.5 mm and 0.0012 rad;
+* turn, 0.2 m/s at c = 1 1/m for 2 s: the bend loads the motors, which MuJoCo's motors feel and
+  the fast model's do not (its open physics issue: a bend overshoots 14-16 % on the fast model
+  where the loaded robot lags). A bend, and so a curvature, off by up to 15 % turns the heading
+  by up to 15 % of the 0.4 rad turned, 0.06 rad, and moves O sideways by about half of that over
+  the 0.4 m driven, 1.2 cm. 2 cm and 0.06 rad; measured: 6.4 mm and 0.037 rad.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from gymnasium.utils.env_checker import check_env
+
+import cfr_gym  # noqa: F401
+from cfr_gym.cli import main
+from cfr_gym.evaluation.scenarios import thesis_suite
+from cfr_gym.model.wheel_loop import pctr_robot
+from cfr_gym.sim import CFRSimulator, SimConfig, kernels
+from cfr_gym.sim import mujoco_engine as engine_module
+from cfr_gym.sim.mujoco_engine import MujocoSimulator, odometry_tick
+from cfr_gym.tasks import TASKS
+
+MUJOCO = SimConfig(engine="mujoco")
+ENV_IDS = [env_id for task in TASKS.values() for env_id in task.env_ids]
+
+
+# ----------------------------------------------------------------------------- the switch
+
+
+def test_the_engine_switch_is_validated():
+    assert SimConfig().engine == "fast"
+    with pytest.raises(ValueError, match=r"SimConfig.engine must be one of \('fast', 'mujoco'\), got 'bullet'"):
+        SimConfig(engine="bullet")
+
+
+@pytest.mark.parametrize(
+    ("config", "message"),
+    [
+        (SimConfig(engine="mujoco", wheel_dynamics=False), "wheel_dynamics=False"),
+        (SimConfig(engine="mujoco", contact="rolling"), "contact='rolling'"),
+    ],
+)
+def test_settings_without_a_mujoco_counterpart_are_refused(config, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("CFRParking-v0", sim_config=config)
+
+
+def test_without_mujoco_the_error_is_one_line_naming_the_extra(monkeypatch):
+    engine_module._mujoco.cache_clear()
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
+    try:
+        with pytest.raises(ImportError) as caught:
+            gym.make("CFRParking-v0", sim_config=MUJOCO)
+    finally:
+        engine_module._mujoco.cache_clear()
+    message = str(caught.value)
+    assert 'pip install "cfr-gym[mujoco]"' in message
+    assert "\n" not in message
+
+
+# ----------------------------------------------------------------------------- the envs
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_env_passes_the_env_checker_on_mujoco(env_id):
+    env = gym.make(env_id, sim_config=MUJOCO)
+    assert isinstance(env.unwrapped._batch.sim, MujocoSimulator)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_observations_and_info_are_the_fast_engines(env_id):
+    envs = [gym.make(env_id), gym.make(env_id, sim_config=MUJOCO)]
+    assert envs[0].observation_space == envs[1].observation_space
+    assert envs[0].action_space == envs[1].action_space
+    resets = [env.reset(seed=3) for env in envs]
+    assert set(resets[0][1]) == set(resets[1][1])
+    action = envs[0].action_space.sample()
+    steps = [env.step(action) for env in envs]
+    (_, _, _, _, info_fast), (obs_mj, reward_mj, _, _, info_mj) = steps
+    assert set(info_fast) == set(info_mj)
+    for key, value in info_fast.items():
+        assert np.shape(value) == np.shape(info_mj[key]), key
+    assert envs[1].observation_space.contains(obs_mj)
+    assert math.isfinite(reward_mj)
+    # the MuJoCo robot moved (the state rows are its own, not left at the start)
+    assert not np.array_equal(info_mj["true_pose"], resets[1][1].get("true_pose", np.zeros(3)))
+    assert info_mj["time"] == pytest.approx(envs[1].unwrapped.step_seconds)
+
+
+def test_randomisation_reaches_the_mujoco_robot():
+    env = gym.make(
+        "CFRParking-v0",
+        sim_config=MUJOCO,
+        randomisation={"friction": (0.1, 0.2), "encoder_counts": (400, 600), "plant_mismatch": 0.2,
+                       "odometry_noise": 0.05},
+    )  # fmt: skip
+    env.reset(seed=5)
+    batch = env.unwrapped._batch
+    robot = batch.robots[0]
+    engine = batch.sim._engines[0]
+    assert engine.robot == robot
+    assert engine.mu == robot.frame.friction_coefficient
+    assert 0.1 <= engine.mu <= 0.2
+    assert engine._step == pytest.approx(2.0 * math.pi / robot.wheels.encoder_counts)
+    assert np.all(np.abs(engine.odometry_scale - 1.0) <= 0.05)
+    assert np.any(engine.odometry_scale != 1.0)
+
+
+# ----------------------------------------------------------------------------- the simulator
+
+
+def _drive(sim: CFRSimulator, u: float, c: float, seconds: float) -> None:
+    sim.reset()
+    sim.command_motion(np.array([u]), np.array([c]))
+    sim.advance(round(seconds / sim.dt))
+
+
+@pytest.mark.parametrize(
+    ("u", "c", "position_tolerance", "heading_tolerance"),
+    [(0.3, 0.0, 0.01, 0.01), (0.2, 1.0, 0.02, 0.06)],
+    ids=["straight", "turn"],
+)
+def test_the_engines_agree_on_a_short_drive(u, c, position_tolerance, heading_tolerance):
+    """Tolerances derived in the module docstring."""
+    fast, mujoco = CFRSimulator(1), MujocoSimulator(1)
+    for sim in (fast, mujoco):
+        _drive(sim, u, c, 2.0)
+    gap = fast.true_pose[0] - mujoco.true_pose[0]
+    assert math.hypot(gap[0], gap[1]) < position_tolerance
+    assert abs(gap[2]) < heading_tolerance
+    assert mujoco.true_pose[0, 2] == pytest.approx(u * c * 2.0, abs=0.1 * u * 2.0 + heading_tolerance)
+    # odometry is integrated from MuJoCo's encoder counts: it follows MuJoCo's robot, not the fast one's
+    odometry_gap = mujoco.odometry_pose[0] - mujoco.true_pose[0]
+    assert math.hypot(odometry_gap[0], odometry_gap[1]) < 0.01
+    assert mujoco.distance_travelled[0] == pytest.approx(2.0 * u, rel=0.05)
+    assert mujoco.true_speed[0] == pytest.approx(u, abs=0.01)
+    assert mujoco.measured_speed[0] == pytest.approx(u, abs=0.01)
+
+
+def test_commands_are_checked_as_the_fast_simulator_checks_them():
+    fast, mujoco = CFRSimulator(2), MujocoSimulator(2)
+    bad_calls = [
+        lambda s: s.command_motion(np.array([0.2, 5.0]), np.zeros(2)),
+        lambda s: s.command_motion(np.zeros(2), np.array([np.nan, 0.0])),
+        lambda s: s.command_wheels(np.full((2, 4), 100.0)),
+        lambda s: s.command_wheels(np.zeros((1, 4))),
+        lambda s: s.advance(-1),
+        lambda s: s.reset(np.zeros((2, 2))),
+        lambda s: s.reset(deflections=np.full((2, 2), 1.2)),
+        lambda s: s.set_odometry_scale(2.0),
+    ]
+    for call in bad_calls:
+        errors = []
+        for sim in (fast, mujoco):
+            with pytest.raises(ValueError) as caught:
+                call(sim)
+            errors.append(str(caught.value))
+        assert errors[0] == errors[1]
+
+
+def test_a_batch_runs_each_robot_as_a_single_one():
+    batch = MujocoSimulator(2)
+    batch.reset(np.array([[0.0, 0.0, 0.0], [1.0, -1.0, 2.0]]))
+    batch.command_wheels(np.array([[3.0, 4.0, 3.0, 4.0], [-2.0, 1.0, 0.5, 0.0]]))
+    batch.advance(100)
+    starts = (([0.0, 0.0, 0.0], [3.0, 4.0, 3.0, 4.0]), ([1.0, -1.0, 2.0], [-2.0, 1.0, 0.5, 0.0]))
+    for i, (pose, wheels) in enumerate(starts):
+        single = MujocoSimulator(1)
+        single.reset(np.array([pose]))
+        single.command_wheels(np.array([wheels]))
+        single.advance(100)
+        np.testing.assert_array_equal(batch.state_array()[i], single.state_array()[0])
+
+
+def test_a_bent_start_is_the_bend_asked_for():
+    sim = MujocoSimulator(1)
+    sim.reset(np.array([[0.5, -0.2, 1.0]]), deflections=np.array([[0.2, 0.1]]))  # an S-shaped start
+    np.testing.assert_allclose(sim.deflection[0], [0.2, 0.1], atol=1e-9)
+    np.testing.assert_allclose(sim.true_pose[0], [0.5, -0.2, 1.0], atol=1e-9)
+    np.testing.assert_allclose(sim.odometry_deflection[0], [0.2, 0.1], atol=0.0)
+    state = sim.state_view()
+    assert not state.flags.writeable
+
+
+def test_friction_and_odometry_scale_reach_the_physics():
+    """A slippery floor makes the c_max turn slide; a wheel radius believed 4 % long makes odometry count 4 % long."""
+    robot = pctr_robot()
+    slides = {}
+    for mu in (0.1, 0.6):
+        sim = MujocoSimulator(1, robot.replace(friction_coefficient=0.3))
+        sim.set_robot_params(robot.replace(friction_coefficient=mu))
+        with pytest.raises(RuntimeError, match="reset them before advancing"):
+            sim.advance(1)  # a new MuJoCo model
+        _drive(sim, 0.3, robot.frame.c_max, 1.0)
+        slides[mu] = float(sim.wheel_slip_distance[0].sum())
+    assert slides[0.1] > 0.1  # [m] a sliding robot
+    # creep of sticking contacts only: under 0.5 mm/s each (tools/engine_agreement.py), 2 mm for 4 wheels in 1 s
+    assert slides[0.6] < 0.002  # measured 1.4 mm
+    sim = MujocoSimulator(1)
+    sim.set_odometry_scale(1.04)
+    _drive(sim, 0.3, 0.0, 1.0)
+    assert sim.odometry_pose[0, 0] == pytest.approx(1.04 * sim.true_pose[0, 0], rel=0.01)
+
+
+def test_traction_usage_reads_the_slide_not_the_chatter():
+    """While sliding, MuJoCo's normal forces chatter (0-10 x the static load within a tick); the
+    reading divides each wheel's ground force by its own normal force, so it stays at or below 1."""
+    robot = pctr_robot().replace(friction_coefficient=0.2)
+    sim = MujocoSimulator(1, robot)
+    sim.reset()
+    sim.command_motion(np.array([0.3]), np.array([robot.frame.c_max]))
+    peaks = []
+    for _ in range(20):
+        sim.advance(50)
+        peaks.append(sim.traction_usage[0])
+    peaks = np.array(peaks)
+    assert float(sim.wheel_slip_velocity[0].max()) > 0.05  # it slides
+    assert peaks.max() <= 1.0 + 1e-6
+    assert peaks.max() > 0.99  # at the friction limit
+
+
+def test_a_non_finite_state_raises():
+    sim = MujocoSimulator(1)
+    sim.reset()
+    sim.command_motion(np.array([0.2]), np.array([0.0]))
+    sim._engines[0].data.qvel[0] = np.nan
+    with pytest.raises(FloatingPointError, match=r"robot\(s\) \[0\]"):
+        sim.advance(5)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_odometry_runs_the_fast_models_kinematics(seed):
+    rng = np.random.default_rng(seed)
+    length, stop, dt = 0.5, 0.9, 1e-3
+    for _ in range(50):
+        x, y, phi, df, dr = rng.uniform(-1.0, 1.0, 5) * (2.0, 2.0, 3.0, 0.6, 0.6)
+        uf, ur, wf, wr = rng.uniform(-1.0, 1.0, 4) * (0.4, 0.4, 4.0, 4.0)
+        pose, deflection = odometry_tick((x, y, phi), (df, dr), uf, ur, wf, wr, length, stop, dt)
+        chord = length * math.sin(0.5 * (df - dr)) / (0.5 * (df - dr)) / (1.0 + 0.1 * (0.5 * (df + dr)) ** 2)
+        fast_pose, fast_defl, *_ = kernels._frame_tick(
+            (x, y, phi, math.sin(phi), math.cos(phi)),
+            (df, math.sin(df), math.cos(df), dr, math.sin(dr), math.cos(dr), chord),
+            uf, ur, wf, wr, 0.0, 0.0, length, stop, dt,
+        )  # fmt: skip
+        np.testing.assert_allclose(pose, fast_pose[:3], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(deflection, (fast_defl[0], fast_defl[3]), rtol=0, atol=1e-14)
+
+
+# ----------------------------------------------------------------------------- the benchmark
+
+
+def _scenario_file(tmp_path, scenario) -> str:
+    path = tmp_path / "scenarios.json"
+    path.write_text(json.dumps([scenario.to_dict()]))
+    return str(path)
+
+
+def test_indiveri_parks_a_thesis_start_on_mujoco_from_the_cli(tmp_path, capsys):
+    """Figure 17's start phi0 = 0, theta0 = pi/4 (the fast engine parks it in 21.9 s)."""
+    scenario = thesis_suite()[0]
+    out = tmp_path / "out"
+    code = main(["benchmark", "--scenarios", _scenario_file(tmp_path, scenario), "--engine", "mujoco",
+                 "--policies", "indiveri", "--out", str(out), "--no-plots", "--workers", "1",
+                 "--no-progress"])  # fmt: skip
+    assert code == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["engine"] == "mujoco"
+    (episode,) = results["episodes"]
+    assert episode["metrics"]["success"] == 1.0
+    assert episode["metrics"]["time_to_success"] == pytest.approx(21.9, rel=0.1)
+    assert "on the mujoco engine" in capsys.readouterr().out
+
+
+def test_the_fast_engine_is_recorded_too(tmp_path):
+    scenario = thesis_suite()[0]
+    scenario = type(scenario)(scenario.name, scenario.env, {}, scenario.start_pose, 0.5, scenario.seed)
+    out = tmp_path / "out"
+    code = main(["benchmark", "--scenarios", _scenario_file(tmp_path, scenario), "--policies", "indiveri",
+                 "--out", str(out), "--no-plots", "--workers", "1", "--no-progress"])  # fmt: skip
+    assert code == 0
+    assert json.loads((out / "results.json").read_text())["engine"] == "fast"
+
+
+@pytest.mark.slow
+def test_the_quick_suite_runs_on_mujoco_from_the_cli(tmp_path):
+    """As the user types it; the single-scenario test above covers the same path in the default run."""
+    out = tmp_path / "out"
+    code = main(["benchmark", "--suite", "quick", "--engine", "mujoco", "--policies", "indiveri", "--out", str(out),
+                 "--no-plots", "--no-progress"])  # fmt: skip
+    assert code == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["engine"] == "mujoco" and results["complete"]
+    assert all(e["metrics"]["success"] == 1.0 for e in results["episodes"])
