@@ -395,6 +395,7 @@ class MujocoRobot:
         self.tick_forces = self.contact_forces()
         self.peak_traction = np.zeros(4)
         self.distance = 0.0
+        self._o_last = self._o_position()
         self.speed_along_chord = 0.0
         self._instabilities = self._instability_warnings()
 
@@ -571,7 +572,6 @@ class MujocoRobot:
         self.integral += self.dt * (err + (v - v_free) / self._kp)
         self.voltages = self._park_wheels(v)
         self.data.ctrl[:] = self.voltages
-        before = self._o_position()
         # the voltages are held over the substeps; the contact forces are averaged over them
         forces = np.zeros((4, 3))
         for _ in range(self.settings.substeps):
@@ -585,11 +585,15 @@ class MujocoRobot:
         self._odometry_tick((new_counts - self.counts) * self._step / self.dt)
         self.counts = new_counts
         self.time += self.dt
-        phi = self._chord_heading()
+        xf, yf, heading_f = self._axle_pose(self._front)
+        xr, yr, heading_r = self._axle_pose(self._rear)
+        phi = math.atan2(yf - yr, xf - xr)  # the chord heading
         self._phi_unwrapped += _wrap(phi - _wrap(self._phi_unwrapped))
-        after = self._o_position()
-        self.distance += math.hypot(after[0] - before[0], after[1] - before[1])
-        if np.any(np.abs(self.deflection) > self.robot.frame.deflection_stop):
+        o_now = (0.5 * (xf + xr), 0.5 * (yf + yr))
+        self.distance += math.hypot(o_now[0] - self._o_last[0], o_now[1] - self._o_last[1])
+        self._o_last = o_now
+        stop = self.robot.frame.deflection_stop
+        if abs(_wrap(heading_f - phi)) > stop or abs(_wrap(heading_r - phi)) > stop:
             raise RuntimeError(
                 "a deflection passed the mechanical stop "
                 f"(+/-{self.robot.frame.deflection_stop:g} rad), which the MuJoCo model does not have"
@@ -664,9 +668,9 @@ class MujocoRobot:
         """Accumulate each contact's slip over a tick of ``h`` [s] (sampled at the tick's end)."""
         slip = self.slip_velocities()
         self.slip_distance += np.sqrt(slip[:, 0] ** 2 + slip[:, 1] ** 2) * h
-        for k in range(4):
-            axle = self.data.xmat[self._front if k < 2 else self._rear].reshape(3, 3)
-            self.slip[k] = (slip[k] @ axle[:2, 0], slip[k] @ axle[:2, 1])
+        axes = self.data.xmat[self._axle_of_wheel].reshape(4, 3, 3)  # columns: forward, left, up (world)
+        self.slip[:, 0] = slip[:, 0] * axes[:, 0, 0] + slip[:, 1] * axes[:, 1, 0]
+        self.slip[:, 1] = slip[:, 0] * axes[:, 0, 1] + slip[:, 1] * axes[:, 1, 1]
 
     def _traction_usage(self, forces: FloatArray) -> FloatArray:
         """Per wheel, the share of its friction circle that ``forces`` ``(4, 3)`` [N] use: ``|F_t| / (mu N)``.
