@@ -9,10 +9,12 @@ Where the tolerances of the side-by-side runs come from:
   ``r_w step / a`` = 0.0046 rad of heading, 2.8 mm over the 0.6 m driven. 1 cm and 0.01 rad;
   measured (``tools/mujoco_engine_figures.py --only runs``): 0.5 mm and 0.0012 rad;
 * turn, 0.2 m/s at c = 1 1/m for 2 s: the bend loads the motors, which MuJoCo's motors feel and
-  the fast model's do not (its open physics issue: a bend overshoots 14-16 % on the fast model
-  where the loaded robot lags). A bend, and so a curvature, off by up to 15 % turns the heading
-  by up to 15 % of the 0.4 rad turned, 0.06 rad, and moves O sideways by about half of that over
-  the 0.4 m driven, 1.2 cm. 2 cm and 0.06 rad; measured: 6.4 mm and 0.037 rad.
+  the fast model's do not. The fast model's bend overshoots the commanded psi = 0.243 rad by 18 %
+  (0.287 rad at 0.42 s) while MuJoCo's lags it (0.222 rad at 0.5 s, 0.238 rad at 2 s): for the
+  first second the curvatures differ by up to a quarter, which turns the headings apart by up to
+  0.25 x 0.2 m/s x 1 s = 0.05 rad, and by 2-3 % after it (0.006 rad more). O then ends sideways
+  apart by about half the heading gap times the 0.4 m driven, 1.2 cm. 2 cm and 0.06 rad;
+  measured: 6.4 mm and 0.037 rad.
 """
 
 from __future__ import annotations
@@ -284,6 +286,7 @@ def test_indiveri_parks_a_thesis_start_on_mujoco_from_the_cli(tmp_path, capsys):
     assert code == 0
     results = json.loads((out / "results.json").read_text())
     assert results["engine"] == "mujoco"
+    assert results["versions"]["mujoco"].count(".") >= 1
     (episode,) = results["episodes"]
     assert episode["metrics"]["success"] == 1.0
     assert episode["metrics"]["time_to_success"] == pytest.approx(21.9, rel=0.1)
@@ -310,3 +313,23 @@ def test_the_quick_suite_runs_on_mujoco_from_the_cli(tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert results["engine"] == "mujoco" and results["complete"]
     assert all(e["metrics"]["success"] == 1.0 for e in results["episodes"])
+
+
+def test_the_engine_reaches_every_env_of_a_benchmark():
+    from cfr_gym.evaluation.benchmark import with_engine
+    from cfr_gym.evaluation.scenarios import Scenario
+
+    given = [
+        Scenario("a", "CFRParking-v0", {}, (1.0, 0.0, 0.0), 1.0, 0),
+        Scenario("b", "CFRPathFollow-v0", {"path": "line", "sim_config": {"bend_feedback_gain": 1.0}}, None, 1.0, 0),
+    ]
+    assert with_engine(given, "fast") == given
+    mujoco = with_engine(given, "mujoco")
+    assert mujoco[0].env_kwargs == {"sim_config": {"engine": "mujoco"}}
+    assert mujoco[1].env_kwargs == {"path": "line", "sim_config": {"bend_feedback_gain": 1.0, "engine": "mujoco"}}
+    assert given[1].env_kwargs["sim_config"] == {"bend_feedback_gain": 1.0}  # the caller's scenarios are kept
+    with pytest.raises(ValueError, match=r"engine must be one of \('fast', 'mujoco'\), got 'ode'"):
+        with_engine(given, "ode")
+    odd = [Scenario("c", "CFRParking-v0", {"sim_config": SimConfig()}, None, 1.0, 0)]
+    with pytest.raises(ValueError, match=r"scenario 'c': env_kwargs\['sim_config'\] must be a dict"):
+        with_engine(odd, "mujoco")

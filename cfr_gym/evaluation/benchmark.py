@@ -17,7 +17,7 @@ time to success of an episode that never succeeded, is ``null``), schema ``cfr-g
   (``SimConfig(engine="mujoco")``, ``--engine mujoco``: see docs/benchmark.md);
 * ``complete``: true when every planned episode ran, false for an interrupted run;
 * ``episodes_planned``, ``episodes_done``: how many of the fitting (scenario, policy) pairs;
-* ``versions``: the versions of what produced the numbers (cfr_gym, python, numpy, ...);
+* ``versions``: the versions of what produced the numbers (cfr_gym, python, numpy, ..., mujoco on that engine);
 * ``scenarios``: the scenarios as their files write them (name, env, env_kwargs, start_pose,
   max_seconds, seed);
 * ``episodes``: one object per episode: ``scenario``, ``task``, ``policy`` (the table label),
@@ -586,6 +586,10 @@ def write_outputs(
         ],
         "aggregates": summary,
     }
+    if engine == "mujoco":  # its version, without importing it
+        from importlib.metadata import version
+
+        results["versions"]["mujoco"] = version("mujoco")
     (out_dir / "results.json").write_text(dumps(results, indent=1))
     title = f"cfr-gym benchmark: suite {suite_name!r}" + ("" if engine == "fast" else f" on the {engine} engine")
     if not complete:
