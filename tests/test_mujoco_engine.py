@@ -240,7 +240,8 @@ def test_traction_usage_reads_the_slide_not_the_chatter():
     assert peaks.max() > 0.99  # at the friction limit
 
 
-def test_a_non_finite_state_raises():
+def test_a_non_finite_state_raises(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
     sim = MujocoSimulator(1)
     sim.reset()
     sim.command_motion(np.array([0.2]), np.array([0.0]))
@@ -315,6 +316,15 @@ def test_the_quick_suite_runs_on_mujoco_from_the_cli(tmp_path):
     assert all(e["metrics"]["success"] == 1.0 for e in results["episodes"])
 
 
+@pytest.mark.slow
+def test_evaluate_runs_on_mujoco_from_the_cli(capsys):
+    """As the user types it; ``with_engine`` and the single-scenario benchmark cover the same path by default."""
+    code = main(["evaluate", "--policy", "indiveri", "--env", "CFRParking-v0", "--suite", "quick", "--engine", "mujoco",
+                 "--workers", "1"])  # fmt: skip
+    assert code == 0
+    assert "mujoco engine" in capsys.readouterr().out
+
+
 def test_the_engine_reaches_every_env_of_a_benchmark():
     from cfr_gym.evaluation.benchmark import with_engine
     from cfr_gym.evaluation.scenarios import Scenario
@@ -333,3 +343,16 @@ def test_the_engine_reaches_every_env_of_a_benchmark():
     odd = [Scenario("c", "CFRParking-v0", {"sim_config": SimConfig()}, None, 1.0, 0)]
     with pytest.raises(ValueError, match=r"scenario 'c': env_kwargs\['sim_config'\] must be a dict"):
         with_engine(odd, "mujoco")
+
+
+def test_a_pickled_env_continues_as_the_original():
+    """Process pools and Ray ship envs by pickle: the MuJoCo model and data travel with the env."""
+    import pickle
+
+    env = gym.make("CFRParking-v0", sim_config={"engine": "mujoco"})
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.array([0.5, 0.3]))
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(10):
+        np.testing.assert_array_equal(env.step(np.array([0.5, -0.3]))[0], twin.step(np.array([0.5, -0.3]))[0])

@@ -42,6 +42,9 @@ Readings mirror ``CFRSimulator``: ``true_pose`` (the chord midpoint O and the ch
 ``deflection`` (each axle's heading relative to the chord), ``wheel_speeds``, ``wheel_voltages``,
 plus what only an engine with real contacts can report: per-wheel contact forces, slip velocity of
 each contact (the wheel's material point at the contact relative to the floor) and slip distance.
+:meth:`MujocoRobot.write_state` fills a state row of :mod:`cfr_gym.sim.layout` from them, which is
+how :class:`MujocoSimulator` serves the envs; which readings compare with the fast model's and
+which do not (traction usage and slip in slides): docs/benchmark.md.
 """
 
 from __future__ import annotations
