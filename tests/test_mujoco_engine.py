@@ -158,6 +158,33 @@ def test_the_engines_agree_on_a_short_drive(u, c, position_tolerance, heading_to
     assert mujoco.measured_speed[0] == pytest.approx(u, abs=0.01)
 
 
+def test_every_state_column_the_fast_simulator_writes_is_filled():
+    """After a turn, each column the fast simulator has written (non-zero) holds MuJoCo's value too,
+    and the readings are the MuJoCo robot's own."""
+    rows = []
+    for sim in (CFRSimulator(1), MujocoSimulator(1)):
+        sim.reset(np.array([[0.3, -0.2, 0.4]]))
+        sim.command_motion(np.array([0.25]), np.array([1.5]))
+        sim.advance(700)
+        rows.append(sim.state_array()[0])
+    written = np.flatnonzero(rows[0] != 0.0)
+    assert written.size > 50
+    assert [int(i) for i in written if rows[1][i] == 0.0] == []
+    assert np.all(np.isfinite(rows[1]))
+    engine = sim._engines[0]
+    np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)
+    np.testing.assert_array_equal(sim.deflection[0], engine.deflection)
+    np.testing.assert_array_equal(sim.wheel_speeds[0], engine.wheel_speeds)
+    np.testing.assert_array_equal(sim.wheel_angles[0], engine.wheel_angles)
+    np.testing.assert_array_equal(sim.encoder_counts[0], engine.counts)
+    np.testing.assert_array_equal(sim.wheel_voltages[0], engine.wheel_voltages)
+    np.testing.assert_array_equal(sim.wheel_setpoints[0], engine.setpoints)
+    np.testing.assert_array_equal(sim.sensed_wheel_speeds[0], engine.sensed)
+    np.testing.assert_array_equal(sim.odometry_deflection[0], engine.odometry_deflection)
+    np.testing.assert_array_equal(sim.wheel_slip_distance[0], engine.slip_distance)
+    assert sim.time[0] == pytest.approx(0.7)
+
+
 def test_commands_are_checked_as_the_fast_simulator_checks_them():
     fast, mujoco = CFRSimulator(2), MujocoSimulator(2)
     bad_calls = [
