@@ -36,6 +36,7 @@ from cfr_gym.cli import main
 from cfr_gym.evaluation.scenarios import thesis_suite
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig, kernels
+from cfr_gym.sim import layout as L
 from cfr_gym.sim import mujoco_engine as engine_module
 from cfr_gym.sim.mujoco_engine import MujocoSimulator, odometry_tick
 from cfr_gym.tasks import TASKS
@@ -56,7 +57,7 @@ def test_the_engine_switch_is_validated():
 @pytest.mark.parametrize(
     ("config", "message"),
     [
-        (SimConfig(engine="mujoco", wheel_dynamics=False), "wheel_dynamics=False"),
+        (SimConfig(engine="mujoco", wheel_dynamics=False, contact="rolling"), "wheel_dynamics=False"),
         (SimConfig(engine="mujoco", contact="rolling"), "contact='rolling'"),
     ],
 )
@@ -169,7 +170,10 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
         rows.append(sim.state_array()[0])
     written = np.flatnonzero(rows[0] != 0.0)
     assert written.size > 50
-    assert [int(i) for i in written if rows[1][i] == 0.0] == []
+    # what only the fast kernel has: its kinematic frame's chord mismatch and its energy books
+    fast_only = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE, L.MOTOR_WORK, L.DAMPING_LOSS, L.FRICTION_LOSS}
+    assert [int(i) for i in written if rows[1][i] == 0.0 and i not in fast_only] == []
+    assert all(rows[1][i] == 0.0 for i in fast_only)
     assert np.all(np.isfinite(rows[1]))
     engine = sim._engines[0]
     np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)

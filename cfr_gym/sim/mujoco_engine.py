@@ -202,6 +202,14 @@ def build_mjcf(robot: RobotParams, mu: float, settings: EngineSettings, dt: floa
         for k in range(4)
     )
     timestep = dt / settings.substeps
+    # the holding brakes: one joint lock per wheel, off until the firmware sets it (at the angle the
+    # wheel has then), as stiff as the step allows so that a held wheel neither creeps nor toggles
+    # a count (a dry joint friction or a damper let the bend relax by a count and release the brake)
+    brakes = "".join(
+        f'<joint name="brake_{WHEEL_NAMES[k]}" joint1="{WHEEL_NAMES[k]}" active="false" '
+        f'solref="{2.0 * timestep:.17g} 1" solimp="0.9999 0.9999 0.001"/>'
+        for k in range(4)
+    )
     return f"""
 <mujoco model="pctr">
   <option timestep="{timestep:.17g}" gravity="0 0 {-STANDARD_GRAVITY:.17g}" integrator="implicitfast"
@@ -215,6 +223,7 @@ def build_mjcf(robot: RobotParams, mu: float, settings: EngineSettings, dt: floa
       {"".join(strip_open)}{rear}{strip_close}
     </body>
   </worldbody>
+  <equality>{brakes}</equality>
   <actuator>{actuators}</actuator>
 </mujoco>
 """
@@ -332,6 +341,7 @@ class MujocoRobot:
         ]
         self._bend_dof = [self.model.jnt_dofadr[self.model.joint(f"bend{i}").id] for i in range(self.settings.segments)]
         self._wheel_body = [self.model.body(w).id for w in WHEEL_NAMES]
+        self._brake = [self.model.equality(f"brake_{w}").id for w in WHEEL_NAMES]
         self._wheel_of_geom = np.full(self.model.ngeom, -1)  # wheel index of each geom, -1 for the others
         for k, w in enumerate(WHEEL_NAMES):
             self._wheel_of_geom[self.model.geom(w).id] = k
@@ -515,8 +525,11 @@ class MujocoRobot:
         # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
         factor = psi * (-1.0 / 3.0 + psi * psi / 30.0) if abs(psi) < 1e-3 else (psi * cos_ref - math.sin(psi)) / psi**2
         half_chord_rate = 0.5 * length * psi_rate * factor if self._chord_feedforward else 0.0
-        speed_f = (u + half_chord_rate) / cos_ref
-        speed_r = (u - half_chord_rate) / cos_ref
+        if self._chord_feedforward:  # each axle over the cosine of its own odometry deflection
+            speed_f = (u + half_chord_rate) / math.cos(self._odo[0])
+            speed_r = (u - half_chord_rate) / math.cos(self._odo[1])
+        else:
+            speed_f = speed_r = u / cos_ref
         wf, wr = turn + psi_rate, turn - psi_rate  # (20)
         self.setpoints[:] = (
             (speed_f - a * wf) / r,
@@ -528,12 +541,20 @@ class MujocoRobot:
     def _park_wheels(self, voltages: FloatArray) -> FloatArray:
         """The firmware's parked-wheel logic, in this one place: ``voltages`` [V] with parked wheels at 0 V.
 
-        A zero set-point on a nearly still wheel (sensed under one count per 0.1 s) switches its
-        drive off and clears its PI integral, as the fast model's loop (``cfr_gym.sim.kernels``):
-        the PI on quantised counts would otherwise hunt a count.
+        A zero set-point on a nearly still wheel (sensed under one count per 0.1 s) sets its holding
+        brake (a joint lock at the wheel's angle), switches its drive off and clears its PI integral,
+        as the fast model's loop (``cfr_gym.sim.kernels``); the next non-zero set-point releases it.
+        The lock holds whatever the load: the fast model's brake limit
+        (``WheelLoopParams.holding_brake_torque``, 2 N m) is above what the envs' loads ask of it.
         """
-        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step)
+        brake = self.robot.wheels.holding_brake_torque > 0.0
+        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step) & brake
         self.integral[parked] = 0.0
+        for k in range(4):
+            lock = self._brake[k]
+            if parked[k] and not self.data.eq_active[lock]:
+                self.model.eq_data[lock, 0] = self.data.qpos[self._wheel_qpos[k]]  # q = c0: held here
+            self.data.eq_active[lock] = bool(parked[k])
         return np.where(parked, 0.0, voltages)
 
     def _odometry_tick(self, count_rates: FloatArray) -> None:
@@ -769,9 +790,11 @@ class MujocoRobot:
           normal force: :meth:`_traction_usage`). While the wheels roll this is the fast model's
           reading; in a slide the fast model reports the force *rolling would need* (above 1),
           MuJoCo's ground gives at most ``mu N`` and the reading is 1: not comparable there;
-        * ``SLIP_RATE``, ``SLIP_DISTANCE``: the mean over the four contacts of the sliding speed
-          and of the distance slid (the fast model adds its chord mismatch, which a chain of
-          rigid bodies does not have);
+        * ``SLIP_DISTANCE``: the mean over the four contacts of the distance slid, as the fast
+          model's; ``CHORD_MISMATCH_RATE`` and ``CHORD_MISMATCH_DISTANCE`` are 0: a chain of rigid
+          bodies has no kinematic mismatch to bookkeep;
+        * ``MOTOR_WORK``, ``DAMPING_LOSS``, ``FRICTION_LOSS``: 0, not kept on this engine (the fast
+          simulator's energy books are its own check, ``CFRSimulator.energy``);
         * ``PSI_REF``, the filter states, the PI integrals: the firmware's own.
         """
         pose = self.true_pose
@@ -793,7 +816,8 @@ class MujocoRobot:
         # after wheel-mode ticks a later (u, c) command starts from the odometry bend, as in the fast model
         bend = 0.5 * (self._odo[0] - self._odo[1])
         row[L.PSI_REF] = bend if self._mode == "wheels" else self._psi_ref
-        row[L.SLIP_RATE] = float(np.mean(np.hypot(self.slip[:, 0], self.slip[:, 1])))
+        row[L.CHORD_MISMATCH_RATE] = 0.0
+        row[L.CHORD_MISMATCH_DISTANCE] = 0.0
         row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
         frame = self.robot.frame
         r, length = frame.wheel_radius, frame.length
@@ -1006,6 +1030,13 @@ class MujocoSimulator(CFRSimulator):
         self._needs_reset = np.zeros(self.num_robots, dtype=bool)
         for i, engine in enumerate(self._engines):
             engine.write_state(self._state[i])
+
+    @property
+    def energy(self) -> dict[str, FloatArray]:
+        """Not kept on this engine: the energy books are the fast simulator's own check."""
+        raise NotImplementedError(
+            "the energy books are kept by the fast engine (SimConfig(engine='fast')), not by the MuJoCo engine"
+        )
 
     def set_robot_params(self, robots: RobotParams | Sequence[RobotParams], indices: ArrayLike | None = None) -> None:
         """As :meth:`CFRSimulator.set_robot_params`; a robot whose parameters change gets a new MuJoCo model
