@@ -20,7 +20,9 @@ from numpy.typing import NDArray
 from cfr_gym.envs.config import RandomisationConfig, from_mapping, is_real
 from cfr_gym.model.parameters import RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import CFRSimulator, SimConfig
+from cfr_gym.sim import PHYSICS_VERSION, CFRSimulator, SimConfig
+
+__all__ = ["PHYSICS_VERSION", "ActionScaling", "RobotBatch", "SimConfig", "make_action_scaling"]
 
 FloatArray = NDArray[np.float64]
 

@@ -15,6 +15,8 @@ time to success of an episode that never succeeded, is ``null``), schema ``cfr-g
 * ``schema``, ``suite``, ``suite_version``, ``seed``: what was run;
 * ``engine``: the physics every episode ran on, ``"fast"`` (the compiled kernel) or ``"mujoco"``
   (``SimConfig(engine="mujoco")``, ``--engine mujoco``: see docs/benchmark.md);
+* ``physics_version``: the fast engine's physics (``cfr_gym.sim.PHYSICS_VERSION``; results of
+  different versions are not comparable);
 * ``complete``: true when every planned episode ran, false for an interrupted run;
 * ``episodes_planned``, ``episodes_done``: how many of the fitting (scenario, policy) pairs;
 * ``versions``: the versions of what produced the numbers (cfr_gym, python, numpy, ..., mujoco on that engine);
@@ -47,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from cfr_gym.envs.robot_batch import PHYSICS_VERSION  # the envs publish the physics they run
 from cfr_gym.evaluation.fair import (
     UNLIMITED_STEPS,
     bound_metrics,
@@ -575,6 +578,7 @@ def write_outputs(
         "suite_version": SUITE_VERSION,
         "seed": seed,
         "engine": engine,
+        "physics_version": PHYSICS_VERSION,
         "complete": bool(complete),
         "episodes_planned": len(episodes) if planned is None else int(planned),
         "episodes_done": len(episodes),

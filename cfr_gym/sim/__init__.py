@@ -3,4 +3,9 @@
 from cfr_gym.sim.discretise import SimConfig
 from cfr_gym.sim.simulator import CFRSimulator
 
-__all__ = ["CFRSimulator", "SimConfig"]
+PHYSICS_VERSION = 3
+"""The simulated robot's physics, for results to record: 1 rolling wheels; 2 the friction circle and
+the chord feedforward; 3 loaded wheels, the strip's tension, holding brakes (docs/model.md, CHANGELOG.md).
+Results of different physics versions are not comparable."""
+
+__all__ = ["PHYSICS_VERSION", "CFRSimulator", "SimConfig"]
