@@ -196,7 +196,7 @@ def region_entry_time(policy_cls: type = IndiveriParking, ideal: bool = False, *
     """[s] when the robot enters the 5 cm region from figure 20-21's start (theta0 = 5 pi/4, phi0 = 0)."""
     from cfr_gym.envs.robot_batch import SimConfig  # the envs publish the settings they take
 
-    config = SimConfig(wheel_dynamics=False, encoder_quantisation=False) if ideal else None
+    config = SimConfig(wheel_dynamics=False, encoder_quantisation=False, contact="rolling") if ideal else None
     env = parking_env(sim_config=config)
     policy = policy_cls(env, **policy_kwargs)
     obs, info = env.reset(seed=0, options={"start_pose": list(polar_start(3.0, 5 * math.pi / 4, 0.0))})
@@ -225,8 +225,13 @@ def print_region_entry_table() -> None:
     for label, cls, kwargs in rows:
         full = region_entry_time(cls, **kwargs)
         ideal = region_entry_time(cls, ideal=True, **kwargs)
-        print(f"| {label} | full simulator | {full:.1f} |")
-        print(f"| {label} | ideal wheels and encoders | {ideal:.1f} |")
+        print(f"| {label} | full simulator | {_entry(full)} |")
+        print(f"| {label} | ideal wheels and encoders | {_entry(ideal)} |")
+
+
+def _entry(seconds: float) -> str:
+    """An entry time [s], or "never" when the robot does not enter the region within the episode."""
+    return "never" if math.isnan(seconds) else f"{seconds:.1f}"
 
 
 def epsilon_sweep_row(
