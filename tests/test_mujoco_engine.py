@@ -36,6 +36,7 @@ from cfr_gym.cli import main
 from cfr_gym.evaluation.scenarios import thesis_suite
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import CFRSimulator, SimConfig, kernels
+from cfr_gym.sim import layout as L
 from cfr_gym.sim import mujoco_engine as engine_module
 from cfr_gym.sim.mujoco_engine import MujocoSimulator, odometry_tick
 from cfr_gym.tasks import TASKS
@@ -54,15 +55,15 @@ def test_the_engine_switch_is_validated():
 
 
 @pytest.mark.parametrize(
-    ("config", "message"),
+    ("settings", "message"),
     [
-        (SimConfig(engine="mujoco", wheel_dynamics=False), "wheel_dynamics=False"),
-        (SimConfig(engine="mujoco", contact="rolling"), "contact='rolling'"),
+        ({"wheel_dynamics": False, "contact": "rolling"}, "wheel_dynamics=False"),
+        ({"contact": "rolling"}, "contact='rolling'"),
     ],
 )
-def test_settings_without_a_mujoco_counterpart_are_refused(config, message):
+def test_settings_without_a_mujoco_counterpart_are_refused(settings, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("CFRParking-v0", sim_config=config)
+        gym.make("CFRParking-v0", sim_config=SimConfig(engine="mujoco", **settings))
 
 
 def test_without_mujoco_the_error_is_one_line_naming_the_extra(monkeypatch):
@@ -167,9 +168,12 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
         sim.command_motion(np.array([0.25]), np.array([1.5]))
         sim.advance(700)
         rows.append(sim.state_array()[0])
-    written = np.flatnonzero(rows[0] != 0.0)
-    assert written.size > 50
-    assert [int(i) for i in written if rows[1][i] == 0.0] == []
+    written = set(np.flatnonzero(rows[0] != 0.0).tolist())
+    assert len(written) > 50
+    # a chain of rigid bodies has no along-chord mismatch: MuJoCo's is 0 by its physics
+    mismatch = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE}
+    assert sorted(i for i in written - mismatch if rows[1][i] == 0.0) == []
+    assert rows[1][sorted(mismatch)].tolist() == [0.0, 0.0]
     assert np.all(np.isfinite(rows[1]))
     engine = sim._engines[0]
     np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)
