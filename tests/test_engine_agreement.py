@@ -230,19 +230,17 @@ def test_turn_at_c_max_from_rest_on_a_slippery_floor_slides_as_in_mujoco() -> No
         _assert_slides_alike(mujoco_run, rolling)
 
 
-# ----------------------------------------------------------------------------- known disagreement
+# ----------------------------------------------------------------------------- the loaded motors
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the fast model's rolling wheels follow their unloaded plants; MuJoCo's motors carry the beam",
-)
 def test_straight_start_at_full_voltage_keeps_the_frame_straight_as_in_mujoco() -> None:
-    """mu = 0.6, every loop at 24 V for 6 s: MuJoCo's strip loads the saturated motors until each
-    side's wheels run alike, and the frame stays within 0.06 rad; the fast model's wheels run at
-    their four no-load speeds and bend the frame into an S of about -0.2 rad. Recorded as a known
-    disagreement (docs/model.md): this test starts to pass, and so fails as strict xfail, once the
-    fast model's wheels feel the beam.
+    """mu = 0.6, every loop at 24 V for 6 s: in both engines the strip loads the saturated motors
+    (the fast model's wheels carry the beam since physics v3), so the frame's S-shape agrees.
+
+    Measured (6 s, ``tools/engine_agreement.py --scenario straight_full_voltage --mu 0.6
+    --duration 6``): S-shape -0.0243 rad (fast) and -0.0251 rad (MuJoCo), bend 0.0695 and
+    0.0709 rad, O 3.8 cm and the heading 0.021 rad apart. Before the wheels carried the beam the
+    fast model bent into an S of about -0.2 rad here.
     """
     mujoco_run, fast, _ = _runs("straight_full_voltage", 0.6)
     _, beta_mj = _bend(mujoco_run)

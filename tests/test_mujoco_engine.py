@@ -3,18 +3,15 @@
 The robot software is the same on both engines; the physics differs (``cfr_gym.sim.mujoco_engine``).
 Where the tolerances of the side-by-side runs come from:
 
-* straight, 0.3 m/s for 2 s: no load on the beam and no slide, so only numerics separate the
-  engines: MuJoCo's own discretisation (0.004 rad and 7 mm over 6 s, ``tools/engine_agreement.py
-  --convergence``) and one encoder count that the two runs' bend feedback reads differently,
-  ``r_w step / a`` = 0.0046 rad of heading, 2.8 mm over the 0.6 m driven. 1 cm and 0.01 rad;
-  measured (``tools/mujoco_engine_figures.py --only runs``): 0.5 mm and 0.0012 rad;
-* turn, 0.2 m/s at c = 1 1/m for 2 s: the bend loads the motors, which MuJoCo's motors feel and
-  the fast model's do not. The fast model's bend overshoots the commanded psi = 0.243 rad by 18 %
-  (0.287 rad at 0.42 s) while MuJoCo's lags it (0.222 rad at 0.5 s, 0.238 rad at 2 s): for the
-  first second the curvatures differ by up to a quarter, which turns the headings apart by up to
-  0.25 x 0.2 m/s x 1 s = 0.05 rad, and by 2-3 % after it (0.006 rad more). O then ends sideways
-  apart by about half the heading gap times the 0.4 m driven, 1.2 cm. 2 cm and 0.06 rad;
-  measured: 6.4 mm and 0.037 rad.
+* straight, 0.3 m/s for 2 s, and turn, 0.2 m/s at c = 1 1/m for 2 s: both engines' motors carry
+  the beam's load (the fast model's since physics v3) and nothing slides, so only numerics
+  separate them: MuJoCo's own discretisation (0.004 rad and 7 mm over 6 s, ``tools/engine_agreement.py
+  --convergence``) and one encoder count that the two runs' bend feedback may read differently,
+  ``r_w step / a`` = 0.0046 rad of heading, at most 2.8 mm over the 0.6 m driven. 1 cm and
+  0.01 rad for both; measured (``tools/mujoco_engine_figures.py --only runs``): 0.1 mm and
+  0.00003 rad straight, 0.1 mm and 0.0002 rad on the turn, where both bends peak at 0.247 rad
+  at 0.37 s and end at 0.239 rad. (Before the fast model's wheels carried the beam its bend
+  overshot to 0.287 rad on this turn and the engines ended 6.4 mm and 0.037 rad apart.)
 """
 
 from __future__ import annotations
@@ -139,7 +136,7 @@ def _drive(sim: CFRSimulator, u: float, c: float, seconds: float) -> None:
 
 @pytest.mark.parametrize(
     ("u", "c", "position_tolerance", "heading_tolerance"),
-    [(0.3, 0.0, 0.01, 0.01), (0.2, 1.0, 0.02, 0.06)],
+    [(0.3, 0.0, 0.01, 0.01), (0.2, 1.0, 0.01, 0.01)],
     ids=["straight", "turn"],
 )
 def test_the_engines_agree_on_a_short_drive(u, c, position_tolerance, heading_tolerance):

@@ -371,6 +371,7 @@ class MujocoRobot:
         x, y, phi = (float(v) for v in np.asarray(pose, dtype=np.float64))
         delta_f, delta_r = (float(v) for v in np.asarray(deflection, dtype=np.float64))
         mj.mj_resetData(self.model, self.data)
+        self.model.dof_frictionloss[self._wheel_dof_index] = 0.0  # brakes released
         hinges = self._hinges_for(delta_f, delta_r)
         o_local, chord_local = self._chain_geometry(hinges)[:2]
         # place the front axle so that O sits at (x, y) and the chord points along phi
@@ -520,11 +521,15 @@ class MujocoRobot:
         s_shape = _deadband(0.5 * (self._odo[0] + self._odo[1]), deadband)
         psi_rate = dpsi / self.dt + self._bend_gain * bend_error
         turn = u * c_ref - self._bend_gain * s_shape  # (14)
-        # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
+        # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2, each axle's
+        # speed over the cosine of its own odometry deflection (without it: v1's u / cos psi)
         factor = psi * (-1.0 / 3.0 + psi * psi / 30.0) if abs(psi) < 1e-3 else (psi * cos_ref - math.sin(psi)) / psi**2
-        half_chord_rate = 0.5 * length * psi_rate * factor if self._chord_feedforward else 0.0
-        speed_f = (u + half_chord_rate) / cos_ref
-        speed_r = (u - half_chord_rate) / cos_ref
+        if self._chord_feedforward:
+            half_chord_rate = 0.5 * length * psi_rate * factor
+            speed_f = (u + half_chord_rate) / math.cos(self._odo[0])
+            speed_r = (u - half_chord_rate) / math.cos(self._odo[1])
+        else:
+            speed_f = speed_r = u / cos_ref
         wf, wr = turn + psi_rate, turn - psi_rate  # (20)
         self.setpoints[:] = (
             (speed_f - a * wf) / r,
@@ -536,12 +541,17 @@ class MujocoRobot:
     def _park_wheels(self, voltages: FloatArray) -> FloatArray:
         """The firmware's parked-wheel logic, in this one place: ``voltages`` [V] with parked wheels at 0 V.
 
-        A zero set-point on a nearly still wheel (sensed under one count per 0.1 s) switches its
-        drive off and clears its PI integral, as the fast model's loop (``cfr_gym.sim.kernels``):
-        the PI on quantised counts would otherwise hunt a count.
+        As the fast model's loop (``cfr_gym.sim.kernels``, physics v3): with a holding brake
+        (``WheelLoopParams.holding_brake_torque`` > 0), a zero set-point on a nearly still wheel
+        (sensed under one count per 0.1 s) sets its brake, switches its drive off and clears its
+        PI integral (the PI on quantised counts would otherwise hunt a count). The brake is the
+        wheel hinge's dry friction (MuJoCo's ``frictionloss``): it holds up to its torque [N m]
+        against the axle and slips beyond it. Without a brake no wheel parks: the PI holds it.
         """
-        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step)
+        brake = self.robot.wheels.holding_brake_torque
+        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step) & (brake > 0.0)
         self.integral[parked] = 0.0
+        self.model.dof_frictionloss[self._wheel_dof_index] = np.where(parked, brake, 0.0)
         return np.where(parked, 0.0, voltages)
 
     def _odometry_tick(self, count_rates: FloatArray) -> None:
