@@ -658,7 +658,7 @@ class MujocoRobot:
     def contact_forces(self) -> FloatArray:
         """Per wheel ``(normal, along the wheel, across the wheel)`` ground force [N], ``(4, 3)``, now.
 
-        In a slide MuJoCo's normal forces chatter from substep to substep (0 to 26 times the
+        In a slide MuJoCo's normal forces chatter from substep to substep (0 to 27 times the
         static load with 1 ms contacts): :attr:`tick_forces` is the mean over a tick's substeps.
         """
         out = np.zeros((4, 3))
@@ -709,9 +709,10 @@ class MujocoRobot:
 
         ``N`` is the wheel's own normal force in ``forces``, not the nominal ``m g / 4``: while the
         robot rolls the two are equal (measured: within 0.1 % on straight runs and turns up to
-        c_max), and in a slide MuJoCo's normal force chatters (0 to 10 times the static load in a
-        tick, 0 to 26 in a 1 ms contact's substep) while ``|F_t| <= mu N`` holds at every instant,
-        so the ratio reads the slide (1) and not the chatter. A wheel off the ground uses none (0).
+        c_max), and in a slide MuJoCo's normal force chatters (up to about 10 times the static load
+        in a tick, 27 in a 1 ms contact's substep: docs/benchmark.md) while ``|F_t| <= mu N`` holds
+        at every instant, so the ratio reads the slide (1) and not the chatter. A wheel off the
+        ground uses none (0).
         """
         normal = forces[:, 0]
         tangential = np.hypot(forces[:, 1], forces[:, 2])
