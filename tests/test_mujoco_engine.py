@@ -16,6 +16,7 @@ Where the tolerances of the side-by-side runs come from:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -249,6 +250,35 @@ def test_friction_and_odometry_scale_reach_the_physics():
     sim.set_odometry_scale(1.04)
     _drive(sim, 0.3, 0.0, 1.0)
     assert sim.odometry_pose[0, 0] == pytest.approx(1.04 * sim.true_pose[0, 0], rel=0.01)
+
+
+def _bend_then_park(sim: CFRSimulator) -> tuple[float, float]:
+    """Bend at rest to c_max for 1.5 s, then zero set-points for 0.5 s: psi_m [rad] before and after."""
+    sim.reset()
+    sim.command_motion(np.array([0.0]), np.array([sim.robot_params().frame.c_max]))
+    sim.advance(1500)
+    before = sim.deflection[0].copy()
+    sim.command_wheels(np.zeros((1, 4)))
+    sim.advance(500)
+    after = sim.deflection[0]
+    return 0.5 * (before[0] - before[1]), 0.5 * (after[0] - after[1])
+
+
+def test_parked_wheels_hold_a_bend_with_their_brakes():
+    """The firmware parks still wheels with zero set-points on their holding brakes (the drive off):
+    2 N m holds the c_max bend at 0 V; a 0.05 N m brake slips and the strip springs back as on the
+    fast engine (measured 0.587 -> 0.463 rad on MuJoCo, 0.457 rad on the fast engine)."""
+    robot = pctr_robot()
+    sim = MujocoSimulator(1, robot)
+    bent, parked = _bend_then_park(sim)
+    assert bent == pytest.approx(robot.frame.psi_max, abs=0.02)
+    assert abs(parked - bent) < 0.002
+    np.testing.assert_array_equal(sim.wheel_voltages[0], np.zeros(4))
+    weak = dataclasses.replace(robot, wheels=dataclasses.replace(robot.wheels, holding_brake_torque=0.05))
+    released = _bend_then_park(MujocoSimulator(1, weak))[1]
+    assert bent - released > 0.05
+    # the deflection tolerance of tests/test_engine_agreement.py
+    assert released == pytest.approx(_bend_then_park(CFRSimulator(1, weak))[1], abs=0.05)
 
 
 def test_traction_usage_reads_the_slide_not_the_chatter():
