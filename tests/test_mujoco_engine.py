@@ -168,10 +168,10 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
         rows.append(sim.state_array()[0])
     written = set(np.flatnonzero(rows[0] != 0.0).tolist())
     assert len(written) > 50
-    # a chain of rigid bodies has no along-chord mismatch: MuJoCo's is 0 by its physics
-    mismatch = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE}
-    assert sorted(i for i in written - mismatch if rows[1][i] == 0.0) == []
-    assert rows[1][sorted(mismatch)].tolist() == [0.0, 0.0]
+    # what only the fast kernel has: its kinematic frame's chord mismatch and its energy books
+    fast_only = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE, L.MOTOR_WORK, L.DAMPING_LOSS, L.FRICTION_LOSS}
+    assert sorted(i for i in written - fast_only if rows[1][i] == 0.0) == []
+    assert all(rows[1][i] == 0.0 for i in fast_only)
     assert np.all(np.isfinite(rows[1]))
     engine = sim._engines[0]
     np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)
@@ -265,20 +265,20 @@ def _bend_then_park(sim: CFRSimulator) -> tuple[float, float]:
 
 
 def test_parked_wheels_hold_a_bend_with_their_brakes():
-    """The firmware parks still wheels with zero set-points on their holding brakes (the drive off):
-    2 N m holds the c_max bend at 0 V; a 0.05 N m brake slips and the strip springs back as on the
-    fast engine (measured 0.587 -> 0.463 rad on MuJoCo, 0.457 rad on the fast engine)."""
+    """The firmware parks still wheels with zero set-points on their holding brakes (the drive off),
+    which hold the c_max bend at 0 V; without brakes the PI loops hold it with their voltages."""
     robot = pctr_robot()
     sim = MujocoSimulator(1, robot)
     bent, parked = _bend_then_park(sim)
     assert bent == pytest.approx(robot.frame.psi_max, abs=0.02)
     assert abs(parked - bent) < 0.002
     np.testing.assert_array_equal(sim.wheel_voltages[0], np.zeros(4))
-    weak = dataclasses.replace(robot, wheels=dataclasses.replace(robot.wheels, holding_brake_torque=0.05))
-    released = _bend_then_park(MujocoSimulator(1, weak))[1]
-    assert bent - released > 0.05
-    # the deflection tolerance of tests/test_engine_agreement.py
-    assert released == pytest.approx(_bend_then_park(CFRSimulator(1, weak))[1], abs=0.05)
+    # without a brake no wheel parks: the PI holds the bend, with voltage
+    free = dataclasses.replace(robot, wheels=dataclasses.replace(robot.wheels, holding_brake_torque=0.0))
+    sim = MujocoSimulator(1, free)
+    held = _bend_then_park(sim)[1]
+    assert abs(held - bent) < 0.02
+    assert np.all(np.abs(sim.wheel_voltages[0]) > 1.0)
 
 
 def test_traction_usage_reads_the_slide_not_the_chatter():

@@ -202,6 +202,14 @@ def build_mjcf(robot: RobotParams, mu: float, settings: EngineSettings, dt: floa
         for k in range(4)
     )
     timestep = dt / settings.substeps
+    # the holding brakes: one joint lock per wheel, off until the firmware sets it (at the angle the
+    # wheel has then), as stiff as the step allows so that a held wheel neither creeps nor toggles
+    # a count (a dry joint friction or a damper let the bend relax by a count and release the brake)
+    brakes = "".join(
+        f'<joint name="brake_{WHEEL_NAMES[k]}" joint1="{WHEEL_NAMES[k]}" active="false" '
+        f'solref="{2.0 * timestep:.17g} 1" solimp="0.9999 0.9999 0.001"/>'
+        for k in range(4)
+    )
     return f"""
 <mujoco model="pctr">
   <option timestep="{timestep:.17g}" gravity="0 0 {-STANDARD_GRAVITY:.17g}" integrator="implicitfast"
@@ -215,6 +223,7 @@ def build_mjcf(robot: RobotParams, mu: float, settings: EngineSettings, dt: floa
       {"".join(strip_open)}{rear}{strip_close}
     </body>
   </worldbody>
+  <equality>{brakes}</equality>
   <actuator>{actuators}</actuator>
 </mujoco>
 """
@@ -332,17 +341,13 @@ class MujocoRobot:
         ]
         self._bend_dof = [self.model.jnt_dofadr[self.model.joint(f"bend{i}").id] for i in range(self.settings.segments)]
         self._wheel_body = [self.model.body(w).id for w in WHEEL_NAMES]
+        self._brake = [self.model.equality(f"brake_{w}").id for w in WHEEL_NAMES]
         self._wheel_of_geom = np.full(self.model.ngeom, -1)  # wheel index of each geom, -1 for the others
         for k, w in enumerate(WHEEL_NAMES):
             self._wheel_of_geom[self.model.geom(w).id] = k
         self._front = self.model.body("front_axle").id
         self._rear = self.model.body("rear_axle").id
         self._axle_of_wheel = np.array([self._front, self._front, self._rear, self._rear])
-        self._wheel_qpos_index = np.array(self._wheel_qpos)
-        self._wheel_dof_index = np.array(self._wheel_dof)
-        motor = motor_constants(self.robot)
-        self._torque_per_volt = np.array(motor.torque_per_volt)  # K [N m/V]
-        self._damping = np.array(motor.damping)  # C [N m s/rad]
         # the robot's wheel loops: the fast model's gains and exact ZOH discretisation
         fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, dt)
         self._filter = (fa, fb, fc)
@@ -371,7 +376,6 @@ class MujocoRobot:
         x, y, phi = (float(v) for v in np.asarray(pose, dtype=np.float64))
         delta_f, delta_r = (float(v) for v in np.asarray(deflection, dtype=np.float64))
         mj.mj_resetData(self.model, self.data)
-        self.model.dof_frictionloss[self._wheel_dof_index] = 0.0  # brakes released
         hinges = self._hinges_for(delta_f, delta_r)
         o_local, chord_local = self._chain_geometry(hinges)[:2]
         # place the front axle so that O sits at (x, y) and the chord points along phi
@@ -404,9 +408,6 @@ class MujocoRobot:
         self.tick_forces = self.contact_forces()
         self.peak_traction = np.zeros(4)
         self.distance = 0.0
-        self.motor_work = 0.0  # [J] since reset, sum over the wheels of K V dTheta
-        self.damping_loss = 0.0  # [J] sum over the wheels of C omega^2 dt
-        self.friction_loss = 0.0  # [J] sum over the contacts of |F_t . sigma| dt
         self._o_last = self._o_position()
         self.speed_along_chord = 0.0
         self._instabilities = self._instability_warnings()
@@ -521,11 +522,10 @@ class MujocoRobot:
         s_shape = _deadband(0.5 * (self._odo[0] + self._odo[1]), deadband)
         psi_rate = dpsi / self.dt + self._bend_gain * bend_error
         turn = u * c_ref - self._bend_gain * s_shape  # (14)
-        # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2, each axle's
-        # speed over the cosine of its own odometry deflection (without it: v1's u / cos psi)
+        # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
         factor = psi * (-1.0 / 3.0 + psi * psi / 30.0) if abs(psi) < 1e-3 else (psi * cos_ref - math.sin(psi)) / psi**2
-        if self._chord_feedforward:
-            half_chord_rate = 0.5 * length * psi_rate * factor
+        half_chord_rate = 0.5 * length * psi_rate * factor if self._chord_feedforward else 0.0
+        if self._chord_feedforward:  # each axle over the cosine of its own odometry deflection
             speed_f = (u + half_chord_rate) / math.cos(self._odo[0])
             speed_r = (u - half_chord_rate) / math.cos(self._odo[1])
         else:
@@ -541,17 +541,20 @@ class MujocoRobot:
     def _park_wheels(self, voltages: FloatArray) -> FloatArray:
         """The firmware's parked-wheel logic, in this one place: ``voltages`` [V] with parked wheels at 0 V.
 
-        As the fast model's loop (``cfr_gym.sim.kernels``, physics v3): with a holding brake
-        (``WheelLoopParams.holding_brake_torque`` > 0), a zero set-point on a nearly still wheel
-        (sensed under one count per 0.1 s) sets its brake, switches its drive off and clears its
-        PI integral (the PI on quantised counts would otherwise hunt a count). The brake is the
-        wheel hinge's dry friction (MuJoCo's ``frictionloss``): it holds up to its torque [N m]
-        against the axle and slips beyond it. Without a brake no wheel parks: the PI holds it.
+        A zero set-point on a nearly still wheel (sensed under one count per 0.1 s) sets its holding
+        brake (a joint lock at the wheel's angle), switches its drive off and clears its PI integral,
+        as the fast model's loop (``cfr_gym.sim.kernels``); the next non-zero set-point releases it.
+        The lock holds whatever the load: the fast model's brake limit
+        (``WheelLoopParams.holding_brake_torque``, 2 N m) is above what the envs' loads ask of it.
         """
-        brake = self.robot.wheels.holding_brake_torque
-        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step) & (brake > 0.0)
+        brake = self.robot.wheels.holding_brake_torque > 0.0
+        parked = (self.setpoints == 0.0) & (np.abs(self.sensed) < 10.0 * self._step) & brake
         self.integral[parked] = 0.0
-        self.model.dof_frictionloss[self._wheel_dof_index] = np.where(parked, brake, 0.0)
+        for k in range(4):
+            lock = self._brake[k]
+            if parked[k] and not self.data.eq_active[lock]:
+                self.model.eq_data[lock, 0] = self.data.qpos[self._wheel_qpos[k]]  # q = c0: held here
+            self.data.eq_active[lock] = bool(parked[k])
         return np.where(parked, 0.0, voltages)
 
     def _odometry_tick(self, count_rates: FloatArray) -> None:
@@ -595,23 +598,12 @@ class MujocoRobot:
         self.data.ctrl[:] = self.voltages
         # the voltages are held over the substeps; the contact forces are averaged over them
         forces = np.zeros((4, 3))
-        h = self.model.opt.timestep
-        angle = self.data.qpos[self._wheel_qpos_index]
         for _ in range(self.settings.substeps):
             mj.mj_step(self.model, self.data)
             forces += self.contact_forces()
-            # the energy books of the fast model: the motor torques' work K V dTheta, the loss C omega^2 dt
-            new_angle = self.data.qpos[self._wheel_qpos_index]
-            speed = self.data.qvel[self._wheel_dof_index]
-            self.motor_work += float(np.sum(self._torque_per_volt * self.voltages * (new_angle - angle)))
-            self.damping_loss += float(np.sum(self._damping * speed * speed)) * h
-            angle = new_angle
         self.tick_forces = forces / self.settings.substeps
         self.peak_traction = np.maximum(self.peak_traction, self._traction_usage(self.tick_forces))
         self._account_contacts(self.dt)
-        # friction's work: the tick's mean ground force in the floor plane against the contact's slip
-        power = self.tick_forces[:, 1] * self.slip[:, 0] + self.tick_forces[:, 2] * self.slip[:, 1]
-        self.friction_loss += float(np.sum(np.abs(power))) * self.dt
         theta = self.wheel_angles
         new_counts = np.floor(theta / self._step) if self._quantise else theta / self._step
         self._odometry_tick((new_counts - self.counts) * self._step / self.dt)
@@ -658,7 +650,7 @@ class MujocoRobot:
     def contact_forces(self) -> FloatArray:
         """Per wheel ``(normal, along the wheel, across the wheel)`` ground force [N], ``(4, 3)``, now.
 
-        In a slide MuJoCo's normal forces chatter from substep to substep (0 to 27 times the
+        In a slide MuJoCo's normal forces chatter from substep to substep (0 to 26 times the
         static load with 1 ms contacts): :attr:`tick_forces` is the mean over a tick's substeps.
         """
         out = np.zeros((4, 3))
@@ -709,10 +701,9 @@ class MujocoRobot:
 
         ``N`` is the wheel's own normal force in ``forces``, not the nominal ``m g / 4``: while the
         robot rolls the two are equal (measured: within 0.1 % on straight runs and turns up to
-        c_max), and in a slide MuJoCo's normal force chatters (up to about 10 times the static load
-        in a tick, 27 in a 1 ms contact's substep: docs/benchmark.md) while ``|F_t| <= mu N`` holds
-        at every instant, so the ratio reads the slide (1) and not the chatter. A wheel off the
-        ground uses none (0).
+        c_max), and in a slide MuJoCo's normal force chatters (0 to 10 times the static load in a
+        tick, 0 to 26 in a 1 ms contact's substep) while ``|F_t| <= mu N`` holds at every instant,
+        so the ratio reads the slide (1) and not the chatter. A wheel off the ground uses none (0).
         """
         normal = forces[:, 0]
         tangential = np.hypot(forces[:, 1], forces[:, 2])
@@ -800,13 +791,10 @@ class MujocoRobot:
           reading; in a slide the fast model reports the force *rolling would need* (above 1),
           MuJoCo's ground gives at most ``mu N`` and the reading is 1: not comparable there;
         * ``SLIP_DISTANCE``: the mean over the four contacts of the distance slid, as the fast
-          model's (MuJoCo's sticking contacts creep, under 0.5 mm/s each);
-        * ``CHORD_MISMATCH_RATE``, ``CHORD_MISMATCH_DISTANCE``: 0, since a chain of rigid bodies has
-          no along-chord mismatch (the fast model's kinematic frame drops one each tick);
-        * ``MOTOR_WORK``, ``DAMPING_LOSS``: ``K V dTheta`` and ``C omega^2 dt`` summed over the
-          wheels and MuJoCo's substeps; ``FRICTION_LOSS``: ``|F_t . sigma| dt`` summed over the
-          contacts, the tick's mean ground force against the contact's slip at the tick's end
-          (creeping contacts add a little, the fast model counts sliding contacts only);
+          model's; ``CHORD_MISMATCH_RATE`` and ``CHORD_MISMATCH_DISTANCE`` are 0: a chain of rigid
+          bodies has no kinematic mismatch to bookkeep;
+        * ``MOTOR_WORK``, ``DAMPING_LOSS``, ``FRICTION_LOSS``: 0, not kept on this engine (the fast
+          simulator's energy books are its own check, ``CFRSimulator.energy``);
         * ``PSI_REF``, the filter states, the PI integrals: the firmware's own.
         """
         pose = self.true_pose
@@ -831,9 +819,6 @@ class MujocoRobot:
         row[L.CHORD_MISMATCH_RATE] = 0.0
         row[L.CHORD_MISMATCH_DISTANCE] = 0.0
         row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
-        row[L.MOTOR_WORK] = self.motor_work
-        row[L.DAMPING_LOSS] = self.damping_loss
-        row[L.FRICTION_LOSS] = self.friction_loss
         frame = self.robot.frame
         r, length = frame.wheel_radius, frame.length
         u_f = 0.5 * r * (self.sensed[0] + self.sensed[1])
@@ -1045,6 +1030,13 @@ class MujocoSimulator(CFRSimulator):
         self._needs_reset = np.zeros(self.num_robots, dtype=bool)
         for i, engine in enumerate(self._engines):
             engine.write_state(self._state[i])
+
+    @property
+    def energy(self) -> dict[str, FloatArray]:
+        """Not kept on this engine: the energy books are the fast simulator's own check."""
+        raise NotImplementedError(
+            "the energy books are kept by the fast engine (SimConfig(engine='fast')), not by the MuJoCo engine"
+        )
 
     def set_robot_params(self, robots: RobotParams | Sequence[RobotParams], indices: ArrayLike | None = None) -> None:
         """As :meth:`CFRSimulator.set_robot_params`; a robot whose parameters change gets a new MuJoCo model
