@@ -168,10 +168,10 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
         rows.append(sim.state_array()[0])
     written = set(np.flatnonzero(rows[0] != 0.0).tolist())
     assert len(written) > 50
-    # what only the fast kernel has: its kinematic frame's chord mismatch and its energy books
-    fast_only = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE, L.MOTOR_WORK, L.DAMPING_LOSS, L.FRICTION_LOSS}
-    assert sorted(i for i in written - fast_only if rows[1][i] == 0.0) == []
-    assert all(rows[1][i] == 0.0 for i in fast_only)
+    # a chain of rigid bodies has no along-chord mismatch: MuJoCo's is 0 by its physics
+    mismatch = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE}
+    assert sorted(i for i in written - mismatch if rows[1][i] == 0.0) == []
+    assert rows[1][sorted(mismatch)].tolist() == [0.0, 0.0]
     assert np.all(np.isfinite(rows[1]))
     engine = sim._engines[0]
     np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)
@@ -279,6 +279,26 @@ def test_parked_wheels_hold_a_bend_with_their_brakes():
     held = _bend_then_park(sim)[1]
     assert abs(held - bent) < 0.02
     assert np.all(np.abs(sim.wheel_voltages[0]) > 1.0)
+
+
+def test_the_energy_books_close_on_mujoco():
+    """Bending to c_max at rest: the motors' work K V dTheta is the strip's strain energy plus the
+    motors' C omega^2 losses (and a little creep), as on the fast engine.
+
+    Measured (2 s): 8.514 J of work on both engines, MuJoCo's books closing within 0.01 %; the
+    tolerance is the 1 % the fast engine's books are held to (tests/test_energy.py).
+    """
+    robot = pctr_robot()
+    sim = MujocoSimulator(1, robot)
+    sim.reset()
+    sim.command_motion(np.array([0.0]), np.array([robot.frame.c_max]))
+    sim.advance(2000)
+    books = {k: float(v[0]) for k, v in sim.energy.items()}
+    spent = books["strain_energy"] + books["kinetic_energy"] + books["damping_loss"] + books["friction_loss"]
+    assert books["motor_work"] > 5.0  # [J]
+    assert books["motor_work"] == pytest.approx(spent, rel=0.01)
+    assert books["strain_energy"] > 2.0  # [J] the c_max bend
+    assert books["friction_loss"] < 0.01 * books["motor_work"]  # it rolls: creep only
 
 
 def test_traction_usage_reads_the_slide_not_the_chatter():

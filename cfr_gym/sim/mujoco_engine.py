@@ -348,6 +348,11 @@ class MujocoRobot:
         self._front = self.model.body("front_axle").id
         self._rear = self.model.body("rear_axle").id
         self._axle_of_wheel = np.array([self._front, self._front, self._rear, self._rear])
+        self._wheel_qpos_index = np.array(self._wheel_qpos)
+        self._wheel_dof_index = np.array(self._wheel_dof)
+        motor = motor_constants(self.robot)
+        self._torque_per_volt = np.array(motor.torque_per_volt)  # K [N m/V]
+        self._damping = np.array(motor.damping)  # C [N m s/rad]
         # the robot's wheel loops: the fast model's gains and exact ZOH discretisation
         fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, dt)
         self._filter = (fa, fb, fc)
@@ -408,6 +413,9 @@ class MujocoRobot:
         self.tick_forces = self.contact_forces()
         self.peak_traction = np.zeros(4)
         self.distance = 0.0
+        self.motor_work = 0.0  # [J] since reset, sum over the wheels of K V dTheta
+        self.damping_loss = 0.0  # [J] sum over the wheels of C omega^2 dt
+        self.friction_loss = 0.0  # [J] sum over the contacts of |F_t . sigma| dt
         self._o_last = self._o_position()
         self.speed_along_chord = 0.0
         self._instabilities = self._instability_warnings()
@@ -598,12 +606,23 @@ class MujocoRobot:
         self.data.ctrl[:] = self.voltages
         # the voltages are held over the substeps; the contact forces are averaged over them
         forces = np.zeros((4, 3))
+        h = self.model.opt.timestep
+        angle = self.data.qpos[self._wheel_qpos_index]
         for _ in range(self.settings.substeps):
             mj.mj_step(self.model, self.data)
             forces += self.contact_forces()
+            # the energy books of the fast model: the motor torques' work K V dTheta, the loss C omega^2 dt
+            new_angle = self.data.qpos[self._wheel_qpos_index]
+            speed = self.data.qvel[self._wheel_dof_index]
+            self.motor_work += float(np.sum(self._torque_per_volt * self.voltages * (new_angle - angle)))
+            self.damping_loss += float(np.sum(self._damping * speed * speed)) * h
+            angle = new_angle
         self.tick_forces = forces / self.settings.substeps
         self.peak_traction = np.maximum(self.peak_traction, self._traction_usage(self.tick_forces))
         self._account_contacts(self.dt)
+        # friction's work: the tick's mean ground force in the floor plane against the contact's slip
+        power = self.tick_forces[:, 1] * self.slip[:, 0] + self.tick_forces[:, 2] * self.slip[:, 1]
+        self.friction_loss += float(np.sum(np.abs(power))) * self.dt
         theta = self.wheel_angles
         new_counts = np.floor(theta / self._step) if self._quantise else theta / self._step
         self._odometry_tick((new_counts - self.counts) * self._step / self.dt)
@@ -793,8 +812,11 @@ class MujocoRobot:
         * ``SLIP_DISTANCE``: the mean over the four contacts of the distance slid, as the fast
           model's; ``CHORD_MISMATCH_RATE`` and ``CHORD_MISMATCH_DISTANCE`` are 0: a chain of rigid
           bodies has no kinematic mismatch to bookkeep;
-        * ``MOTOR_WORK``, ``DAMPING_LOSS``, ``FRICTION_LOSS``: 0, not kept on this engine (the fast
-          simulator's energy books are its own check, ``CFRSimulator.energy``);
+        * ``MOTOR_WORK``, ``DAMPING_LOSS``: ``K V dTheta`` and ``C omega^2 dt`` summed over the
+          wheels and MuJoCo's substeps; ``FRICTION_LOSS``: ``|F_t . sigma| dt`` summed over the
+          contacts, the tick's mean ground force against the contact's slip at the tick's end
+          (creeping contacts add a little, the fast model counts sliding contacts only), so that
+          ``CFRSimulator.energy`` reads this engine's books too;
         * ``PSI_REF``, the filter states, the PI integrals: the firmware's own.
         """
         pose = self.true_pose
@@ -819,6 +841,9 @@ class MujocoRobot:
         row[L.CHORD_MISMATCH_RATE] = 0.0
         row[L.CHORD_MISMATCH_DISTANCE] = 0.0
         row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
+        row[L.MOTOR_WORK] = self.motor_work
+        row[L.DAMPING_LOSS] = self.damping_loss
+        row[L.FRICTION_LOSS] = self.friction_loss
         frame = self.robot.frame
         r, length = frame.wheel_radius, frame.length
         u_f = 0.5 * r * (self.sensed[0] + self.sensed[1])
@@ -1030,13 +1055,6 @@ class MujocoSimulator(CFRSimulator):
         self._needs_reset = np.zeros(self.num_robots, dtype=bool)
         for i, engine in enumerate(self._engines):
             engine.write_state(self._state[i])
-
-    @property
-    def energy(self) -> dict[str, FloatArray]:
-        """Not kept on this engine: the energy books are the fast simulator's own check."""
-        raise NotImplementedError(
-            "the energy books are kept by the fast engine (SimConfig(engine='fast')), not by the MuJoCo engine"
-        )
 
     def set_robot_params(self, robots: RobotParams | Sequence[RobotParams], indices: ArrayLike | None = None) -> None:
         """As :meth:`CFRSimulator.set_robot_params`; a robot whose parameters change gets a new MuJoCo model
