@@ -3,22 +3,20 @@
 The robot software is the same on both engines; the physics differs (``cfr_gym.sim.mujoco_engine``).
 Where the tolerances of the side-by-side runs come from:
 
-* straight, 0.3 m/s for 2 s: no load on the beam and no slide, so only numerics separate the
-  engines: MuJoCo's own discretisation (0.004 rad and 7 mm over 6 s, ``tools/engine_agreement.py
-  --convergence``) and one encoder count that the two runs' bend feedback reads differently,
-  ``r_w step / a`` = 0.0046 rad of heading, 2.8 mm over the 0.6 m driven. 1 cm and 0.01 rad;
-  measured (``tools/mujoco_engine_figures.py --only runs``): 0.5 mm and 0.0012 rad;
-* turn, 0.2 m/s at c = 1 1/m for 2 s: the bend loads the motors, which MuJoCo's motors feel and
-  the fast model's do not. The fast model's bend overshoots the commanded psi = 0.243 rad by 18 %
-  (0.287 rad at 0.42 s) while MuJoCo's lags it (0.222 rad at 0.5 s, 0.238 rad at 2 s): for the
-  first second the curvatures differ by up to a quarter, which turns the headings apart by up to
-  0.25 x 0.2 m/s x 1 s = 0.05 rad, and by 2-3 % after it (0.006 rad more). O then ends sideways
-  apart by about half the heading gap times the 0.4 m driven, 1.2 cm. 2 cm and 0.06 rad;
-  measured: 6.4 mm and 0.037 rad.
+* straight, 0.3 m/s for 2 s, and turn, 0.2 m/s at c = 1 1/m for 2 s: both engines' motors carry
+  the beam's load (the fast model's since physics v3) and nothing slides, so only numerics
+  separate them: MuJoCo's own discretisation (0.004 rad and 7 mm over 6 s, ``tools/engine_agreement.py
+  --convergence``) and one encoder count that the two runs' bend feedback may read differently,
+  ``r_w step / a`` = 0.0046 rad of heading, at most 2.8 mm over the 0.6 m driven. 1 cm and
+  0.01 rad for both; measured (``tools/mujoco_engine_figures.py --only runs``): 0.1 mm and
+  0.00003 rad straight, 0.1 mm and 0.0002 rad on the turn, where both bends peak at 0.247 rad
+  at 0.37 s and end at 0.239 rad. (Before the fast model's wheels carried the beam its bend
+  overshot to 0.287 rad on this turn and the engines ended 6.4 mm and 0.037 rad apart.)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -55,15 +53,15 @@ def test_the_engine_switch_is_validated():
 
 
 @pytest.mark.parametrize(
-    ("config", "message"),
+    ("settings", "message"),
     [
-        (SimConfig(engine="mujoco", wheel_dynamics=False, contact="rolling"), "wheel_dynamics=False"),
-        (SimConfig(engine="mujoco", contact="rolling"), "contact='rolling'"),
+        ({"wheel_dynamics": False, "contact": "rolling"}, "wheel_dynamics=False"),
+        ({"contact": "rolling"}, "contact='rolling'"),
     ],
 )
-def test_settings_without_a_mujoco_counterpart_are_refused(config, message):
+def test_settings_without_a_mujoco_counterpart_are_refused(settings, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("CFRParking-v0", sim_config=config)
+        gym.make("CFRParking-v0", sim_config=SimConfig(engine="mujoco", **settings))
 
 
 def test_without_mujoco_the_error_is_one_line_naming_the_extra(monkeypatch):
@@ -139,7 +137,7 @@ def _drive(sim: CFRSimulator, u: float, c: float, seconds: float) -> None:
 
 @pytest.mark.parametrize(
     ("u", "c", "position_tolerance", "heading_tolerance"),
-    [(0.3, 0.0, 0.01, 0.01), (0.2, 1.0, 0.02, 0.06)],
+    [(0.3, 0.0, 0.01, 0.01), (0.2, 1.0, 0.01, 0.01)],
     ids=["straight", "turn"],
 )
 def test_the_engines_agree_on_a_short_drive(u, c, position_tolerance, heading_tolerance):
@@ -168,12 +166,12 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
         sim.command_motion(np.array([0.25]), np.array([1.5]))
         sim.advance(700)
         rows.append(sim.state_array()[0])
-    written = np.flatnonzero(rows[0] != 0.0)
-    assert written.size > 50
-    # what only the fast kernel has: its kinematic frame's chord mismatch and its energy books
-    fast_only = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE, L.MOTOR_WORK, L.DAMPING_LOSS, L.FRICTION_LOSS}
-    assert [int(i) for i in written if rows[1][i] == 0.0 and i not in fast_only] == []
-    assert all(rows[1][i] == 0.0 for i in fast_only)
+    written = set(np.flatnonzero(rows[0] != 0.0).tolist())
+    assert len(written) > 50
+    # a chain of rigid bodies has no along-chord mismatch: MuJoCo's is 0 by its physics
+    mismatch = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE}
+    assert sorted(i for i in written - mismatch if rows[1][i] == 0.0) == []
+    assert rows[1][sorted(mismatch)].tolist() == [0.0, 0.0]
     assert np.all(np.isfinite(rows[1]))
     engine = sim._engines[0]
     np.testing.assert_array_equal(sim.true_pose[0], engine.true_pose)
@@ -252,6 +250,55 @@ def test_friction_and_odometry_scale_reach_the_physics():
     sim.set_odometry_scale(1.04)
     _drive(sim, 0.3, 0.0, 1.0)
     assert sim.odometry_pose[0, 0] == pytest.approx(1.04 * sim.true_pose[0, 0], rel=0.01)
+
+
+def _bend_then_park(sim: CFRSimulator) -> tuple[float, float]:
+    """Bend at rest to c_max for 1.5 s, then zero set-points for 0.5 s: psi_m [rad] before and after."""
+    sim.reset()
+    sim.command_motion(np.array([0.0]), np.array([sim.robot_params().frame.c_max]))
+    sim.advance(1500)
+    before = sim.deflection[0].copy()
+    sim.command_wheels(np.zeros((1, 4)))
+    sim.advance(500)
+    after = sim.deflection[0]
+    return 0.5 * (before[0] - before[1]), 0.5 * (after[0] - after[1])
+
+
+def test_parked_wheels_hold_a_bend_with_their_brakes():
+    """The firmware parks still wheels with zero set-points on their holding brakes (the drive off),
+    which hold the c_max bend at 0 V; without brakes the PI loops hold it with their voltages."""
+    robot = pctr_robot()
+    sim = MujocoSimulator(1, robot)
+    bent, parked = _bend_then_park(sim)
+    assert bent == pytest.approx(robot.frame.psi_max, abs=0.02)
+    assert abs(parked - bent) < 0.002
+    np.testing.assert_array_equal(sim.wheel_voltages[0], np.zeros(4))
+    # without a brake no wheel parks: the PI holds the bend, with voltage
+    free = dataclasses.replace(robot, wheels=dataclasses.replace(robot.wheels, holding_brake_torque=0.0))
+    sim = MujocoSimulator(1, free)
+    held = _bend_then_park(sim)[1]
+    assert abs(held - bent) < 0.02
+    assert np.all(np.abs(sim.wheel_voltages[0]) > 1.0)
+
+
+def test_the_energy_books_close_on_mujoco():
+    """Bending to c_max at rest: the motors' work K V dTheta is the strip's strain energy plus the
+    motors' C omega^2 losses (and a little creep), as on the fast engine.
+
+    Measured (2 s): 8.514 J of work on both engines, MuJoCo's books closing within 0.01 %; the
+    tolerance is the 1 % the fast engine's books are held to (tests/test_energy.py).
+    """
+    robot = pctr_robot()
+    sim = MujocoSimulator(1, robot)
+    sim.reset()
+    sim.command_motion(np.array([0.0]), np.array([robot.frame.c_max]))
+    sim.advance(2000)
+    books = {k: float(v[0]) for k, v in sim.energy.items()}
+    spent = books["strain_energy"] + books["kinetic_energy"] + books["damping_loss"] + books["friction_loss"]
+    assert books["motor_work"] > 5.0  # [J]
+    assert books["motor_work"] == pytest.approx(spent, rel=0.01)
+    assert books["strain_energy"] > 2.0  # [J] the c_max bend
+    assert books["friction_loss"] < 0.01 * books["motor_work"]  # it rolls: creep only
 
 
 def test_traction_usage_reads_the_slide_not_the_chatter():
