@@ -49,6 +49,10 @@ from cfr_gym.sim.readers import discard_stale_kernels, source_fingerprint
 FloatArray = NDArray[np.float64]
 
 
+S_SHAPE_TIME = 1.0
+"""[s] the time constant of the set-point generator's estimate of the S-shape (see ``_advance_robot``)."""
+
+
 @nb.njit(inline="always", cache=True)
 def _small_sincos(h: float) -> tuple[float, float]:
     """sin and cos of a small angle (|h| <= 0.02 rad, one tick's turn) by Taylor series.
@@ -371,6 +375,8 @@ def _advance_robot(
     chord_factor = _chord_rate_factor(psi_ref)
     max_dpsi = p[L.PSI_RATE_LIMIT] * dt
 
+    s_slow = s[L.S_SHAPE_SLOW]
+    s_gain = dt / S_SHAPE_TIME
     slip_distance = s[L.SLIP_DISTANCE]
     distance = s[L.DISTANCE]
     mismatch = s[L.CHORD_MISMATCH_RATE]
@@ -395,14 +401,18 @@ def _advance_robot(
             psi_rate = dpsi * inv_dt + bend_gain * bend_error
             turn = u_cmd * c_ref - bend_gain * s_shape  # (14)
             # (19) with the chord feedforward: the axle midpoints close in at d' while the frame bends,
-            # each axle's speed over the cosine of its own (odometry) deflection, so that the two
-            # axles' motion along the chord is consistent with the strip even off pure bending (with
-            # both at cos psi_ref an S-bend's mismatch would wind the four PI loops up against the
-            # strip's tension)
+            # and each axle's speed is over the cosine of its own deflection, psi_ref +- the S-shape
+            # as odometry sees it over the last second (cos(psi +- S) ~ cos psi -+ S sin psi), so
+            # that the two axles' motion along the chord fits the strip off pure bending too: with
+            # both at cos psi_ref a steady S-bend's mismatch winds the four PI loops up against the
+            # strip's tension (a c_max circle at 0.3 m/s then slides after about 5 minutes); the raw
+            # odometry S (no filter) let the S-bend drift away from odometry's over an hour
             half_chord_rate = chord_gain * psi_rate * chord_factor
             if chord_gain != 0.0:
-                speed_f = (u_cmd + half_chord_rate) / odo_defl[2]
-                speed_r = (u_cmd - half_chord_rate) / odo_defl[5]
+                s_slow += s_gain * (0.5 * (odo_defl[0] + odo_defl[3]) - s_slow)
+                tilt = s_slow * math.sin(psi_ref)
+                speed_f = (u_cmd + half_chord_rate) / (cos_ref - tilt)
+                speed_r = (u_cmd - half_chord_rate) / (cos_ref + tilt)
             else:
                 speed_f = u_cmd / cos_ref
                 speed_r = speed_f
@@ -646,6 +656,7 @@ def _advance_robot(
     s[L.ODO_DELTA_F], s[L.ODO_DELTA_R] = odo_defl[0], odo_defl[3]
     if mode != L.MODE_MOTION:
         psi_ref = 0.5 * (odo_defl[0] - odo_defl[3])  # a later (u, c) command starts from the bend
+        s_slow = 0.5 * (odo_defl[0] + odo_defl[3])  # and from the S-shape
     s[L.PSI_REF] = psi_ref
     s[L.CHORD_MISMATCH_RATE] = mismatch
     s[L.CHORD_MISMATCH_DISTANCE] = mismatch_distance
@@ -653,6 +664,7 @@ def _advance_robot(
     s[L.DAMPING_LOSS] = damping_loss
     s[L.FRICTION_LOSS] = friction_loss
     s[L.SLIP_DISTANCE] = slip_distance
+    s[L.S_SHAPE_SLOW] = s_slow
     s[L.DISTANCE] = distance
     s[L.TIME] += ticks * dt
     # the true speed of O along the chord, from the true wheel speeds (what success tests judge)

@@ -49,7 +49,8 @@ CHORD_MISMATCH_DISTANCE = 70  # |along-chord mismatch| dt plus motion lost at th
 MOTOR_WORK = 71  # sum over the wheels of K V dTheta: work the motor torques K V did [J]
 DAMPING_LOSS = 72  # sum over the wheels of C omega^2 dt: back-EMF and viscous loss [J]
 FRICTION_LOSS = 73  # sum over the wheels of the sliding contacts' friction work [J]
-STATE_SIZE = 74
+S_SHAPE_SLOW = 74  # the set-point generator's estimate of the S-shape, odometry's over 1 s [rad]
+STATE_SIZE = 75
 
 # --- params: frame
 LENGTH, HALF_TRACK, WHEEL_RADIUS, STIFFNESS = 0, 1, 2, 3

@@ -62,6 +62,7 @@ from cfr_gym.model.parameters import STANDARD_GRAVITY, WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import layout as L
 from cfr_gym.sim.discretise import SimConfig, speed_sensor_zoh
+from cfr_gym.sim.kernels import S_SHAPE_TIME
 from cfr_gym.sim.simulator import CFRSimulator
 
 FloatArray = NDArray[np.float64]
@@ -406,6 +407,7 @@ class MujocoRobot:
         self._command = np.zeros(4)
         self._psi_ref = 0.5 * (delta_f - delta_r)
         self._odo = [delta_f, delta_r]  # odometry deflections (delta_f, delta_r) from encoder counts
+        self._s_slow = 0.5 * (delta_f + delta_r)  # the S-shape estimate of the set-point generator
         self.odometry_pose = np.array([x, y, phi])  # odometry's O and chord heading [m, m, rad]
         self._phi_unwrapped = phi + _wrap(self._chord_heading() - phi)
         self.slip_distance = np.zeros(4)
@@ -494,6 +496,7 @@ class MujocoRobot:
             raise ValueError(f"c must be finite and within +/-{self.robot.frame.c_max:g} 1/m, got {c!r}")
         if self._mode == "wheels":
             self._psi_ref = 0.5 * (self._odo[0] - self._odo[1])  # start from the bend, as the fast model
+            self._s_slow = 0.5 * (self._odo[0] + self._odo[1])
         self._mode = "motion"
         self._command = np.array([u, c, 0.0, 0.0])
 
@@ -533,9 +536,11 @@ class MujocoRobot:
         # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
         factor = psi * (-1.0 / 3.0 + psi * psi / 30.0) if abs(psi) < 1e-3 else (psi * cos_ref - math.sin(psi)) / psi**2
         half_chord_rate = 0.5 * length * psi_rate * factor if self._chord_feedforward else 0.0
-        if self._chord_feedforward:  # each axle over the cosine of its own odometry deflection
-            speed_f = (u + half_chord_rate) / math.cos(self._odo[0])
-            speed_r = (u - half_chord_rate) / math.cos(self._odo[1])
+        if self._chord_feedforward:  # each axle over the cosine of its deflection, psi_ref +- the slow S
+            self._s_slow += self.dt / S_SHAPE_TIME * (0.5 * (self._odo[0] + self._odo[1]) - self._s_slow)
+            tilt = self._s_slow * math.sin(psi)
+            speed_f = (u + half_chord_rate) / (cos_ref - tilt)
+            speed_r = (u - half_chord_rate) / (cos_ref + tilt)
         else:
             speed_f = speed_r = u / cos_ref
         wf, wr = turn + psi_rate, turn - psi_rate  # (20)
@@ -838,6 +843,7 @@ class MujocoRobot:
         # after wheel-mode ticks a later (u, c) command starts from the odometry bend, as in the fast model
         bend = 0.5 * (self._odo[0] - self._odo[1])
         row[L.PSI_REF] = bend if self._mode == "wheels" else self._psi_ref
+        row[L.S_SHAPE_SLOW] = self._s_slow
         row[L.CHORD_MISMATCH_RATE] = 0.0
         row[L.CHORD_MISMATCH_DISTANCE] = 0.0
         row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))

@@ -114,6 +114,7 @@ class CFRSimulator:
         self._state[idx, L.DELTA_F : L.DELTA_R + 1] = bend
         self._state[idx, L.ODO_DELTA_F : L.ODO_DELTA_R + 1] = bend
         self._state[idx, L.PSI_REF] = 0.5 * (bend[:, 0] - bend[:, 1])
+        self._state[idx, L.S_SHAPE_SLOW] = 0.5 * (bend[:, 0] + bend[:, 1])
         self._commands[idx] = 0.0
 
     @staticmethod
