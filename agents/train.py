@@ -23,6 +23,7 @@ from typing import Any
 
 import yaml
 
+from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams"
@@ -125,10 +126,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     file = Path(config_file) if config_file else HYPERPARAMS / f"{algo}.yml"
     if not file.is_file():
         raise ValueError(f"hyperparameter file {str(file)!r} does not exist")
-    try:
-        sections = yaml.safe_load(file.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ValueError(f"hyperparameter file {str(file)!r} is not valid YAML: {' '.join(str(exc).split())}") from None
+    sections = read_yaml(file.read_text(), f"hyperparameter file {str(file)!r}") or {}  # no aliases, bounded
     if not isinstance(sections, dict):
         raise ValueError(f"hyperparameter file {str(file)!r} must map env ids to sections")
     if env_id not in sections:

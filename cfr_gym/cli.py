@@ -89,7 +89,7 @@ def _benchmark(args: argparse.Namespace) -> int:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
         scenarios, name = suite(args.suite), args.suite
-    policies = parse_policies(args.policies, default_policy_names())
+    policies = parse_policies(args.policies, default_policy_names(), allow_pickle=args.allow_pickle)
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,
@@ -116,7 +116,7 @@ def _robustness(args: argparse.Namespace) -> int:
 
     conditions = list(CONDITIONS) if not args.conditions else [c.strip() for c in args.conditions.split(",")]
     scenarios = robustness_scenarios(args.task, args.starts, conditions)
-    policies = parse_policies(args.policies, [])
+    policies = parse_policies(args.policies, [], allow_pickle=args.allow_pickle)
     episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
     table = robustness_table(episodes, args.task, conditions)
     print(table)
@@ -202,7 +202,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.env not in task.env_ids:
         raise ValueError(f"--env {args.env}: not an id of task {task.name!r} ({list(task.env_ids)})")
     scenarios = [s for s in suite(args.suite) if s.task == task.name]
-    policies = parse_policies(args.policy, [])
+    policies = parse_policies(args.policy, [], allow_pickle=args.allow_pickle)
     misfits = [p.label for p in policies if task.name not in p.tasks]
     if misfits:
         raise ValueError(f"policy {misfits[0]!r} does not serve {args.env} (task {task.name!r})")
@@ -232,6 +232,14 @@ def _soak(args: argparse.Namespace) -> int:
     return 1 if any(r.anomalies for r in results) else 0
 
 
+def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--allow-pickle",
+        action="store_true",
+        help="unpickle SB3 model files and vecnormalize.pkl in full: they can run any code (trusted files only)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -253,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--suite", default="thesis", help="thesis (default), standard or quick")
     source.add_argument("--scenarios", help="a JSON or YAML file of scenarios")
     bench.add_argument("--policies", help="comma-separated names, or label=path/to/sb3_model.zip")
+    _allow_pickle_flag(bench)
     bench.add_argument("--out", default="benchmark_out", help="output folder (default benchmark_out)")
     bench.add_argument("--workers", type=_at_least(1), default=2, help="processes (default 2)")
     bench.add_argument(
@@ -281,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust = sub.add_parser("robustness", help="the policies across friction, encoder resolution and plant mismatch")
     robust.add_argument("--policies", required=True, help="comma-separated names, as for benchmark")
     robust.add_argument("--task", required=True, choices=["parking", "path"])
+    _allow_pickle_flag(robust)
     robust.add_argument("--starts", type=_at_least(1), default=10, help="standard-suite scenarios per condition")
     robust.add_argument("--conditions", default=None, help="comma-separated (default: every one)")
     robust.add_argument("--workers", type=_at_least(1), default=2)
@@ -324,6 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")
     evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")
     evaluate.add_argument("--env", default="CFRParking-v0")
+    _allow_pickle_flag(evaluate)
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
     evaluate.add_argument("--workers", type=_at_least(1), default=2)
     evaluate.set_defaults(func=_evaluate)

@@ -13,8 +13,10 @@ A shipped policy is a folder:
 
 :func:`load_policy` refuses a folder whose manifest is of another version, lacks a field (named),
 whose weights or action fields do not match their hash (tampered) or cannot be read (truncated),
-whose sizes exceed :data:`MAX_LAYERS` / :data:`MAX_ARRAY_BYTES`, or whose shapes disagree with the
-manifest, each with a ``ValueError`` saying which.
+whose sizes exceed :data:`MAX_LAYERS` / :data:`MAX_ARRAY_BYTES` (the file's size checked before it
+is hashed, each array's declared shape and dtype before it is read), whose shapes disagree with the
+manifest, or whose values are nonsense (a NaN or infinite weight, a negative variance, ``clip_obs``
+<= 0, ``epsilon`` < 0), each with a ``ValueError`` saying which file and field.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
+import math
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,20 +48,31 @@ REQUIRED_FIELDS = (*ACTION_FIELDS, "sha256")
 MAX_LAYERS = 64
 MAX_ARRAY_BYTES = 256 * 2**20  # the unpacked arrays together; the shipped ones hold under 1 MiB
 MAX_MANIFEST_BYTES = 2**20
+#: ``policy.npz`` on disk: its arrays and the zip's headers
+MAX_WEIGHTS_FILE_BYTES = MAX_ARRAY_BYTES + 2**20
+#: how many arrays a ``policy.npz`` may hold (two per layer, and the statistics)
+MAX_ARRAYS = 2 * MAX_LAYERS + 2
 
 FloatArray = NDArray[np.float64]
 
 
+def _hash_file(digest: Any, path: Path) -> Any:
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(2**20), b""):
+            digest.update(block)
+    return digest
+
+
 def sha256(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """Hex SHA-256 of a file (read in blocks: memory does not grow with its size)."""
+    return _hash_file(hashlib.sha256(), path).hexdigest()
 
 
 def policy_digest(manifest: dict[str, Any], weights_file: Path) -> str:
     """Hex SHA-256 of the canonical JSON of the manifest's :data:`ACTION_FIELDS`, a newline, and the weights."""
     fields = {key: manifest.get(key) for key in ACTION_FIELDS}
     canonical = json.dumps(fields, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
-    return hashlib.sha256(canonical + b"\n" + weights_file.read_bytes()).hexdigest()
+    return _hash_file(hashlib.sha256(canonical + b"\n"), weights_file).hexdigest()
 
 
 def flatten_observation(observation: Any, keys: list[str] | None) -> np.ndarray:
@@ -156,15 +170,50 @@ def _read_manifest(manifest_file: Path) -> dict[str, Any]:
     keys = manifest["observation_keys"]
     if keys is not None and not (isinstance(keys, list) and keys and all(isinstance(k, str) for k in keys)):
         raise ValueError(f"{manifest_file}: field 'observation_keys' must be null or a list of names, got {keys!r}")
+    if not isinstance(manifest["normalize_observations"], bool):
+        raise ValueError(f"{manifest_file}: field 'normalize_observations' must be true or false")
+    for key, low, strict in (("clip_obs", 0.0, True), ("epsilon", 0.0, False)):
+        value = manifest[key]
+        number = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+        if not number or value < low or (strict and value == low):
+            bound = f"> {low}" if strict else f">= {low}"
+            raise ValueError(f"{manifest_file}: field {key!r} must be a finite number {bound}, got {value!r}")
     return manifest
+
+
+def _declared_arrays(archive: zipfile.ZipFile, weights_file: Path) -> None:
+    """Check every ``.npy`` header (dtype and shape) against the bounds before any array is allocated."""
+    entries = archive.infolist()
+    if len(entries) > MAX_ARRAYS:
+        raise ValueError(f"{weights_file}: {len(entries)} arrays, more than the {MAX_ARRAYS} a policy may hold")
+    declared = 0
+    for info in entries:
+        with archive.open(info) as member:
+            try:
+                version = np.lib.format.read_magic(member)
+                header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
+                shape, _, dtype = header(member)
+            except ValueError as exc:
+                raise ValueError(f"{weights_file}: {info.filename} is not a NumPy array ({exc})") from None
+        if dtype.hasobject or dtype.kind not in "fiu":
+            raise ValueError(f"{weights_file}: {info.filename} holds {dtype}, not numbers")
+        declared += math.prod(shape) * dtype.itemsize
+        if declared > MAX_ARRAY_BYTES:
+            raise ValueError(
+                f"{weights_file}: {info.filename} declares shape {shape}: more than the {MAX_ARRAY_BYTES} bytes "
+                "of arrays allowed"
+            )
 
 
 def _read_arrays(weights_file: Path) -> dict[str, np.ndarray]:
     try:
         with zipfile.ZipFile(weights_file) as archive:
             unpacked = sum(info.file_size for info in archive.infolist())
-        if unpacked > MAX_ARRAY_BYTES:
-            raise ValueError(f"{weights_file}: {unpacked} bytes of arrays, more than the {MAX_ARRAY_BYTES} allowed")
+            if unpacked > MAX_ARRAY_BYTES:
+                raise ValueError(f"{weights_file}: {unpacked} bytes of arrays, more than the {MAX_ARRAY_BYTES} allowed")
+            _declared_arrays(archive, weights_file)
         with np.load(weights_file, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, OSError, EOFError) as exc:
@@ -186,6 +235,9 @@ def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
     if not manifest_file.is_file() or not weights_file.is_file():
         raise ValueError(f"{root} is not a shipped policy: it needs manifest.json and policy.npz")
     manifest = _read_manifest(manifest_file)
+    size = weights_file.stat().st_size
+    if size > MAX_WEIGHTS_FILE_BYTES:
+        raise ValueError(f"{weights_file}: {size} bytes, more than the {MAX_WEIGHTS_FILE_BYTES} allowed")
     if policy_digest(manifest, weights_file) != manifest["sha256"]:
         raise ValueError(
             f"{weights_file}: SHA-256 does not match the manifest: the file or a field that changes the actions "
@@ -202,6 +254,11 @@ def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
             raise ValueError(f"{weights_file}: layer {i} has inconsistent shapes {w.shape}, {b.shape}")
     if arrays["obs_mean"].shape != (arrays["w0"].shape[1],) or arrays["obs_var"].shape != arrays["obs_mean"].shape:
         raise ValueError(f"{weights_file}: obs_mean and obs_var must have {arrays['w0'].shape[1]} entries")
+    for name, array in arrays.items():
+        if not np.isfinite(array).all():
+            raise ValueError(f"{weights_file}: array {name!r} holds NaN or infinite values")
+    if (arrays["obs_var"] < 0).any() or (manifest["epsilon"] == 0 and (arrays["obs_var"] == 0).any()):
+        raise ValueError(f"{weights_file}: array 'obs_var' must hold variances > 0 (>= 0 with epsilon > 0)")
     policy = ArrayPolicy(manifest, arrays)
     if env is not None:
         check_observation_space(policy, getattr(env, "observation_space", None))

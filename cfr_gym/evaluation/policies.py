@@ -25,6 +25,8 @@ class PolicySpec:
             on ``CFRParkingGoal-v0`` where a scenario names ``CFRParking-v0``.
         seed_run: the training seed, when the label stands for every seed of a shipped agent (its
             episodes are pooled under the label, and the seed statistics take one run per seed).
+        allow_pickle: an SB3 model and its statistics are unpickled in full (they may run code);
+            by default they are read without running anything (:mod:`cfr_gym.evaluation.model_files`).
     """
 
     label: str
@@ -33,6 +35,7 @@ class PolicySpec:
     tasks: tuple[str, ...]
     goal_conditioned: bool = False
     seed_run: int | None = None
+    allow_pickle: bool = False
 
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
@@ -45,9 +48,10 @@ class PolicySpec:
 
             return shipped_loader(self.target)(env)
         # a HER model's replay buffer needs its env to load (SB3); the others load without one
-        model = load_sb3_model(self.target, self.label.removesuffix(NORMALISED), env if self.goal_conditioned else None)
+        label = self.label.removesuffix(NORMALISED)
+        model = load_sb3_model(self.target, label, env if self.goal_conditioned else None, self.allow_pickle)
         statistics = normalisation_file(self.target)
-        return NormalisedModel(model, statistics) if statistics is not None else model
+        return NormalisedModel(model, statistics, self.allow_pickle) if statistics is not None else model
 
 
 #: appended to the table label of an SB3 model run with the observation statistics found beside it
@@ -60,46 +64,69 @@ def _model_file(path: str) -> Path:
     return file if file.exists() or file.suffix == ".zip" else Path(path + ".zip")
 
 
+def _run_folders(path: str) -> list[Path]:
+    """Where an SB3 model's run files lie: beside it (``cfr-gym train``) and, in rl-zoo3's layout, in the
+    sub-folder named after it (``ENV_1/ENV.zip`` with ``ENV_1/ENV/vecnormalize.pkl``), that one first."""
+    file = _model_file(path)
+    return [file.parent / file.stem, file.parent]
+
+
+def _config_normalize(config: Path) -> bool | None:
+    """The ``normalize`` of a run's ``config.yml`` (rl-zoo3's dict form counts as true), None if it says nothing."""
+    from cfr_gym.evaluation.yaml_files import read_yaml
+
+    try:
+        data = read_yaml(config.read_text(), str(config))
+    except ValueError:
+        return None
+    value = data.get("normalize") if isinstance(data, dict) else None
+    if value is None:
+        return None
+    return bool(value) if isinstance(value, bool | dict) else None
+
+
 def normalisation_file(path: str) -> Path | None:
-    """The ``vecnormalize.pkl`` beside an SB3 model file (as ``cfr-gym train`` and rl-zoo3 save it), or None.
+    """The ``vecnormalize.pkl`` of an SB3 model file (as ``cfr-gym train`` and rl-zoo3 save it), or None.
 
-    A model whose run config beside it (``config.yml``, as ``cfr-gym train`` writes it) says
-    ``normalize: true`` but has no statistics raises ``ValueError``: without them it would run on
-    raw observations it never saw in training, and score as if it had never learned.
+    It is looked for in rl-zoo3's sub-folder named after the model (``ENV_1/ENV/``), then beside
+    the model. A model whose run config (``config.yml``, in either place) says ``normalize: true``
+    but has no statistics raises ``ValueError``: without them it would run on raw observations it
+    never saw in training, and score as if it had never learned. Statistics beside a model whose
+    config says ``normalize: false`` raise ``ValueError`` too: they belong to another run.
     """
-    folder = _model_file(path).parent
-    statistics = folder / VECNORMALIZE_FILE
-    if statistics.is_file():
-        return statistics
-    config = folder / "config.yml"
-    if config.is_file():
-        import yaml
-
-        try:
-            normalize = (yaml.safe_load(config.read_text()) or {}).get("normalize", False)
-        except (yaml.YAMLError, AttributeError):
-            normalize = False
-        if normalize:
+    folders = _run_folders(path)
+    statistics = next((f / VECNORMALIZE_FILE for f in folders if (f / VECNORMALIZE_FILE).is_file()), None)
+    config = next((f / "config.yml" for f in folders if (f / "config.yml").is_file()), None)
+    normalize = _config_normalize(config) if config is not None else None
+    if statistics is not None:
+        if normalize is False:
             raise ValueError(
-                f"model {path!r} was trained with normalize: true ({config}) but {statistics} is missing: "
-                "its observations cannot be normalised as in training"
+                f"model {path!r} was trained with normalize: false ({config}) but {statistics} lies beside it: "
+                "those statistics belong to another run; move them away"
             )
+        return statistics
+    if normalize:
+        raise ValueError(
+            f"model {path!r} was trained with normalize: true ({config}) but {folders[-1] / VECNORMALIZE_FILE} "
+            "is missing: its observations cannot be normalised as in training"
+        )
     return None
 
 
 class NormalisedModel:
     """An SB3 model that sees observations normalised by the ``VecNormalize`` statistics it was trained with.
 
-    The statistics come from ``vecnormalize.pkl``; ``VecNormalize.normalize_obs`` applies them
+    The statistics come from ``vecnormalize.pkl``, read without running anything it holds unless
+    ``allow_pickle`` (:func:`cfr_gym.evaluation.model_files.load_statistics`) and checked against the
+    model's observation space; ``VecNormalize.normalize_obs`` applies them
     (``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)``), exactly as in training.
     """
 
-    def __init__(self, model: Any, statistics: Path) -> None:
-        import pickle
+    def __init__(self, model: Any, statistics: Path, allow_pickle: bool = False) -> None:
+        from cfr_gym.evaluation.model_files import check_statistics, load_statistics
 
-        with statistics.open("rb") as file:
-            self.normaliser = pickle.load(file)  # SB3's own format (VecNormalize.load reads it the same way)
-        self.normaliser.training = False
+        self.normaliser = load_statistics(statistics, allow_pickle)
+        check_statistics(self.normaliser, statistics, model.observation_space)
         self.model = model
         self.observation_space = model.observation_space
         self.action_space = model.action_space
@@ -111,15 +138,17 @@ class NormalisedModel:
         return self.model.predict(normalised, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-def sb3_model_is_goal_conditioned(path: str) -> bool:
+def sb3_model_is_goal_conditioned(path: str, allow_pickle: bool = False) -> bool:
     """Whether the SB3 model at ``path`` takes a ``Dict`` observation (read from the zip, no env needed)."""
-    from stable_baselines3.common.save_util import load_from_zip_file
+    from cfr_gym.evaluation.model_files import model_observation_space
 
     try:
-        data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
+        space = model_observation_space(path, allow_pickle)
+    except ValueError:
+        raise
     except Exception as exc:  # not an SB3 zip: say so in one line
         raise ValueError(f"cannot read an SB3 model from {path!r}: {exc}") from None
-    return hasattr((data or {}).get("observation_space"), "spaces")
+    return hasattr(space, "spaces")
 
 
 def _sb3_class(name: str) -> Any:
@@ -133,15 +162,26 @@ def _sb3_class(name: str) -> Any:
     return getattr(sb3, name.upper())
 
 
-def load_sb3_model(path: str, label: str, env: Any = None) -> Any:
-    """An SB3 model from ``path`` (algorithm from the label, e.g. ``sac=...``, else tried in turn)."""
+def load_sb3_model(path: str, label: str, env: Any = None, allow_pickle: bool = False) -> Any:
+    """An SB3 model from ``path`` (algorithm from the label, e.g. ``sac=...``, else tried in turn).
+
+    Without ``allow_pickle`` nothing in the zip runs: its pickled fields are read by a restricted
+    unpickler or replaced (:func:`cfr_gym.evaluation.model_files.sb3_custom_objects`), its weights
+    by ``torch.load(weights_only=True)``, and a NaN or infinite weight is refused.
+    """
+    from cfr_gym.evaluation.model_files import check_parameters, sb3_custom_objects
+
+    custom_objects = None if allow_pickle else sb3_custom_objects(path)  # refuses, naming the field, first
     algos = [label.lower()] if label.lower() in SB3_ALGOS else list(SB3_ALGOS)
     errors = []
     for name in algos:
         try:
-            return _sb3_class(name).load(path, env=env, device="cpu")
+            model = _sb3_class(name).load(path, env=env, device="cpu", custom_objects=custom_objects)
         except Exception as exc:  # try the next algorithm
             errors.append(f"{name}: {exc}")
+            continue
+        check_parameters(model, path)
+        return model
     raise ValueError(f"cannot load an SB3 model from {path!r}: " + "; ".join(errors))
 
 
@@ -190,22 +230,35 @@ def shipped_specs(name: str) -> list[PolicySpec]:
     return [PolicySpec(name, "shipped", f"{name}{SEED_SEPARATOR}{s}", tasks, goal, seed_run=s) for s in seeds]
 
 
-def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
+def parse_policies(text: str | None, default: list[str], allow_pickle: bool = False) -> list[PolicySpec]:
     """``a,b,label=path/to/model.zip`` into specs; an unknown name raises ``ValueError`` listing the known.
 
     A shipped agent's name runs every training seed it ships (:func:`shipped_specs`); ``name@seed``
-    runs one.
+    runs one. A name or label given twice, and a model's label that is the name of another policy
+    (``indiveri=model.zip``), raise ``ValueError``: their episodes would be pooled under one label.
 
-    An SB3 model with ``vecnormalize.pkl`` beside it runs on observations normalised by those
-    statistics and its label gets " (normalised)"; one trained with ``normalize: true`` whose
-    statistics are missing is refused (:func:`normalisation_file`).
+    An SB3 model with ``vecnormalize.pkl`` beside it (or in rl-zoo3's sub-folder named after it)
+    runs on observations normalised by those statistics and its label gets " (normalised)"; one
+    trained with ``normalize: true`` whose statistics are missing is refused
+    (:func:`normalisation_file`). The model and its statistics are read without running anything
+    they hold unless ``allow_pickle`` (then one warning line per model on stderr).
     """
     known = available_policies()
     items = default if not text else [item.strip() for item in text.split(",") if item.strip()]
     specs = []
+    seen: set[str] = set()
     for item in items:
+        name = item.split("=", 1)[0].strip()
+        if name in seen:
+            raise ValueError(f"policy {name!r} is given twice: each label may name one policy")
+        seen.add(name)
         if "=" in item:
             label, path = (part.strip() for part in item.split("=", 1))
+            if label in known or label.split("@", 1)[0] in known or not label:
+                raise ValueError(
+                    f"policy {label!r}={path!r}: the label of a model file must be a new name, "
+                    f"not empty and not one of {sorted(known)}"
+                )
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
             file = path if Path(path).exists() else path + ".zip"
@@ -213,13 +266,17 @@ def parse_policies(text: str | None, default: list[str]) -> list[PolicySpec]:
                 raise ValueError(
                     f'policy {label!r}: an SB3 model needs stable-baselines3, pip install "cfr-gym[train]"'
                 )
+            if allow_pickle:
+                from cfr_gym.evaluation.model_files import warn_full_unpickling
+
+                warn_full_unpickling(file)
             if normalisation_file(file) is not None:
                 label += NORMALISED
-            if sb3_model_is_goal_conditioned(file):
+            if sb3_model_is_goal_conditioned(file, allow_pickle):
                 tasks = tuple(name for name, task in TASKS.items() if task.goal_env_id is not None)
-                specs.append(PolicySpec(label, "sb3", file, tasks, goal_conditioned=True))
+                specs.append(PolicySpec(label, "sb3", file, tasks, goal_conditioned=True, allow_pickle=allow_pickle))
             else:
-                specs.append(PolicySpec(label, "sb3", file, tuple(TASKS)))
+                specs.append(PolicySpec(label, "sb3", file, tuple(TASKS), allow_pickle=allow_pickle))
         elif item.split("@", 1)[0] in shipped_policy_names():
             specs.extend(shipped_specs(item))
         elif item in known:

@@ -117,19 +117,16 @@ def load_scenarios(path: str | FilePath) -> list[Scenario]:
         raise ValueError(f"scenario file {str(file)!r} does not exist")
     text = file.read_text()
     if file.suffix.lower() in (".yaml", ".yml"):
-        try:
-            import yaml
-        except ImportError as exc:
-            raise ValueError("reading YAML scenario files needs PyYAML: pip install pyyaml") from exc
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"scenario file {str(file)!r} is not valid YAML: {' '.join(str(exc).split())}") from None
+        from cfr_gym.evaluation.yaml_files import read_yaml
+
+        data = read_yaml(text, f"scenario file {str(file)!r}")  # aliases and deep nesting refused
     else:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ValueError(f"scenario file {str(file)!r} is not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ValueError(f"scenario file {str(file)!r}: nested too deeply to be a scenario file") from None
     if not isinstance(data, list) or not data:
         raise ValueError(f"scenario file {str(file)!r} must hold a non-empty list of scenarios")
     scenarios = [scenario_from_dict(item, f"scenario {i}") for i, item in enumerate(data)]
