@@ -74,9 +74,7 @@ def _manoeuvre(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, ResultsFolder, run_benchmark, write_outputs
-    from cfr_gym.evaluation.policies import default_policy_names, parse_policies
-    from cfr_gym.evaluation.scenarios import load_scenarios, suite
+    from cfr_gym.evaluation.benchmark import ResultsFolder
 
     if not args.no_plots:
         require("cfr-gym benchmark", {"matplotlib": "render"}, "or run with --no-plots")
@@ -84,7 +82,17 @@ def _benchmark(args: argparse.Namespace) -> int:
         require("cfr-gym benchmark --backend ray", {"ray": "ray"})
     elif args.address is not None:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
-    folder = ResultsFolder(Path(args.out), force=args.force, resume=args.resume)  # before anything runs
+    with ResultsFolder(Path(args.out), force=args.force, resume=args.resume) as folder:  # checked before anything runs
+        return _run_benchmark(args, folder)
+
+
+def _run_benchmark(args: argparse.Namespace, folder: Any) -> int:
+    from pathlib import Path
+
+    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, run_benchmark, write_outputs
+    from cfr_gym.evaluation.policies import default_policy_names, parse_policies
+    from cfr_gym.evaluation.scenarios import load_scenarios, suite
+
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
@@ -93,7 +101,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,
-                                 address=args.address)  # fmt: skip
+                                 address=args.address, on_plan=folder.start)  # fmt: skip
     except BenchmarkInterrupted as stop:
         write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
                       planned=stop.planned, overwrite=True)  # fmt: skip

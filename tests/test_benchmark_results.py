@@ -164,7 +164,8 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
     monkeypatch.setattr(bench, "run_job", interrupted_after_two)
     folder = bench.ResultsFolder(tmp_path)
     with pytest.raises(bench.BenchmarkInterrupted) as stop:
-        bench.run_benchmark(runs, policies, progress=False, on_episode=folder.append)
+        bench.run_benchmark(runs, policies, progress=False, on_episode=folder.append, on_plan=folder.start)
+    folder.close()
     bench.write_outputs(tmp_path, "mine", 0, stop.value.episodes, runs, plots=False, complete=False,
                   planned=stop.value.planned, overwrite=True)  # fmt: skip
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 2
@@ -175,10 +176,11 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
     with pytest.raises(ValueError, match="--force to overwrite it or --resume"):
         bench.ResultsFolder(tmp_path)
     resumed = bench.ResultsFolder(tmp_path, resume=True)
-    assert len(resumed.finished) == 2
     count.clear()
     monkeypatch.setattr(bench, "run_job", lambda job: count.append(job) or real(job))
-    episodes = bench.run_benchmark(runs, policies, progress=False, on_episode=resumed.append, finished=resumed.finished)
+    episodes = bench.run_benchmark(runs, policies, progress=False, on_episode=resumed.append, finished=resumed.finished,
+                                   on_plan=resumed.start)  # fmt: skip
+    assert len(resumed.finished) == 2  # checked against this run by start()
     assert [job.scenario.name for job in count] == ["p2", "p3"]  # only what was missing
     assert [e["scenario"] for e in episodes] == ["p0", "p1", "p2", "p3"]
     bench.write_outputs(tmp_path, "mine", 0, episodes, runs, plots=False, overwrite=True)
@@ -186,30 +188,58 @@ def test_an_interrupted_run_keeps_its_episodes_and_resumes(tmp_path, monkeypatch
 
 
 # ---------------------------------------------------------------- Ctrl-C
-def test_ctrl_c_stops_a_parallel_benchmark_promptly_and_keeps_what_finished(tmp_path):
+STALL = """
+import os, time
+from pathlib import Path
+
+from cfr_gym.evaluation import benchmark
+
+real_run_job = benchmark.run_job
+
+
+def run_job(job):
+    # p0 and p1 finish; every other episode would run for an hour in its worker
+    if job.scenario.name not in ("p0", "p1"):
+        Path(os.environ["STALLED"], str(os.getpid())).write_text("")
+        time.sleep(3600)
+    return real_run_job(job)
+"""
+
+
+def test_ctrl_c_terminates_the_workers_and_keeps_what_finished(tmp_path):
+    """The stop does not wait for the running episodes (an hour each here): the workers are terminated."""
+    (tmp_path / "stall.py").write_text(STALL)
+    stalled = tmp_path / "stalled"
+    stalled.mkdir()
     file = tmp_path / "s.json"
-    file.write_text(json.dumps([{**PARK, "name": f"p{i}", "max_seconds": 20} for i in range(40)]))
+    file.write_text(json.dumps([{**PARK, "name": f"p{i}", "max_seconds": 2} for i in range(6)]))
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "cfr_gym.cli", "benchmark", "--scenarios", str(file), "--policies", "indiveri",
+    code = ("import sys, stall; from cfr_gym.evaluation import benchmark; benchmark.run_job = stall.run_job; "
+            "from cfr_gym.cli import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    command = [sys.executable, "-c", code, "benchmark", "--scenarios", str(file), "--policies", "zero",
                "--workers", "2", "--out", str(out), "--no-progress", "--no-plots"]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+           "STALLED": str(stalled)}  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     episodes = out / "episodes.jsonl"
-    deadline = time.monotonic() + 120
-    while not (episodes.is_file() and episodes.read_text().count("\n") >= 2) and time.monotonic() < deadline:
+    deadline = time.monotonic() + 300
+    while len(list(stalled.iterdir())) < 2 and time.monotonic() < deadline:  # both workers inside an endless episode
         time.sleep(0.2)
     assert process.poll() is None, process.communicate()
+    workers = [int(p.name) for p in stalled.iterdir()]
+    assert len(workers) == 2
     process.send_signal(signal.SIGINT)
-    sent = time.monotonic()
-    _, stderr = process.communicate(timeout=60)
-    assert time.monotonic() - sent < 10
+    _, stderr = process.communicate(timeout=300)  # a liveness bound: waiting for the episodes would take an hour
     assert process.returncode == 130
     assert "Traceback" not in stderr
     lines = [line for line in stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("interrupted: ") and "--resume" in lines[0]
-    kept = len(episodes.read_text().splitlines())
-    assert 2 <= kept < 40
+    assert len(lines) == 1 and lines[0].startswith("interrupted: 2 of 6 episodes kept") and "--resume" in lines[0]
+    assert sorted(json.loads(line)["scenario"] for line in episodes.read_text().splitlines()) == ["p0", "p1"]
     results = strict_load(out / "results.json")
-    assert results["complete"] is False and results["episodes_done"] == kept
+    assert results["complete"] is False and results["episodes_done"] == 2
+    for pid in workers:  # terminated, not left running their episodes
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
 
 
 # ---------------------------------------------------------------- no silent overwrite

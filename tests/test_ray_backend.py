@@ -68,14 +68,15 @@ def test_the_quick_suite_gives_the_same_results_json_episodes_on_ray_as_on_the_p
 def test_a_resumed_run_on_ray_runs_only_the_missing_episodes(local_ray, tmp_path):
     runs = [parking_start(f"p{i}", max_seconds=3, seed=i, y=0.5 + 0.1 * i) for i in range(4)]
     policies = parse_policies("zero", [])
-    first = bench.ResultsFolder(tmp_path)
-    everything = bench.run_benchmark(runs, policies, progress=False, on_episode=first.append)
+    with bench.ResultsFolder(tmp_path) as first:
+        everything = bench.run_benchmark(runs, policies, progress=False, on_episode=first.append, on_plan=first.start)
     lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
     (tmp_path / "episodes.jsonl").write_text("\n".join(lines[:2]) + "\n")  # as if stopped after two
     resumed = bench.ResultsFolder(tmp_path, resume=True)
     ran = []
     episodes = bench.run_benchmark(runs, policies, progress=False, finished=resumed.finished, backend="ray",
-                                   on_episode=lambda job, episode: ran.append(job.scenario.name))  # fmt: skip
+                                   on_episode=lambda job, episode: ran.append(job.scenario.name),
+                                   on_plan=resumed.start)  # fmt: skip
     kept = {json.loads(line)["scenario"] for line in lines[:2]}
     assert sorted(ran) == sorted({"p0", "p1", "p2", "p3"} - kept)
     assert without_timing(episodes) == without_timing(everything)

@@ -30,9 +30,11 @@ scenario and policy it ran, which ``--resume`` matches).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import multiprocessing
+import os
 import platform
 import signal
 import sys
@@ -66,6 +68,13 @@ OUTPUT_FILES = ("results.json", "summary.md", EPISODES_FILE)
 #: where the episodes run: this machine's process pool, or Ray tasks (cfr_gym.evaluation.ray_backend)
 BACKENDS = ("local", "ray")
 OUTPUT_PATTERNS = ("metrics_*.png", "trajectories/*.png", "bounds/*.png", "pareto_*.png", "profiles_*.png")
+#: what the run ran (labels, scenarios, model files): ``--resume`` refuses a run that differs
+RUN_FILE = "run.json"
+RUN_SCHEMA = "cfr-gym-run/1"
+#: held (``flock``) while a benchmark writes into its folder
+LOCK_FILE = ".cfr-gym.lock"
+#: open() flag refusing to follow a symbolic link (0 where the system has none)
+NO_FOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 
 @dataclass(frozen=True)
@@ -305,6 +314,7 @@ def run_benchmark(
     finished: dict[str, dict[str, Any]] | None = None,
     backend: str = "local",
     address: str | None = None,
+    on_plan: Callable[[list[Job]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Every fitting (scenario, policy) pair; episodes in scenario-then-policy order.
 
@@ -314,10 +324,13 @@ def run_benchmark(
         progress: a progress bar on a terminal.
         on_episode: called with each finished job and its episode as it completes (in completion
             order), e.g. to append it to ``episodes.jsonl``.
-        finished: episodes already run, by ``dumps(job.key(), sort_keys=True)`` (``--resume``): not run again.
+        finished: episodes already run, by ``dumps(job.key(), sort_keys=True)`` (``--resume``): not run again
+            (a :class:`ResultsFolder`'s, checked by its ``start``).
         backend: ``"local"`` (this process or a process pool) or ``"ray"`` (each episode a Ray task:
             :mod:`cfr_gym.evaluation.ray_backend`; ``workers`` is then the CPUs of a Ray started here).
         address: the Ray cluster to join (``backend="ray"`` only; None starts Ray on this machine).
+        on_plan: called with the planned jobs once every check passed, before any episode runs and
+            before ``finished`` is read (:meth:`ResultsFolder.start` clears or checks its folder there).
 
     Raises:
         BenchmarkInterrupted: on Ctrl-C, with the episodes finished so far (queued jobs cancelled,
@@ -328,6 +341,8 @@ def run_benchmark(
     if address is not None and backend != "ray":
         raise ValueError(f"--address {address!r} joins a Ray cluster: it needs --backend ray")
     jobs = plan_jobs(scenarios, policies)
+    if on_plan is not None:
+        on_plan(jobs)
     finished = finished or {}
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     todo = []
@@ -459,20 +474,34 @@ class ResultsFolder:
 
     Args:
         folder: the ``--out`` folder (created if missing).
-        force: remove an earlier benchmark's outputs there (results, summary, episodes, plots).
+        force: remove an earlier benchmark's outputs there (results, summary, episodes, plots), once
+            the run's arguments have been checked (:meth:`start`).
         resume: continue the earlier benchmark there: its finished episodes are kept and not rerun.
 
-    Without either, a folder that already holds a benchmark raises ``ValueError``; so does a
-    folder that cannot be written (checked by writing a probe file).
+    Without either, a folder that already holds a benchmark raises ``ValueError``; so do a folder
+    that cannot be written (checked by writing a probe file) and a folder holding a symbolic link
+    where the benchmark writes or deletes (nothing is written or deleted through a link).
+
+    :meth:`start` (``run_benchmark(on_plan=...)``), called once the jobs are planned, takes the
+    folder's lock (a second benchmark into the same folder is refused while this one runs), removes
+    the earlier outputs (``force``), or checks the earlier run against this one (``resume``): the
+    same policy labels, the same scenarios and the same policy files (:data:`RUN_FILE`), and every
+    episode line whole and unedited (its ``digest``); a line cut short by an interruption is cut
+    off the file, and that episode runs again. Only then does :attr:`finished` hold the earlier
+    episodes. :meth:`close` releases the lock.
     """
 
     def __init__(self, folder: Path, force: bool = False, resume: bool = False) -> None:
         if force and resume:
             raise ValueError("--force and --resume exclude each other: --force starts afresh, --resume continues")
         self.folder = Path(folder)
+        self.force, self.resume = force, resume
         self.episodes_file = self.folder / EPISODES_FILE
+        self._lock: int | None = None
         if self.folder.exists() and not self.folder.is_dir():
             raise ValueError(f"--out {str(self.folder)!r} is a file, not a folder")
+        if self.folder.is_dir():
+            refuse_links(self.folder)
         earlier = [name for name in OUTPUT_FILES if (self.folder / name).exists()]
         if resume and not self.episodes_file.is_file():
             raise ValueError(f"--resume: {str(self.folder)!r} holds no {EPISODES_FILE} of an earlier run")
@@ -484,40 +513,201 @@ class ResultsFolder:
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
             probe = self.folder / ".cfr-gym-write-test"
-            probe.write_text("")
+            write_no_follow(probe, "")
             probe.unlink()
         except OSError as exc:
             raise ValueError(f"--out {str(self.folder)!r} cannot be written: {exc}") from None
-        self.finished: dict[str, dict[str, Any]] = self._read_finished() if resume else {}
-        if force:
-            for name in OUTPUT_FILES:
+        #: the earlier run's episodes by job key (``--resume``), filled by :meth:`start` once checked
+        self.finished: dict[str, dict[str, Any]] = {}
+        self._fingerprints: dict[str, str] = {}
+
+    def start(self, jobs: list[Job]) -> None:
+        """Lock the folder, then clear it (``force``) or check the earlier run against ``jobs`` (``resume``)."""
+        self._take_lock()
+        refuse_links(self.folder)  # again: nothing is deleted or written through a link made since
+        fingerprints = {}
+        for job in jobs:
+            key = (job.policy.label, job.policy.target)
+            if key not in fingerprints:
+                fingerprints[key] = job.policy.fingerprint()
+        self._fingerprints = {dumps(job.key(), sort_keys=True): fingerprints[job.policy.label, job.policy.target]
+                              for job in jobs}  # fmt: skip
+        run = run_description(jobs, fingerprints)
+        if self.force:
+            for name in (*OUTPUT_FILES, RUN_FILE):
                 (self.folder / name).unlink(missing_ok=True)
             for pattern in OUTPUT_PATTERNS:
                 for old in self.folder.glob(pattern):
-                    old.unlink()
+                    if old.is_file() and not old.is_symlink():
+                        old.unlink()
+        if self.resume:
+            self._check_run(run)
+            self.finished.update(self._read_finished())
+        else:
+            write_no_follow(self.folder / RUN_FILE, dumps(run, indent=1, sort_keys=True) + "\n")
+
+    def close(self) -> None:
+        """Release the folder's lock (the process's end releases it too)."""
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
+
+    def __enter__(self) -> ResultsFolder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _take_lock(self) -> None:
+        if self._lock is not None:
+            return
+        lock = os.open(self.folder / LOCK_FILE, os.O_RDWR | os.O_CREAT | NO_FOLLOW, 0o644)
+        try:
+            import fcntl
+        except ImportError:  # Windows: no advisory locks here
+            self._lock = lock
+            return
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(lock)
+            raise ValueError(
+                f"--out {str(self.folder)!r}: another benchmark is writing into this folder; "
+                "wait for it to finish or choose another --out"
+            ) from None
+        self._lock = lock
+
+    def _check_run(self, run: dict[str, Any]) -> None:
+        file = self.folder / RUN_FILE
+        if not file.is_file():
+            raise ValueError(
+                f"--resume: {str(self.folder)!r} holds no {RUN_FILE} (what the earlier run ran): it cannot be "
+                "checked against this one; start afresh with --force"
+            )
+        try:
+            earlier = json.loads(file.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"--resume: {file} cannot be read ({exc})") from None
+        if not isinstance(earlier, dict) or earlier.get("schema") != RUN_SCHEMA:
+            raise ValueError(f"--resume: {file} is not a {RUN_SCHEMA} file")
+        if earlier.get("labels") != run["labels"]:
+            raise ValueError(
+                f"--resume: the earlier run in {str(self.folder)!r} ran policies {earlier.get('labels')}, this one "
+                f"{run['labels']}: resume with the same --policies, or start afresh with --force"
+            )
+        if earlier.get("scenarios") != run["scenarios"]:
+            names = sorted(s.get("name") for s in earlier.get("scenarios") or [] if isinstance(s, dict))
+            raise ValueError(
+                f"--resume: the earlier run in {str(self.folder)!r} ran other scenarios ({len(names)}: "
+                f"{names[:5]}{' ...' if len(names) > 5 else ''}) than this one ({len(run['scenarios'])}): resume "
+                "with the same --suite or --scenarios, or start afresh with --force"
+            )
+        changed = sorted(label for label, fp in run["policies"].items() if earlier.get("policies", {}).get(label) != fp)
+        if changed:
+            raise ValueError(
+                f"--resume: the model file(s) of {changed} differ from those of the earlier run in "
+                f"{str(self.folder)!r}: their episodes would be pooled with another model's; start afresh with --force"
+            )
 
     def _read_finished(self) -> dict[str, dict[str, Any]]:
         finished = {}
-        lines = self.episodes_file.read_text().splitlines()
+        text = self.episodes_file.read_bytes()
+        whole = text[: text.rfind(b"\n") + 1]  # a last line without its newline was cut short: it runs again
+        lines = whole.decode("utf-8", errors="replace").splitlines()
         for number, line in enumerate(lines, 1):
             if not line.strip():
                 continue
             try:
                 episode = json.loads(line)
-                key = dumps(episode.pop("job"), sort_keys=True)
-            except (json.JSONDecodeError, KeyError, AttributeError):
+                stored = episode.pop("digest")
+                key = dumps(episode["job"], sort_keys=True)
+            except (json.JSONDecodeError, KeyError, AttributeError, TypeError):
                 if number == len(lines):
-                    break  # a line cut short by the interruption: that episode runs again
+                    whole = whole[: whole.rstrip(b"\n").rfind(b"\n") + 1]  # a garbled last line: cut, rerun
+                    break
                 raise ValueError(f"--resume: line {number} of {self.episodes_file} is not an episode") from None
+            if stored != episode_digest(episode):
+                raise ValueError(
+                    f"--resume: line {number} of {self.episodes_file} was edited or corrupted (its digest does not "
+                    "match its content); start afresh with --force"
+                )
+            if key not in self._fingerprints:
+                raise ValueError(
+                    f"--resume: line {number} of {self.episodes_file} is an episode this run does not plan "
+                    f"({episode['job'].get('policy', {}).get('label')!r} on "
+                    f"{episode['job'].get('scenario', {}).get('name')!r})"
+                )
+            if episode.get("policy_sha256") != self._fingerprints[key]:
+                raise ValueError(
+                    f"--resume: line {number} of {self.episodes_file} came from another model file than "
+                    f"{episode['job'].get('policy', {}).get('label')!r} has now; start afresh with --force"
+                )
+            episode.pop("job")
+            episode.pop("policy_sha256")
             episode["metrics"] = {k: math.nan if v is None else v for k, v in episode["metrics"].items()}
             finished[key] = episode
+        if len(whole) != len(text):
+            with open(self.episodes_file, "r+b") as file:
+                file.truncate(len(whole))
         return finished
 
     def append(self, job: Job, episode: dict[str, Any]) -> None:
-        """Add one finished episode to ``episodes.jsonl`` (flushed: it survives an interruption)."""
-        with self.episodes_file.open("a") as file:
-            file.write(dumps({**episode, "job": job.key()}) + "\n")
+        """Add one finished episode to ``episodes.jsonl`` with its digest (flushed: it survives an interruption)."""
+        key = dumps(job.key(), sort_keys=True)
+        fingerprint = self._fingerprints.get(key) or job.policy.fingerprint()
+        line = json.loads(dumps({**episode, "job": job.key(), "policy_sha256": fingerprint}))
+        line["digest"] = episode_digest(line)
+        descriptor = os.open(self.episodes_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT | NO_FOLLOW, 0o644)
+        with os.fdopen(descriptor, "a") as file:
+            file.write(dumps(line) + "\n")
             file.flush()
+
+
+def episode_digest(line: dict[str, Any]) -> str:
+    """The SHA-256 of an ``episodes.jsonl`` line's canonical JSON (its ``digest`` left out).
+
+    The line holds the episode, its job (the scenario, the policy's label) and ``policy_sha256``
+    (:meth:`PolicySpec.fingerprint`), so the digest ties the numbers to the scenario and model file
+    they came from. It detects an edited, corrupted or misplaced line; it is not a signature: whoever
+    edits a line can compute its digest again (docs/security.md).
+    """
+    body = {k: v for k, v in line.items() if k != "digest"}
+    return hashlib.sha256(dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def run_description(jobs: list[Job], fingerprints: dict[tuple[str, str], str]) -> dict[str, Any]:
+    """What ``--resume`` checks (:data:`RUN_FILE`): the labels, the scenarios, each label's model files."""
+    scenarios = {job.scenario.name: job.scenario.to_dict() for job in jobs}
+    policies: dict[str, str] = {}
+    for (label, target), fingerprint in fingerprints.items():
+        policies[label] = " | ".join(sorted({*policies.get(label, "").split(" | "), f"{target}: {fingerprint}"} - {""}))
+    return {
+        "schema": RUN_SCHEMA,
+        "labels": sorted({job.policy.label for job in jobs}),
+        "scenarios": [strict_json(scenarios[name]) for name in sorted(scenarios)],
+        "policies": dict(sorted(policies.items())),
+    }
+
+
+def refuse_links(folder: Path) -> None:
+    """Refuse ``folder`` if it, one level down, or in a sub-folder the benchmark writes, holds a symbolic link."""
+    entries = list(os.scandir(folder))
+    for sub in {pattern.split("/", 1)[0] for pattern in OUTPUT_PATTERNS if "/" in pattern}:
+        if (folder / sub).is_dir() and not (folder / sub).is_symlink():
+            entries += list(os.scandir(folder / sub))
+    for entry in entries:
+        if entry.is_symlink():
+            raise ValueError(
+                f"--out {str(folder)!r} holds a symbolic link, {entry.path}: a benchmark never writes or deletes "
+                "through one; remove it or choose another --out"
+            )
+
+
+def write_no_follow(path: Path, text: str) -> None:
+    """Write ``text`` to ``path``, refusing (``OSError``) to follow a symbolic link there."""
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | NO_FOLLOW, 0o644)
+    with os.fdopen(descriptor, "w") as file:
+        file.write(text)
 
 
 def write_outputs(
@@ -557,14 +747,14 @@ def write_outputs(
         ],
         "aggregates": summary,
     }
-    (out_dir / "results.json").write_text(dumps(results, indent=1))
+    write_no_follow(out_dir / "results.json", dumps(results, indent=1))
     title = f"cfr-gym benchmark: suite {suite_name!r}"
     if not complete:
         title += f" (interrupted: {len(episodes)} of {results['episodes_planned']} episodes)"
     classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
     markdown = summary_markdown(summary, title, classes)
     markdown += score_section(episodes)
-    (out_dir / "summary.md").write_text(markdown + "\n")
+    write_no_follow(out_dir / "summary.md", markdown + "\n")
     if plots:
         from cfr_gym.evaluation.benchmark_plots import plot_metric_bars, plot_trajectories
 

@@ -37,6 +37,24 @@ class PolicySpec:
     seed_run: int | None = None
     allow_pickle: bool = False
 
+    def fingerprint(self) -> str:
+        """What the episodes of this policy depend on, as text: the SHA-256 of its model file and statistics
+        (SB3), its manifest's hash (shipped), or its name and the cfr-gym version (baseline)."""
+        if self.kind == "baseline":
+            import cfr_gym
+
+            return f"baseline {self.target}, cfr-gym {cfr_gym.__version__}"
+        if self.kind == "shipped":
+            import json
+
+            from cfr_gym.evaluation.array_policy import shipped_folder
+
+            return "shipped " + str(json.loads((shipped_folder(self.target) / "manifest.json").read_text())["sha256"])
+        from cfr_gym.evaluation.array_policy import sha256
+
+        statistics = normalisation_file(self.target)
+        return f"sb3 {sha256(Path(self.target))}" + (f" + {sha256(statistics)}" if statistics is not None else "")
+
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
         if self.kind == "baseline":
