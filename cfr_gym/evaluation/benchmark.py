@@ -53,6 +53,7 @@ from cfr_gym.evaluation.fair import (
     friction_metrics,
     motion_class_of,
     parking_bound_of,
+    start_in_success_region,
 )
 from cfr_gym.evaluation.metrics import aggregate
 from cfr_gym.evaluation.policies import PolicySpec
@@ -178,7 +179,9 @@ def run_job(job: Job) -> dict[str, Any] | None:
     metrics = task_named(scenario.task).metrics_function()(record)
     if scenario.task == "parking":
         metrics.update(friction_metrics(record))
-        metrics.update(bound_metrics(metrics, bound))
+        goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+        in_goal = start_in_success_region(env, scenario.start_pose, goal)
+        metrics.update(bound_metrics(metrics, bound, in_goal))
         if bound is not None:
             fair_extra["bound_xy"] = bound_path_xy(scenario, bound)
     metrics.update(solve_time_of(policy))

@@ -70,8 +70,31 @@ def friction_metrics(record: EpisodeRecord) -> dict[str, float]:
     }
 
 
-def bound_metrics(metrics: dict[str, float], bound: ParkingBound | None) -> dict[str, float]:
-    """The ratio-to-bound metrics of a parking episode's ``metrics`` (NaN without a bound)."""
+def start_in_success_region(env: Any, start: Any, goal: Any) -> bool:
+    """Whether a parking start already meets the env's success tolerances of position and heading (at rest).
+
+    Such a start succeeds at once, whatever the policy: it has no score (see
+    :mod:`cfr_gym.evaluation.statistics`).
+    """
+    settings = getattr(getattr(env.unwrapped, "_task", None), "settings", None)
+    if settings is None or start is None:
+        return False
+    heading = math.remainder(float(start[2]) - float(goal[2]), math.tau)
+    distance = math.hypot(float(start[0]) - float(goal[0]), float(start[1]) - float(goal[1]))
+    return distance <= settings.success_position and abs(heading) <= settings.success_heading
+
+
+def bound_metrics(metrics: dict[str, float], bound: ParkingBound | None, in_goal: bool = False) -> dict[str, float]:
+    """The ratio-to-bound metrics of a parking episode's ``metrics`` (NaN without a bound).
+
+    ``in_goal``: the start lies inside the success region (:func:`start_in_success_region`): the
+    episode is marked ``start_in_success_region`` = 1 and has no time ratio and no score.
+    """
+    if in_goal:
+        marked = {k: math.nan for k in ("time_ratio", "length_ratio", "score")}
+        if bound is not None:
+            marked.update(bound_time=bound.time, bound_length=bound.length, time_limit=bound.time_limit)
+        return {**marked, "start_in_success_region": 1.0}
     if bound is None:
         return {k: math.nan for k in ("bound_time", "bound_length", "time_ratio", "length_ratio", "score")}
     success = bool(metrics["success"])

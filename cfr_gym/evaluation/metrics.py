@@ -114,9 +114,13 @@ def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: floa
 def bootstrap_interval(
     values: np.ndarray, level: float = 0.95, resamples: int = 2000, seed: int = 0
 ) -> tuple[float, float]:
-    """Percentile bootstrap confidence interval of the mean (NaNs dropped; NaN if none left)."""
+    """Percentile bootstrap confidence interval of the mean (NaNs dropped; NaN if none left).
+
+    The values are sorted first: the interval does not depend on the order they come in (parallel
+    episodes finish in any order).
+    """
     data = np.asarray(values, dtype=np.float64)
-    data = data[np.isfinite(data)]
+    data = np.sort(data[np.isfinite(data)])
     if data.size == 0:
         return math.nan, math.nan
     rng = np.random.default_rng(seed)
@@ -126,12 +130,12 @@ def bootstrap_interval(
 
 
 def aggregate(rows: list[dict[str, float]]) -> dict[str, dict[str, float]]:
-    """Mean, std, count and 95 % bootstrap CI of every metric over episodes (NaNs skipped)."""
+    """Mean, std, count and 95 % bootstrap CI of every metric over episodes (NaNs skipped; any order: same numbers)."""
     keys = sorted({k for row in rows for k in row})
     out: dict[str, dict[str, float]] = {}
     for key in keys:
         values = np.array([row.get(key, math.nan) for row in rows], dtype=np.float64)
-        finite = values[np.isfinite(values)]
+        finite = np.sort(values[np.isfinite(values)])  # sorted: the sums do not depend on the episodes' order
         low, high = bootstrap_interval(finite)
         out[key] = {
             "mean": float(finite.mean()) if finite.size else math.nan,

@@ -2,11 +2,15 @@
 
 The normalised score of a parking episode is
 
-    score = bound time / achieved time   on success,   0 on failure,
+    score = min(1, bound time / achieved time)   on success,   0 on failure,
 
 where the bound time is the minimum time of the policy's motion class (``bounds.parking_bound``):
-1 is the physical limit, 0.5 is twice as slow, a failure counts as infinitely slow. A score above
-1 would mean the bound was beaten (the tests check it never is, beyond integration error).
+1 is the physical limit, 0.5 is twice as slow, a failure counts as infinitely slow. The bound
+drives to the goal pose exactly while an episode succeeds anywhere inside the success tolerances,
+so near the goal the ratio can exceed 1 without beating anything: it is capped at 1. A start
+inside the success region (a start exactly at the goal among them, where the bound time is 0) has
+no score: :func:`cfr_gym.evaluation.fair.bound_metrics` marks it (``start_in_success_region``)
+and leaves its score null, and the aggregates leave out scenarios without a score.
 
 Scores are arranged as rliable expects: per policy a ``(runs, tasks)`` matrix, a run being one
 training seed of a learned agent (a deterministic classical law has one run) and a task one
@@ -20,7 +24,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,14 +46,34 @@ def _rliable() -> tuple[Any, Any]:
 
 
 def normalised_score(success: bool, achieved_time: float, bound_time: float) -> float:
-    """``bound_time / achieved_time`` [-] on success, 0 on failure (times in seconds)."""
-    if not (math.isfinite(bound_time) and bound_time >= 0.0):
-        raise ValueError(f"bound_time must be a finite number >= 0 [s], got {bound_time!r}")
+    """``min(1, bound_time / achieved_time)`` [-] on success, 0 on failure (times in seconds).
+
+    ``bound_time`` must be > 0: a start at the goal has no score (see the module docstring).
+    """
+    if not (math.isfinite(bound_time) and bound_time > 0.0):
+        raise ValueError(
+            f"bound_time must be a finite number > 0 [s], got {bound_time!r}: a start at the goal has no score"
+        )
     if not success:
         return 0.0
     if not (math.isfinite(achieved_time) and achieved_time > 0.0):
         raise ValueError(f"achieved_time of a success must be a finite number > 0 [s], got {achieved_time!r}")
-    return bound_time / achieved_time
+    return min(1.0, bound_time / achieved_time)
+
+
+@contextmanager
+def _seeded(seed: int) -> Iterator[None]:
+    """NumPy's global generator seeded with ``seed`` inside, restored after.
+
+    rliable's bootstraps draw from ``np.random`` directly (the ``random_state`` they accept is not
+    used for the draws), so this is what makes their intervals the same from run to run.
+    """
+    state = np.random.get_state()  # noqa: NPY002 (the legacy generator is the one rliable draws from)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        yield
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
 
 
 def _matrix(name: str, scores: Any) -> FloatArray:
@@ -83,14 +108,15 @@ def iqm_intervals(
     out = {}
     for name, scores in score_dict.items():
         m = _matrix(name, scores)
-        point, ci = library.get_interval_estimates(
-            {name: m},
-            lambda x: np.array([metrics.aggregate_iqm(x)]),
-            reps=reps,
-            confidence_interval_size=level,
-            task_bootstrap=m.shape[0] == 1,
-            random_state=np.random.RandomState(seed),
-        )
+        with _seeded(seed):
+            point, ci = library.get_interval_estimates(
+                {name: m},
+                lambda x: np.array([metrics.aggregate_iqm(x)]),
+                reps=reps,
+                confidence_interval_size=level,
+                task_bootstrap=m.shape[0] == 1,
+                random_state=np.random.RandomState(seed),
+            )
         out[name] = Interval(float(point[name][0]), float(ci[name][0, 0]), float(ci[name][1, 0]))
     return out
 
@@ -103,32 +129,40 @@ def probability_of_improvement(
     a, b = _matrix("A", scores_a), _matrix("B", scores_b)
     if a.shape[1] != b.shape[1]:
         raise ValueError(f"A and B must be scored on the same scenarios, got {a.shape[1]} and {b.shape[1]}")
-    point, ci = library.get_interval_estimates(
-        {"A,B": (a, b)},
-        lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
-        reps=reps,
-        confidence_interval_size=level,
-        task_bootstrap=a.shape[0] == 1 or b.shape[0] == 1,
-        random_state=np.random.RandomState(seed),
-    )
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(
+            {"A,B": (a, b)},
+            lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+            reps=reps,
+            confidence_interval_size=level,
+            task_bootstrap=a.shape[0] == 1 or b.shape[0] == 1,
+            random_state=np.random.RandomState(seed),
+        )
     return Interval(float(point["A,B"][0]), float(ci["A,B"][0, 0]), float(ci["A,B"][1, 0]))
 
 
 def performance_profiles(
-    score_dict: Mapping[str, Any], taus: Any, reps: int = 500
+    score_dict: Mapping[str, Any], taus: Any, reps: int = 500, seed: int = 0
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Score distributions ``P(score > tau)`` and their bootstrap intervals, per policy (rliable)."""
     library, _ = _rliable()
     matrices = {name: _matrix(name, s) for name, s in score_dict.items()}
-    return library.create_performance_profile(matrices, np.asarray(taus, dtype=np.float64), reps=reps)
+    with _seeded(seed):
+        return library.create_performance_profile(matrices, np.asarray(taus, dtype=np.float64), reps=reps)
+
+
+def _has_score(episode: dict[str, Any]) -> bool:
+    """Whether an episode has a score (a finite number: a start without a bound or in the goal has none)."""
+    score = episode.get("metrics", {}).get("score")
+    return isinstance(score, int | float) and math.isfinite(score)
 
 
 def _score_cells(episodes: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[tuple[int, str], float]]]:
-    """The scored scenarios (by name) and, per policy, score by (run, scenario)."""
-    scenarios = sorted({e["scenario"] for e in episodes if "score" in e.get("metrics", {})})
+    """The scored scenarios (by name) and, per policy, score by (run, scenario); episodes without a score left out."""
+    scenarios = sorted({e["scenario"] for e in episodes if _has_score(e)})
     by_policy: dict[str, dict[tuple[int, str], float]] = {}
     for e in episodes:
-        if "score" not in e.get("metrics", {}):
+        if not _has_score(e):
             continue
         by_policy.setdefault(e["policy"], {})[(int(e.get("seed_run", 0)), e["scenario"])] = e["metrics"]["score"]
     return scenarios, by_policy
