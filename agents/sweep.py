@@ -113,7 +113,30 @@ def storage_of(out_dir: Path, study: str, storage: str | None, journal: str | No
                 retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=1)}
             return optuna.storages.RDBStorage(url, heartbeat_interval=HEARTBEAT_SECONDS, **retry)
     except Exception as exc:  # SQLAlchemy's refusals of a URL (unknown dialect, missing driver, no server)
-        raise ValueError(f"--storage {url!r}: {' '.join(str(exc).split())}") from None
+        message = " ".join(str(exc).split())
+        raise ValueError(f"--storage {redacted(url)!r}: {redacted(message, url)}") from None
+
+
+def redacted(text: str, url: str | None = None) -> str:
+    """``text`` with the password of a database URL in it (or of ``url``) replaced by ``***``."""
+    secrets = {match.group(1) for match in re.finditer(r"://[^/@:\s]*:([^@\s]+)@", url or text)}
+    for secret in secrets:
+        text = text.replace(secret, "***")
+    return text
+
+
+#: a study name: it names the SQLite file in --out, so it stays a plain file name
+STUDY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")
+
+
+def check_study_name(name: str) -> str:
+    """``name`` if it is a plain file name (letters, digits, ``_ . -``; no path), else ``ValueError``."""
+    if not STUDY_NAME.fullmatch(name) or ".." in name:
+        raise ValueError(
+            f"--study {name!r}: a study name may hold letters, digits, '_', '.' and '-' (no '/' or '..', at most "
+            "128 characters): it names the study's file in --out"
+        )
+    return name
 
 
 class _NamesDrawn:
@@ -208,6 +231,7 @@ def run_sweep(
         raise ValueError(f"--trials must be >= 1, got {trials}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    check_study_name(study_name or f"{env_id}_{algo}")
     base = load_config(env_id, algo, config_file)  # refuses an unknown env or file before anything starts
     base.n_timesteps = int(timesteps)
     out = Path(out_dir)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import ast
 import importlib.util
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -30,6 +31,8 @@ HYPERPARAMS = Path(__file__).parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
+#: the statistics best_model.zip was evaluated with (vecnormalize.pkl holds those at the end of the run)
+BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
 
 
@@ -117,6 +120,81 @@ class TrainConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     noise_std: float | None = None
+    #: rl-zoo's ``normalize: {norm_obs: ..., norm_reward: ...}`` form: VecNormalize's arguments
+    normalize_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+#: algorithm arguments cfr-gym sets itself: a config may not set them
+RESERVED_KEYS = {
+    "seed": "the seed is --seed",
+    "device": "cfr-gym trains on the CPU",
+    "verbose": "cfr-gym sets it",
+    "tensorboard_log": "the logs go into the run folder",
+    "env": "the env is --env",
+    "policy_class": "the policy is the key 'policy'",
+    "_init_setup_model": "cfr-gym sets it",
+}
+#: VecNormalize arguments rl-zoo's ``normalize`` dict may set
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+#: arguments rl-zoo reads a ``lin_<value>`` schedule for
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+@dataclass(frozen=True)
+class LinearSchedule:
+    """rl-zoo's ``lin_<initial>``: the value falls linearly from ``initial`` to 0 over training."""
+
+    initial: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial
+
+
+def _typed(file: Path, env_id: str, key: str, value: Any, kind: str) -> Any:
+    """``value`` of ``key`` checked for ``kind`` ("count": an integer >= 1, "text", "mapping"), else ``ValueError``."""
+    where = f"{file}: {env_id}: {key!r}"
+    if kind == "count":
+        integral = isinstance(value, float) and value.is_integer()
+        if isinstance(value, bool) or not (isinstance(value, int) or integral) or value < 1:
+            raise ValueError(f"{where} must be an integer >= 1, got {value!r} ({type(value).__name__})")
+        return int(value)
+    if kind == "text":
+        if not isinstance(value, str):
+            raise ValueError(f"{where} must be a name such as MlpPolicy, got {value!r} ({type(value).__name__})")
+        return value
+    if value is not None and not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping, got {value!r} ({type(value).__name__})")
+    return dict(value or {})
+
+
+def _normalize(file: Path, env_id: str, value: Any) -> tuple[bool, dict[str, Any]]:
+    """``normalize``: true, false, or rl-zoo's dict of VecNormalize arguments (normalising, with those)."""
+    if isinstance(value, bool):
+        return value, {}
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(NORMALIZE_KEYS))
+        if unknown:
+            raise ValueError(f"{file}: {env_id}: 'normalize' key(s) {unknown} unknown; allowed: {list(NORMALIZE_KEYS)}")
+        return True, dict(value)
+    raise ValueError(
+        f"{file}: {env_id}: 'normalize' must be true, false or a mapping of {list(NORMALIZE_KEYS)}, "
+        f"got {value!r} ({type(value).__name__})"
+    )
+
+
+def _schedules(file: Path, env_id: str, kwargs: dict[str, Any]) -> None:
+    """rl-zoo's ``lin_<value>`` strings as :class:`LinearSchedule`; any other string for a schedule refused."""
+    for key in SCHEDULE_KEYS:
+        value = kwargs.get(key)
+        if not isinstance(value, str):
+            continue
+        try:
+            initial = float(value.removeprefix("lin_")) if value.startswith("lin_") else None
+        except ValueError:
+            initial = None
+        if initial is None or not math.isfinite(initial):
+            raise ValueError(f"{file}: {env_id}: {key!r} must be a number or lin_<number>, got {value!r}")
+        kwargs[key] = LinearSchedule(initial)
 
 
 def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -> TrainConfig:
@@ -131,8 +209,15 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         raise ValueError(f"hyperparameter file {str(file)!r} must map env ids to sections")
     if env_id not in sections:
         raise ValueError(f"{file} has no section for {env_id!r}; sections: {sorted(sections)}")
+    if not isinstance(sections[env_id], dict):
+        raise ValueError(f"{file}: the section {env_id!r} must be a mapping of hyperparameters")
     section = dict(sections[env_id])
     kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
+    reserved = sorted(set(kwargs) & set(RESERVED_KEYS))
+    if reserved:
+        raise ValueError(f"{file}: {env_id}: {reserved[0]!r} may not be set in a config: {RESERVED_KEYS[reserved[0]]}")
+    _schedules(file, env_id, kwargs)
+    normalize, normalize_kwargs = _normalize(file, env_id, section.get("normalize", False))
     if "policy_kwargs" in kwargs:
         kwargs["policy_kwargs"] = _expression(kwargs["policy_kwargs"])
     if "replay_buffer_kwargs" in kwargs:
@@ -141,13 +226,14 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     return TrainConfig(
         env_id=env_id,
         algo=algo,
-        n_envs=int(section.get("n_envs", 1)),
-        n_timesteps=int(section.get("n_timesteps", 100_000)),
-        policy=str(section.get("policy", "MlpPolicy")),
-        normalize=bool(section.get("normalize", False)),
-        env_kwargs=dict(section.get("env_kwargs") or {}),
+        n_envs=_typed(file, env_id, "n_envs", section.get("n_envs", 1), "count"),
+        n_timesteps=_typed(file, env_id, "n_timesteps", section.get("n_timesteps", 100_000), "count"),
+        policy=_typed(file, env_id, "policy", section.get("policy", "MlpPolicy"), "text"),
+        normalize=normalize,
+        env_kwargs=_typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping"),
         algo_kwargs=kwargs,
         noise_std=noise,
+        normalize_kwargs=normalize_kwargs,
     )
 
 
@@ -201,6 +287,8 @@ def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -
             normalizer = self.model.get_vec_normalize_env()
             extra = {"training": {"timesteps_at_export": int(self.model.num_timesteps), "kind": "best by evaluation"}}
             export_policy(self.model, normalizer, env_id, env_kwargs, folder, extra)
+            if normalizer is not None:  # best_model.zip's own statistics, beside it (not the end-of-run ones)
+                normalizer.save(str(folder.parent / BEST_STATISTICS_FILE))
             return True
 
     return ExportBest()
@@ -266,17 +354,14 @@ def train(
             config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
         )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
-    run = _claim_run_folder(out_dir, env_id, algo)
     venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
     eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_kwargs)
     if config.normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=config.algo_kwargs.get("gamma", 0.99))
-        eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
-    tb: str | None = str(run / "tb")
-    if importlib.util.find_spec("tensorboard") is None:
-        print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
-        tb = None
-    model = _make_model(config, venv, seed, tb)
+        options = {"norm_obs": True, "norm_reward": True, "gamma": config.algo_kwargs.get("gamma", 0.99),
+                   **config.normalize_kwargs}  # fmt: skip
+        venv = VecNormalize(venv, **options)
+        eval_env = VecNormalize(eval_env, **{**options, "norm_reward": False}, training=False)
+    model = _make_model(config, venv, seed, None)  # everything that can refuse the config runs before the folder
     started_from = None
     callbacks = []
     if init_from is not None:
@@ -284,6 +369,11 @@ def train(
 
         started_from = warm_start(model, venv if config.normalize else None, init_from, env_id)
         callbacks.append(critic_warmup(critic_warmup_steps))
+    run = _claim_run_folder(out_dir, env_id, algo)  # a failed setup leaves no empty run folder behind
+    model.tensorboard_log = str(run / "tb")
+    if importlib.util.find_spec("tensorboard") is None:
+        print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
+        model.tensorboard_log = None
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=eval_episodes,

@@ -75,6 +75,9 @@ class PolicySpec:
 #: appended to the table label of an SB3 model run with the observation statistics found beside it
 NORMALISED = " (normalised)"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
+#: what ``cfr-gym train`` (SB3's EvalCallback) saves at the best evaluation, and the statistics it saves with it
+BEST_MODEL_FILE = "best_model.zip"
+BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 
 
 def _model_file(path: str) -> Path:
@@ -113,9 +116,19 @@ def normalisation_file(path: str) -> Path | None:
     config says ``normalize: false`` raise ``ValueError`` too: they belong to another run.
     """
     folders = _run_folders(path)
-    statistics = next((f / VECNORMALIZE_FILE for f in folders if (f / VECNORMALIZE_FILE).is_file()), None)
     config = next((f / "config.yml" for f in folders if (f / "config.yml").is_file()), None)
     normalize = _config_normalize(config) if config is not None else None
+    if _model_file(path).name == BEST_MODEL_FILE:  # saved mid-run: its statistics are those of that moment
+        best = _model_file(path).parent / BEST_STATISTICS_FILE
+        if best.is_file():
+            return best
+        if normalize or (_model_file(path).parent / VECNORMALIZE_FILE).is_file():
+            raise ValueError(
+                f"model {path!r} was saved at its best evaluation but {best} (its statistics then) is missing: "
+                f"{VECNORMALIZE_FILE} holds the end-of-run statistics, which it never ran with"
+            )
+        return None
+    statistics = next((f / VECNORMALIZE_FILE for f in folders if (f / VECNORMALIZE_FILE).is_file()), None)
     if statistics is not None:
         if normalize is False:
             raise ValueError(

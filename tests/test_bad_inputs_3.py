@@ -1,0 +1,126 @@
+"""Third round of bad inputs: configs, YAML and sweep arguments, each refused in one line naming it."""
+
+import pytest
+
+pytest.importorskip("yaml")
+
+from cfr_gym.cli import main
+from cfr_gym.evaluation.scenarios import load_scenarios
+from cfr_gym.evaluation.yaml_files import MAX_DEPTH, read_yaml
+
+
+# ---------------------------------------------------------------- YAML: bounded
+def test_a_yaml_alias_bomb_is_refused_before_it_expands(tmp_path):
+    lines = ['a: &a ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+    for i in range(1, 9):  # nine levels of nine aliases each: 9**9 = 387 million strings
+        lines.append(f"{chr(97 + i)}: &{chr(97 + i)} [" + ", ".join([f"*{chr(96 + i)}"] * 9) + "]")
+    file = tmp_path / "bomb.yml"
+    file.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"bomb\.yml'?: line 2: YAML aliases \(\*name\) are not allowed"):
+        load_scenarios(file)
+
+
+def test_yaml_nested_deeper_than_the_bound_is_refused():
+    with pytest.raises(ValueError, match=rf"f: line 1: nested deeper than {MAX_DEPTH} levels"):
+        read_yaml("[" * 10_000 + "]" * 10_000, "f")
+    assert read_yaml("[" * 5 + "]" * 5, "f") == [[[[[]]]]]
+
+
+def test_a_json_scenario_file_nested_without_bound_is_one_line(tmp_path, capsys):
+    file = tmp_path / "deep.json"
+    file.write_text("[" * 100_000 + "]" * 100_000)
+    assert main(["benchmark", "--scenarios", str(file), "--out", str(tmp_path / "out"), "--no-progress",
+                 "--no-plots"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nested too deeply" in err
+
+
+# ---------------------------------------------------------------- training configs: typed
+def config_file(tmp_path, section):
+    import yaml
+
+    file = tmp_path / "ppo.yml"
+    file.write_text(yaml.safe_dump({"CFRParking-v0": {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy",
+                                                       **section}}))  # fmt: skip
+    return file
+
+
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        ({"normalize": "false"}, r"'normalize' must be true, false or a mapping .* got 'false' \(str\)"),
+        ({"normalize": {"norm_obz": True}}, r"'normalize' key\(s\) \['norm_obz'\] unknown"),
+        ({"n_envs": "8"}, r"'n_envs' must be an integer >= 1, got '8' \(str\)"),
+        ({"n_envs": True}, r"'n_envs' must be an integer >= 1, got True"),
+        ({"n_timesteps": 0}, r"'n_timesteps' must be an integer >= 1, got 0"),
+        ({"policy": 3}, r"'policy' must be a name such as MlpPolicy, got 3"),
+        ({"env_kwargs": [1, 2]}, r"'env_kwargs' must be a mapping, got \[1, 2\]"),
+        ({"device": "cuda"}, r"'device' may not be set in a config: cfr-gym trains on the CPU"),
+        ({"seed": 3}, r"'seed' may not be set in a config: the seed is --seed"),
+        ({"learning_rate": "lin_fast"}, r"'learning_rate' must be a number or lin_<number>, got 'lin_fast'"),
+    ],
+)
+def test_a_training_config_value_of_the_wrong_type_is_refused(tmp_path, section, message):
+    from cfr_gym.agents.train import load_config
+
+    with pytest.raises(ValueError, match=message):
+        load_config("CFRParking-v0", "ppo", config_file(tmp_path, section))
+
+
+def test_rl_zoos_forms_are_honoured(tmp_path):
+    from cfr_gym.agents.train import LinearSchedule, load_config
+
+    section = {"normalize": {"norm_obs": True, "norm_reward": False}, "learning_rate": "lin_0.001", "n_timesteps": 1e4}
+    config = load_config("CFRParking-v0", "ppo", config_file(tmp_path, section))
+    assert config.normalize is True and config.normalize_kwargs == {"norm_obs": True, "norm_reward": False}
+    assert config.algo_kwargs["learning_rate"] == LinearSchedule(0.001) and LinearSchedule(0.001)(0.5) == 0.0005
+    assert config.n_timesteps == 10_000
+
+
+def test_a_train_whose_setup_fails_leaves_no_run_folder(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from cfr_gym.agents.train import train
+
+    file = config_file(tmp_path, {"n_stepz": 8})  # not a PPO argument
+    runs = tmp_path / "runs"
+    with pytest.raises(TypeError, match="n_stepz"):
+        train("CFRParking-v0", "ppo", config_file=file, out_dir=runs, progress_bar=False)
+    assert not runs.exists() or not any(runs.iterdir())
+
+
+# ---------------------------------------------------------------- best_model.zip and its statistics
+def test_best_model_runs_with_the_statistics_of_its_evaluation_not_those_at_the_end(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+    from cfr_gym.evaluation.policies import normalisation_file, parse_policies
+
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 1, seed=0), norm_obs=True)
+    PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu").save(tmp_path / "best_model.zip")
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    (tmp_path / "config.yml").write_text("normalize: true\n")
+    with pytest.raises(ValueError, match=r"saved at its best evaluation but .*best_vecnormalize\.pkl .* is missing"):
+        parse_policies(f"best={tmp_path / 'best_model.zip'}", [])
+    venv.save(str(tmp_path / "best_vecnormalize.pkl"))
+    assert normalisation_file(str(tmp_path / "best_model.zip")) == tmp_path / "best_vecnormalize.pkl"
+
+
+# ---------------------------------------------------------------- sweeps: no secrets, no paths
+def test_a_storage_error_never_prints_the_database_password(tmp_path):
+    pytest.importorskip("optuna")
+    from cfr_gym.agents.sweep import storage_of
+
+    with pytest.raises(ValueError) as refused:
+        storage_of(tmp_path, "s", "nosuchdialect://ann:s3cr3t-pw@db.example:5432/cfr", None)
+    assert "s3cr3t-pw" not in str(refused.value) and "ann:***@db.example" in str(refused.value)
+
+
+@pytest.mark.parametrize("name", ["../outside", "a/b", "/etc/x", "..", ""])
+def test_a_study_name_that_is_a_path_is_refused(name):
+    from cfr_gym.agents.sweep import check_study_name
+
+    with pytest.raises(ValueError, match=r"a study name may hold letters, digits"):
+        check_study_name(name)
+    assert check_study_name("CFRParking-v0_ppo") == "CFRParking-v0_ppo"
