@@ -43,6 +43,19 @@ def _at_least(minimum: float, kind: Callable[[str], float] = int, strict: bool =
     return parse
 
 
+def output_file(path: str, option: str) -> None:
+    """Refuse an output file that cannot be written (no folder, a folder in its place), before any work."""
+    from pathlib import Path
+
+    file = Path(path)
+    if file.is_dir():
+        raise UsageError(f"{option} {path!r} is a folder; give a file name")
+    if not file.parent.is_dir():
+        raise UsageError(f"{option} {path!r}: the folder {str(file.parent)!r} does not exist")
+    if not os.access(file.parent, os.W_OK) or (file.exists() and not os.access(file, os.W_OK)):
+        raise UsageError(f"{option} {path!r} cannot be written")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with its errors as one line (exit code 2) instead of the usage block."""
 
@@ -118,6 +131,9 @@ def _run_benchmark(args: argparse.Namespace, folder: Any) -> int:
 def _robustness(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    if args.out:
+        output_file(args.out, "--out")
+
     from cfr_gym.evaluation.benchmark import run_benchmark
     from cfr_gym.evaluation.policies import parse_policies
     from cfr_gym.evaluation.robustness import CONDITIONS, robustness_scenarios, robustness_table
@@ -135,6 +151,7 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     require("cfr-gym render", {"PIL": "render", "pygame": "render"})
+    output_file(args.out, "--out")
     from cfr_gym.evaluation.render import render_episode
 
     frames = render_episode(args.env, args.policy, args.out, seed=args.seed, max_seconds=args.max_seconds,
@@ -290,7 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--env", default="CFRParking-v0", help="env id (default CFRParking-v0)")
     render.add_argument("--policy", default=None, help="policy name (default: the thesis controller for the env)")
     render.add_argument("--out", default="episode.gif", help="output GIF (default episode.gif)")
-    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--seed", type=_at_least(0), default=0)
     render.add_argument("--max-seconds", type=_at_least(0.0, float, strict=True), default=60.0, help="[s] (default 60)")
     render.add_argument("--every", type=_at_least(1), default=4, help="keep one frame in N steps (default 4)")
     render.set_defaults(func=_render)
@@ -312,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
     seeding = train.add_mutually_exclusive_group()
-    seeding.add_argument("--seed", type=int, default=0)
+    seeding.add_argument("--seed", type=_at_least(0), default=0)
     seeding.add_argument("--seeds", default=None, help="one run per seed: a range 0-4 or a list 0,2,5")
     train.add_argument("--backend", choices=["local", "ray"], default="local",
                        help="with --seeds: one run after another (default) or each a Ray task")  # fmt: skip
@@ -333,7 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--storage", default=None, help="database URL (default sqlite:///OUT/STUDY.db)")
     where.add_argument("--journal", default=None, help="an Optuna journal file (a file system the machines share)")
     sweep.add_argument("--config", default=None, help="base hyperparameters (default agents/hyperparams/ALGO.yml)")
-    sweep.add_argument("--seed", type=int, default=0, help="training seed of every trial and the sampler's seed")
+    sweep.add_argument("--seed", type=_at_least(0), default=0, help="training seed of every trial and the sampler's")
     sweep.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                        help="hold a parameter of rl-zoo3's search space, e.g. net_arch=small (repeatable)")  # fmt: skip
     sweep.add_argument("--out", default="sweeps", help="trial configs, run folders, the SQLite file (default sweeps)")
@@ -349,7 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")
     soak.add_argument("--steps", type=_at_least(1), default=1_000_000, help="env-steps per run (default 1,000,000)")
-    soak.add_argument("--seed", type=int, default=0)
+    soak.add_argument("--seed", type=_at_least(0), default=0)
     soak.add_argument("--json", action="store_true")
     soak.set_defaults(func=_soak)
     return parser

@@ -242,6 +242,43 @@ def test_ctrl_c_terminates_the_workers_and_keeps_what_finished(tmp_path):
             os.kill(pid, 0)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the workers ask Linux to end them (prctl)")
+def test_the_workers_end_when_the_benchmark_is_killed(tmp_path):
+    """kill -9 of the benchmark process: its workers, inside hour-long episodes, end too."""
+    (tmp_path / "stall.py").write_text(STALL)
+    stalled = tmp_path / "stalled"
+    stalled.mkdir()
+    file = tmp_path / "s.json"
+    file.write_text(json.dumps([{**PARK, "name": f"p{i}", "max_seconds": 2} for i in range(2, 6)]))
+    code = ("import sys, stall; from cfr_gym.evaluation import benchmark; benchmark.run_job = stall.run_job; "
+            "from cfr_gym.cli import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    command = [sys.executable, "-c", code, "benchmark", "--scenarios", str(file), "--policies", "zero",
+               "--workers", "2", "--out", str(tmp_path / "out"), "--no-progress", "--no-plots"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+           "STALLED": str(stalled)}  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    deadline = time.monotonic() + 300
+    while len(list(stalled.iterdir())) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = [int(p.name) for p in stalled.iterdir()]
+    assert len(workers) == 2 and process.poll() is None
+    process.kill()
+    process.wait()
+    deadline = time.monotonic() + 120  # a liveness bound: left alone, a worker would sleep for an hour
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [pid for pid in workers if os.path.exists(f"/proc/{pid}") and "Z" not in _state(pid)]
+    assert not alive
+
+
+def _state(pid):
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
+
+
 # ---------------------------------------------------------------- no silent overwrite
 def test_force_replaces_an_earlier_benchmark_and_its_plots(tmp_path):
     argv = ["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",

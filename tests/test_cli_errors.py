@@ -31,6 +31,11 @@ def one_line_error(capsys, argv):
         (["manoeuvre", "--duration", "0"], "--duration: must be >= 1.0, got 0"),
         (["soak", "--steps", "many"], "--steps: must be an integer, got 'many'"),
         (["train", "--env", "CFRParking-v0", "--algo", "dqn"], "argument --algo: invalid choice"),
+        (["render", "--seed", "-1"], "--seed: must be >= 0, got -1"),
+        (["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seed", "-2"], "--seed: must be >= 0, got -2"),
+        (["soak", "--seed", "x"], "--seed: must be an integer, got 'x'"),
+        (["render", "--out", "/nonexistent-folder/x.gif"], "--out '/nonexistent-folder/x.gif': the folder"),
+        (["robustness", "--policies", "zero", "--task", "parking", "--out", "/"], "--out '/' is a folder"),
     ],
 )
 def test_out_of_range_arguments_are_refused_before_anything_runs(capsys, argv, expected):

@@ -62,3 +62,25 @@ def test_the_rliable_intervals_are_the_same_from_run_to_run():
     _, first = performance_profiles({"a": scores}, [0.2, 0.5], reps=100)
     _, again = performance_profiles({"a": scores}, [0.2, 0.5], reps=100)
     assert np.array_equal(first["a"], again["a"])
+
+
+def test_the_episode_runner_hands_a_recurrent_policys_state_back():
+    import gymnasium as gym
+
+    from cfr_gym.evaluation.runner import run_episode
+
+    class Counting:
+        """Returns as its state the number of steps it has seen: a recurrent policy's memory."""
+
+        seen: list
+
+        def __init__(self):
+            self.seen = []
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            self.seen.append(state)
+            return np.zeros(2, dtype=np.float32), (0 if state is None else state) + 1
+
+    policy = Counting()
+    run_episode(gym.make("CFRParking-v0"), policy, seed=0, max_steps=5)
+    assert policy.seen == [None, 1, 2, 3, 4]

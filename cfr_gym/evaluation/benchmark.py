@@ -24,8 +24,10 @@ time to success of an episode that never succeeded, is ``null``), schema ``cfr-g
   episode had a value).
 
 ``episodes.jsonl`` holds one JSON object per line: an episode as in ``results.json`` plus its
-``trajectory`` (up to 400 true (x, y) points), ``path_xy`` / ``goal_pose`` and ``job`` (the
-scenario and policy it ran, which ``--resume`` matches).
+``trajectory`` (up to 400 true (x, y) points), ``path_xy`` / ``goal_pose``, ``job`` (the
+scenario and policy it ran, which ``--resume`` matches), ``policy_sha256`` (the policy's files:
+:meth:`PolicySpec.fingerprint`) and ``digest`` (:func:`episode_digest`). ``run.json`` records
+what the run runs (:func:`run_description`); ``--resume`` refuses another run (:class:`ResultsFolder`).
 """
 
 from __future__ import annotations
@@ -74,6 +76,8 @@ RUN_FILE = "run.json"
 RUN_SCHEMA = "cfr-gym-run/1"
 #: held (``flock``) while a benchmark writes into its folder
 LOCK_FILE = ".cfr-gym.lock"
+#: prctl option: the signal a worker gets when the process that started it dies (Linux)
+PR_SET_PDEATHSIG = 1
 #: open() flag refusing to follow a symbolic link (0 where the system has none)
 NO_FOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
@@ -253,9 +257,22 @@ def plan_jobs(scenarios: list[Scenario], policies: list[PolicySpec]) -> list[Job
     return jobs
 
 
-def _ignore_interrupt() -> None:
-    """Workers leave Ctrl-C to the main process, which stops them."""
+def _ignore_interrupt(parent: int | None = None) -> None:
+    """Workers leave Ctrl-C to the main process, which stops them, and end with it however it ends.
+
+    On Linux a worker asks the kernel for SIGTERM when the benchmark process dies (``prctl``
+    ``PR_SET_PDEATHSIG``), so a ``kill -9`` of the benchmark leaves no worker running its episodes.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):  # no prctl: the worker ends at its next task instead
+            return
+        if parent is not None and os.getppid() != parent:  # the benchmark died before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _stop_pool(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> None:
@@ -381,7 +398,8 @@ def run_benchmark(
             raise BenchmarkInterrupted(kept(), len(jobs)) from None
     else:
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_ignore_interrupt)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_ignore_interrupt,
+                                   initargs=(os.getpid(),))  # fmt: skip
         futures: dict[Future[Any], int] = {}
         try:
             futures = {pool.submit(run_job, jobs[i]): i for i in todo}

@@ -106,9 +106,10 @@ def run_episode(
     rows: dict[str, list[Any]] = {k: [info[k]] for k in RECORDED if k in info}
     terminated = truncated = False
     episode_start = np.ones(1, dtype=bool)
+    state = None  # a recurrent policy's state (SB3's RecurrentPPO returns it), handed back at every step
     step = 0
     while not (terminated or truncated):
-        action, _ = policy.predict(obs, state=None, episode_start=episode_start, deterministic=deterministic)
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
         episode_start = np.zeros(1, dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
         observations.append(_observation_row(obs))
