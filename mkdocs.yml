@@ -17,6 +17,7 @@ nav:
   - Training: training.md
   - Beyond one machine: scaling.md
   - Bad inputs: bad_inputs.md
+  - What is trusted: security.md
 validation:
   links:
     not_found: warn
