@@ -124,3 +124,62 @@ def test_a_study_name_that_is_a_path_is_refused(name):
     with pytest.raises(ValueError, match=r"a study name may hold letters, digits"):
         check_study_name(name)
     assert check_study_name("CFRParking-v0_ppo") == "CFRParking-v0_ppo"
+
+
+# ---------------------------------------------------------------- actions, seeds and starts: numbers only
+@pytest.mark.parametrize(
+    ("action", "shown"),
+    [
+        (__import__("numpy").array([0.1 + 1j, 0.0]), "dtype complex128"),
+        (__import__("numpy").ma.masked_array([0.1, 0.2], mask=[True, False]), "a masked array"),
+        (["0.1", "0.2"], "dtype <U3"),
+        (__import__("numpy").array([True, False]), "dtype bool"),
+    ],
+)
+def test_an_action_that_is_not_real_numbers_is_refused(action, shown):
+    import gymnasium as gym
+
+    env = gym.make("CFRParking-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=rf"action must hold real numbers \(integers or floats\), got {shown}"):
+        env.step(action)
+
+
+def test_numpy_integers_are_accepted_as_actions_seeds_and_starts():
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make("CFRParking-v0")
+    first, _ = env.reset(seed=np.int64(3), options={"start_pose": [np.int64(-1), 0, 0]})
+    again, _ = env.reset(seed=3, options={"start_pose": [-1.0, 0.0, 0.0]})
+    assert np.array_equal(first, again)
+    env.step([np.int64(0), np.int64(1)])
+
+
+@pytest.mark.parametrize("seed", [True, "3", 3.0, -1])
+def test_a_seed_that_is_not_an_integer_at_least_zero_is_refused(seed):
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"seed must be None or an integer >= 0, got"):
+        gym.make("CFRParking-v0").reset(seed=seed)
+
+
+def test_a_vector_envs_seeds_are_checked_one_by_one():
+    import gymnasium as gym
+
+    import cfr_gym  # noqa: F401
+
+    env = gym.make_vec("CFRParking-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match=r"seed\[1\] must be None or an integer >= 0, got True"):
+        env.reset(seed=[0, True])
+
+
+@pytest.mark.parametrize("start", [[True, 0, 0], ["0.1", 0, 0], [1 + 1j, 0, 0]])
+def test_a_start_that_is_not_three_real_numbers_is_refused(start):
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"options\['start_pose'\] must be three finite numbers"):
+        gym.make("CFRParking-v0").reset(seed=0, options={"start_pose": start})
+    masked = __import__("numpy").ma.masked_array([1.0, 0.0, 0.0], mask=[1, 0, 0])
+    with pytest.raises(ValueError, match=r"not a masked array"):
+        gym.make("CFRParking-v0").reset(seed=0, options={"start_pose": masked})

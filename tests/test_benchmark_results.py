@@ -310,6 +310,12 @@ def test_plot_names_of_different_scenarios_never_collide(tmp_path):
     written = plot_trajectories([{**episode, "scenario": n} for n in names], tmp_path)
     assert len({p.name for p in written}) == 3 and all(p.is_file() for p in written)
     assert all(p.name.startswith("park_1-") for p in written)
+    from cfr_gym.evaluation.review_plots import plot_bound_overlays
+
+    bound = {**episode, "task": "parking", "motion_class": "forward", "bound_xy": [[0.0, 0.0], [1.0, 0.0]],
+             "metrics": {"success": 0.0, "bound_length": 1.0}}  # fmt: skip
+    overlays = plot_bound_overlays([{**bound, "scenario": n} for n in names], tmp_path / "bounds")
+    assert len({p.name for p in overlays}) == 3 and all(p.is_file() for p in overlays)
 
 
 # ---------------------------------------------------------------- strict JSON

@@ -19,6 +19,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from cfr_gym.envs.config import real_numbers
 from cfr_gym.envs.observations import ObservationLayout
 from cfr_gym.envs.robot_batch import ActionScaling, RobotBatch
 from cfr_gym.model.angles import wrap_angle
@@ -98,17 +99,22 @@ def requested_start(options: dict[str, Any]) -> FloatArray | None:
     """
     if options.get("start_pose") is None:
         return None
-    try:
-        pose = np.asarray(options["start_pose"], dtype=np.float64)
-    except (TypeError, ValueError):
-        pose = None
-    if pose is None or pose.shape != (3,) or not np.all(np.isfinite(pose)):
-        raise ValueError(
-            f"options['start_pose'] must be three finite numbers (x [m], y [m], phi [rad]), "
-            f"got {options['start_pose']!r}"
-        )
+    start = options["start_pose"]
+    meaning = "three finite numbers (x [m], y [m], phi [rad])"
+    if isinstance(start, np.ma.MaskedArray):  # a masked entry holds no value
+        raise ValueError(f"options['start_pose'] must be {meaning}, not a masked array, got {start!r}")
+    pose = np.array(real_numbers(start, "options['start_pose']", 3, meaning))  # bools and strings refused
     pose[2] = wrapped_heading(pose[2], "options['start_pose'] phi")
     return pose
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """A reset seed as a Python int (NumPy integers accepted), or None; bools, floats, strings refused."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r} ({type(seed).__name__})")
+    return int(seed)
 
 
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = RESET_OPTIONS) -> dict[str, Any]:
@@ -267,7 +273,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 
     # --------------------------------------------------------------- the API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         self._episode.record(0, self._task.reset_one(0, self.np_random, check_options(options)))
         self._task.observe_reset(np.array([0]))
         clear_step_outputs(self._task, np.array([0]))
@@ -367,12 +373,15 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 def _seeds(seed: int | list[int | None] | None, n: int) -> list[int | None]:
     if seed is None:
         return [None] * n
-    if isinstance(seed, int | np.integer):
-        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_):
+        first = check_seed(seed)
+        return [int(first) + i for i in range(n)]  # type: ignore[arg-type]
+    if not isinstance(seed, list | tuple | np.ndarray):
+        raise ValueError(f"seed must be None, an integer >= 0 or a list of {n} seeds, got {seed!r}")
     seeds = list(seed)
     if len(seeds) != n:
         raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {len(seeds)}")
-    return seeds
+    return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
 
 
 def batch_info(facts: dict[str, np.ndarray], mask: NDArray[np.bool_] | None = None) -> dict[str, np.ndarray]:

@@ -187,8 +187,16 @@ class RobotBatch:
         return RobotParams(frame=frame, wheels=wheels)
 
     def validate_actions(self, actions: object) -> FloatArray:
-        """Actions as a float64 ``(N, action_dim)`` array; non-finite or outside [-1, 1] raises."""
-        arr = np.asarray(actions, dtype=np.float64)
+        """Actions as a float64 ``(N, action_dim)`` array; non-finite or outside [-1, 1] raises.
+
+        Integers and floats of any dtype are accepted; bools, strings, complex numbers and masked
+        arrays (whose masked entries hold no value) are refused, never converted.
+        """
+        raw = np.asarray(actions)
+        if isinstance(actions, np.ma.MaskedArray) or raw.dtype.kind not in "fiu":
+            what = "a masked array" if isinstance(actions, np.ma.MaskedArray) else f"dtype {raw.dtype}"
+            raise ValueError(f"action must hold real numbers (integers or floats), got {what}: {actions!r}")
+        arr = np.asarray(raw, dtype=np.float64)
         shape = (self.num_envs, self.scaling.action_dim)
         if arr.shape != shape:
             if self.num_envs == 1 and arr.shape == shape[1:]:

@@ -13,13 +13,12 @@
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cfr_gym.evaluation.benchmark_plots import _pyplot
+from cfr_gym.evaluation.benchmark_plots import _pyplot, plot_file_name
 
 MARKERS = {"forward": "o", "reversing": "^"}
 
@@ -131,7 +130,7 @@ def plot_bound_overlays(episodes: list[dict[str, Any]], folder: Path) -> list[Pa
         ax.legend(fontsize=6, loc="best")
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        path = folder / (re.sub(r"[^A-Za-z0-9_.+-]", "_", scenario) + ".png")
+        path = folder / plot_file_name(scenario)  # distinct for distinct names, as the trajectory plots
         fig.savefig(path)
         plt.close(fig)
         written.append(path)
