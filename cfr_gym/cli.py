@@ -116,11 +116,16 @@ def _run_benchmark(args: argparse.Namespace, folder: Any) -> int:
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,
                                  address=args.address, on_plan=folder.start)  # fmt: skip
     except BenchmarkInterrupted as stop:
-        write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
-                      planned=stop.planned, overwrite=True)  # fmt: skip
-        print(f"\ninterrupted: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ "
-              f"(results.json says complete: false); run again with --resume to finish", file=sys.stderr)  # fmt: skip
-        return 130
+        try:
+            write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
+                          planned=stop.planned, overwrite=True)  # fmt: skip
+            written = "results.json says complete: false"
+        except OSError as exc:
+            written = f"results.json could not be written either: {exc}"
+        why = "interrupted" if stop.cause is None else f"stopped: cannot write {folder.episodes_file} ({stop.cause})"
+        print(f"\n{why}: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ ({written}); "
+              "run again with --resume to finish", file=sys.stderr)  # fmt: skip
+        return 130 if stop.cause is None else 1
     markdown = write_outputs(folder.folder, name, 0, episodes, scenarios, plots=not args.no_plots, overwrite=True)
     print(markdown)
     plots = "" if args.no_plots else " and plots"

@@ -160,3 +160,29 @@ def test_a_second_benchmark_into_a_folder_in_use_is_refused(tmp_path, capsys):
         assert benchmark(out, scenarios) == 2
         assert "another benchmark is writing into this folder" in one_error_line(capsys)
     assert benchmark(out, scenarios, "--force") == 0  # released when the first one ends
+
+
+def test_a_full_disk_stops_the_run_keeping_what_was_written(tmp_path, monkeypatch, capsys):
+    import errno
+
+    scenarios = scenario_file(tmp_path, count=4)
+    out = tmp_path / "out"
+    real = bench.ResultsFolder.append
+    written = []
+
+    def fills_up_after_two(self, job, episode):
+        if len(written) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        written.append(job)
+        real(self, job, episode)
+
+    monkeypatch.setattr(bench.ResultsFolder, "append", fills_up_after_two)
+    assert benchmark(out, scenarios) == 1
+    err = one_error_line(capsys)
+    assert re.search(r"stopped: cannot write .*episodes\.jsonl \(\[Errno 28\] No space left on device\): 2 of 4 "
+                     r"episodes kept .*complete: false.*--resume", err)  # fmt: skip
+    results = json.loads((out / "results.json").read_text())
+    assert results["complete"] is False and results["episodes_done"] == 2
+    monkeypatch.setattr(bench.ResultsFolder, "append", real)
+    assert benchmark(out, scenarios, "--resume") == 0
+    assert json.loads((out / "results.json").read_text())["episodes_done"] == 4

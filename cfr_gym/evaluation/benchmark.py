@@ -96,12 +96,14 @@ class Job:
 
 
 class BenchmarkInterrupted(Exception):
-    """Ctrl-C during a benchmark: ``episodes`` holds the finished ones (in job order), of ``planned``."""
+    """Ctrl-C during a benchmark, or an episode that could not be kept (``cause``: the ``OSError``, e.g. a
+    full disk): ``episodes`` holds the finished and kept ones (in job order), of ``planned``."""
 
-    def __init__(self, episodes: list[dict[str, Any]], planned: int) -> None:
+    def __init__(self, episodes: list[dict[str, Any]], planned: int, cause: OSError | None = None) -> None:
         super().__init__(f"interrupted after {len(episodes)} of {planned} episodes")
         self.episodes = episodes
         self.planned = planned
+        self.cause = cause
 
 
 def strict_json(value: Any) -> Any:
@@ -353,8 +355,8 @@ def run_benchmark(
             before ``finished`` is read (:meth:`ResultsFolder.start` clears or checks its folder there).
 
     Raises:
-        BenchmarkInterrupted: on Ctrl-C, with the episodes finished so far (queued jobs cancelled,
-            running workers stopped).
+        BenchmarkInterrupted: on Ctrl-C, or when ``on_episode`` raises ``OSError`` (a full disk), with
+            the episodes finished and kept so far (queued jobs cancelled, running workers stopped).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -377,7 +379,11 @@ def run_benchmark(
     def done(i: int, episode: dict[str, Any] | None) -> None:
         results[i] = episode
         if episode is not None and on_episode is not None:
-            on_episode(jobs[i], episode)
+            try:
+                on_episode(jobs[i], episode)
+            except OSError as exc:  # e.g. a full disk: stop, keeping what was kept (not this one)
+                results[i] = None
+                raise BenchmarkInterrupted(kept(), len(jobs), exc) from exc
         bar.update(f"{jobs[i].scenario.name} {jobs[i].policy.label}")
 
     def kept() -> list[dict[str, Any]]:
