@@ -183,3 +183,28 @@ def test_a_start_that_is_not_three_real_numbers_is_refused(start):
     masked = __import__("numpy").ma.masked_array([1.0, 0.0, 0.0], mask=[1, 0, 0])
     with pytest.raises(ValueError, match=r"not a masked array"):
         gym.make("CFRParking-v0").reset(seed=0, options={"start_pose": masked})
+
+
+# ---------------------------------------------------------------- bounded work: an episode's recording
+def test_an_episodes_recording_costs_its_numbers_not_an_object_per_entry():
+    import tracemalloc
+
+    import gymnasium as gym
+
+    from cfr_gym.baselines import POLICIES
+    from cfr_gym.evaluation.runner import run_episode
+
+    env = gym.make("CFRParking-v0", max_episode_steps=10**7)
+    policy = POLICIES["zero"](env)
+    run_episode(env, policy, seed=0, max_steps=50)  # compiled, cached: only the recording is measured below
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        record = run_episode(env, policy, seed=0, max_steps=4000)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    numbers = record.actions.nbytes + record.rewards.nbytes + record.observations.nbytes
+    numbers += sum(values.nbytes for values in record.info.values())
+    assert record.steps == 4000 and record.info["true_pose"].shape == (4001, 3)
+    assert peak < 2.5 * numbers  # measured: 1.2 x (8.3 x as lists of per-step arrays)

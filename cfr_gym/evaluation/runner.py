@@ -74,6 +74,33 @@ class EpisodeRecord:
         return self.steps * self.step_seconds
 
 
+class _Rows:
+    """Rows of one shape appended into a float64 array that doubles when full.
+
+    An episode's recording then costs its numbers (8 bytes each, at most twice over while it
+    grows), not a Python object per entry per step: a long episode at a high control rate fits.
+    """
+
+    def __init__(self) -> None:
+        self.data: FloatArray | None = None
+        self.count = 0
+
+    def append(self, value: Any) -> None:
+        row = np.asarray(value, dtype=np.float64)
+        if self.data is None:
+            self.data = np.empty((64, *row.shape))
+        elif self.count == self.data.shape[0]:
+            grown = np.empty((2 * self.count, *self.data.shape[1:]))
+            grown[: self.count] = self.data
+            self.data = grown
+        self.data[self.count] = row  # a row of another shape raises, as np.array of the rows would
+        self.count += 1
+
+    def array(self) -> FloatArray:
+        """The rows as one array (``(0,)`` when there are none)."""
+        return np.array([]) if self.data is None else self.data[: self.count]
+
+
 def _observation_row(obs: Any) -> FloatArray:
     """A Box observation, or a goal-conditioned Dict observation's ``"observation"`` entry."""
     return np.asarray(obs["observation"] if isinstance(obs, dict) else obs, dtype=np.float64)
@@ -102,8 +129,11 @@ def run_episode(
     path = getattr(env.unwrapped, "episode_path", None)
     if hasattr(policy, "reset"):
         policy.reset(info)
-    observations, actions, rewards = [_observation_row(obs)], [], []
-    rows: dict[str, list[Any]] = {k: [info[k]] for k in RECORDED if k in info}
+    observations, actions, rewards = _Rows(), _Rows(), _Rows()
+    observations.append(_observation_row(obs))
+    rows = {k: _Rows() for k in RECORDED if k in info}
+    for key, values in rows.items():
+        values.append(info[key])
     terminated = truncated = False
     episode_start = np.ones(1, dtype=bool)
     state = None  # a recurrent policy's state (SB3's RecurrentPPO returns it), handed back at every step
@@ -113,7 +143,7 @@ def run_episode(
         episode_start = np.zeros(1, dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
         observations.append(_observation_row(obs))
-        actions.append(np.asarray(action, dtype=np.float64))
+        actions.append(action)
         rewards.append(float(reward))
         for key, values in rows.items():
             values.append(info[key])
@@ -121,10 +151,10 @@ def run_episode(
         if max_steps is not None and step >= max_steps and not terminated:
             truncated = True
     return EpisodeRecord(
-        actions=np.array(actions),
-        rewards=np.array(rewards),
-        observations=np.array(observations),
-        info={k: np.array(v, dtype=np.float64) for k, v in rows.items()},
+        actions=actions.array(),
+        rewards=rewards.array(),
+        observations=observations.array(),
+        info={k: v.array() for k, v in rows.items()},
         reset_info=reset_info,
         terminated=bool(terminated),
         truncated=bool(truncated),
