@@ -385,7 +385,11 @@ def train(
         verbose=0,
     )
     started = time.perf_counter()
-    model.learn(config.n_timesteps, callback=[*callbacks, callback], progress_bar=progress_bar)
+    interrupted = False
+    try:
+        model.learn(config.n_timesteps, callback=[*callbacks, callback], progress_bar=progress_bar)
+    except KeyboardInterrupt:  # Ctrl-C: the model so far is saved like a finished one, and marked
+        interrupted = True
     wall = time.perf_counter() - started
     model.save(run / "model.zip")
     normalizer = venv if config.normalize else None
@@ -402,6 +406,8 @@ def train(
         "env_kwargs": config.env_kwargs,
         "algo_kwargs": {k: repr(v) for k, v in config.algo_kwargs.items()},
         "wall_seconds": round(wall, 1),
+        "interrupted": interrupted,
+        "timesteps_done": int(model.num_timesteps),
     }
     if started_from is not None:
         resolved["init_from"] = {**started_from, "critic_warmup_steps": critic_warmup_steps}
@@ -410,4 +416,15 @@ def train(
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
     (run / "summary.json").write_text(json.dumps({"wall_seconds": wall, "timesteps": config.n_timesteps}))
+    if interrupted:
+        raise TrainingInterrupted(run, int(model.num_timesteps), config.n_timesteps)
     return run
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during ``cfr-gym train``: the model so far was saved in ``run`` (``config.yml`` says
+    ``interrupted: true``) after ``done`` of ``planned`` environment steps."""
+
+    def __init__(self, run: Path, done: int, planned: int) -> None:
+        super().__init__(f"interrupted after {done} of {planned} steps; saved in {run}")
+        self.run, self.done, self.planned = run, done, planned

@@ -173,8 +173,16 @@ def _train(args: argparse.Namespace) -> int:
         return _train_seeds(args)
     if args.backend != "local" or args.address is not None:
         raise UsageError("--backend and --address run several seeds: give them with --seeds (e.g. --seeds 0-4)")
-    run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
-                out_dir=args.out, progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
+    from cfr_gym.agents.train import TrainingInterrupted
+
+    try:
+        run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config,
+                    her=args.her, out_dir=args.out, progress_bar=not args.no_progress,
+                    init_from=args.init_from)  # fmt: skip
+    except TrainingInterrupted as stop:
+        print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
+              "(config.yml says interrupted: true)", file=sys.stderr)  # fmt: skip
+        return 130
     print(f"run folder: {run}")
     return 0
 

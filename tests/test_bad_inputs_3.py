@@ -208,3 +208,22 @@ def test_an_episodes_recording_costs_its_numbers_not_an_object_per_entry():
     numbers += sum(values.nbytes for values in record.info.values())
     assert record.steps == 4000 and record.info["true_pose"].shape == (4001, 3)
     assert peak < 2.5 * numbers  # measured: 1.2 x (8.3 x as lists of per-step arrays)
+
+
+def test_a_train_stopped_with_ctrl_c_saves_the_model_so_far(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("stable_baselines3")
+    import yaml
+    from stable_baselines3 import PPO
+
+    def ctrl_c(self, *args, **kwargs):
+        raise KeyboardInterrupt  # what Python raises in the main process on Ctrl-C
+
+    monkeypatch.setattr(PPO, "learn", ctrl_c)
+    argv = ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--config", str(config_file(tmp_path, {})),
+            "--out", str(tmp_path / "runs"), "--no-progress"]  # fmt: skip
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("interrupted after 0 of 64 steps: the model so far is saved in ") and "\n" not in err
+    (run,) = (tmp_path / "runs").iterdir()
+    assert (run / "model.zip").is_file() and (run / "policy" / "manifest.json").is_file()
+    assert yaml.safe_load((run / "config.yml").read_text())["interrupted"] is True
