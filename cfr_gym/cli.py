@@ -93,6 +93,10 @@ def _benchmark(args: argparse.Namespace) -> int:
         require("cfr-gym benchmark", {"matplotlib": "render"}, "or run with --no-plots")
     if args.backend == "ray":
         require("cfr-gym benchmark --backend ray", {"ray": "ray"})
+        if args.address is not None:
+            from cfr_gym.evaluation.ray_backend import check_answers
+
+            check_answers(args.address)  # before anything runs
     elif args.address is not None:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     with ResultsFolder(Path(args.out), force=args.force, resume=args.resume) as folder:  # checked before anything runs

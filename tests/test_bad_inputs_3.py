@@ -227,3 +227,21 @@ def test_a_train_stopped_with_ctrl_c_saves_the_model_so_far(tmp_path, monkeypatc
     (run,) = (tmp_path / "runs").iterdir()
     assert (run / "model.zip").is_file() and (run / "policy" / "manifest.json").is_file()
     assert yaml.safe_load((run / "config.yml").read_text())["interrupted"] is True
+
+
+# ---------------------------------------------------------------- a Ray address that does not answer
+def test_a_ray_address_that_does_not_answer_is_one_line_before_anything_runs(tmp_path, capsys):
+    pytest.importorskip("ray")
+    import socket
+
+    with socket.socket() as free:  # a port nothing listens on
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    argv = ["benchmark", "--suite", "quick", "--backend", "ray", "--address", f"127.0.0.1:{port}", "--out",
+            str(tmp_path / "out"), "--no-progress", "--no-plots"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"--address '127.0.0.1:{port}' does not answer" in err
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(ValueError, match=r"--address 'somewhere': give auto, HOST:PORT or ray://HOST:PORT"):
+        __import__("cfr_gym.evaluation.ray_backend", fromlist=["check_answers"]).check_answers("somewhere")

@@ -50,8 +50,33 @@ def connect(address: str | None, num_cpus: int | None) -> bool:
     if address is None:
         ray.init(num_cpus=num_cpus, **options)
     else:
+        check_answers(address)
         ray.init(address=address, **options)
     return True
+
+
+#: how long a cluster's address has to accept a connection [s]
+CONNECT_SECONDS = 10.0
+
+
+def check_answers(address: str, timeout: float = CONNECT_SECONDS) -> None:
+    """Refuse, in one line, a ``HOST:PORT`` (or ``ray://HOST:PORT``) address that does not accept a TCP
+    connection within ``timeout`` [s]; Ray itself would wait much longer. ``auto`` and ``local`` are left to Ray."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, colon, port = target.rpartition(":")
+    if not colon or not port.isdigit():
+        if address not in ("auto", "local"):
+            raise ValueError(f"--address {address!r}: give auto, HOST:PORT or ray://HOST:PORT")
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"--address {address!r} does not answer ({exc or 'no connection'} within {timeout:g} s): "
+            "is the cluster's head running there?"
+        ) from None
 
 
 @contextmanager
