@@ -43,6 +43,19 @@ def _at_least(minimum: float, kind: Callable[[str], float] = int, strict: bool =
     return parse
 
 
+def output_file(path: str, option: str) -> None:
+    """Refuse an output file that cannot be written (no folder, a folder in its place), before any work."""
+    from pathlib import Path
+
+    file = Path(path)
+    if file.is_dir():
+        raise UsageError(f"{option} {path!r} is a folder; give a file name")
+    if not file.parent.is_dir():
+        raise UsageError(f"{option} {path!r}: the folder {str(file.parent)!r} does not exist")
+    if not os.access(file.parent, os.W_OK) or (file.exists() and not os.access(file, os.W_OK)):
+        raise UsageError(f"{option} {path!r} cannot be written")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with its errors as one line (exit code 2) instead of the usage block."""
 
@@ -74,34 +87,51 @@ def _manoeuvre(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, ResultsFolder, run_benchmark, write_outputs
-    from cfr_gym.evaluation.policies import default_policy_names, parse_policies
-    from cfr_gym.evaluation.scenarios import load_scenarios, suite
+    from cfr_gym.evaluation.benchmark import ResultsFolder
 
     if not args.no_plots:
         require("cfr-gym benchmark", {"matplotlib": "render"}, "or run with --no-plots")
     if args.backend == "ray":
         require("cfr-gym benchmark --backend ray", {"ray": "ray"})
+        if args.address is not None:
+            from cfr_gym.evaluation.ray_backend import check_answers
+
+            check_answers(args.address)  # before anything runs
     elif args.address is not None:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     if args.engine == "mujoco":
         require("cfr-gym benchmark --engine mujoco", {"mujoco": "mujoco"})
-    folder = ResultsFolder(Path(args.out), force=args.force, resume=args.resume)  # before anything runs
+    with ResultsFolder(Path(args.out), force=args.force, resume=args.resume) as folder:  # checked before anything runs
+        return _run_benchmark(args, folder)
+
+
+def _run_benchmark(args: argparse.Namespace, folder: Any) -> int:
+    from pathlib import Path
+
+    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, run_benchmark, write_outputs
+    from cfr_gym.evaluation.policies import default_policy_names, parse_policies
+    from cfr_gym.evaluation.scenarios import load_scenarios, suite
+
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
         scenarios, name = suite(args.suite), args.suite
-    policies = parse_policies(args.policies, default_policy_names())
+    policies = parse_policies(args.policies, default_policy_names(), allow_pickle=args.allow_pickle)
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,
-                                 address=args.address, engine=args.engine)  # fmt: skip
+                                 address=args.address, engine=args.engine, on_plan=folder.start)  # fmt: skip
     except BenchmarkInterrupted as stop:
-        write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
-                      planned=stop.planned, overwrite=True, engine=args.engine)  # fmt: skip
-        print(f"\ninterrupted: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ "
-              f"(results.json says complete: false); run again with --resume to finish", file=sys.stderr)  # fmt: skip
-        return 130
+        try:
+            write_outputs(folder.folder, name, 0, stop.episodes, scenarios, plots=False, complete=False,
+                          planned=stop.planned, overwrite=True, engine=args.engine)  # fmt: skip
+            written = "results.json says complete: false"
+        except OSError as exc:
+            written = f"results.json could not be written either: {exc}"
+        why = "interrupted" if stop.cause is None else f"stopped: cannot write {folder.episodes_file} ({stop.cause})"
+        print(f"\n{why}: {len(stop.episodes)} of {stop.planned} episodes kept in {args.out}/ ({written}); "
+              "run again with --resume to finish", file=sys.stderr)  # fmt: skip
+        return 130 if stop.cause is None else 1
     markdown = write_outputs(folder.folder, name, 0, episodes, scenarios, plots=not args.no_plots, overwrite=True,
                              engine=args.engine)  # fmt: skip
     print(markdown)
@@ -113,13 +143,16 @@ def _benchmark(args: argparse.Namespace) -> int:
 def _robustness(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    if args.out:
+        output_file(args.out, "--out")
+
     from cfr_gym.evaluation.benchmark import run_benchmark
     from cfr_gym.evaluation.policies import parse_policies
     from cfr_gym.evaluation.robustness import CONDITIONS, robustness_scenarios, robustness_table
 
     conditions = list(CONDITIONS) if not args.conditions else [c.strip() for c in args.conditions.split(",")]
     scenarios = robustness_scenarios(args.task, args.starts, conditions)
-    policies = parse_policies(args.policies, [])
+    policies = parse_policies(args.policies, [], allow_pickle=args.allow_pickle)
     episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress)
     table = robustness_table(episodes, args.task, conditions)
     print(table)
@@ -130,6 +163,7 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     require("cfr-gym render", {"PIL": "render", "pygame": "render"})
+    output_file(args.out, "--out")
     from cfr_gym.evaluation.render import render_episode
 
     frames = render_episode(args.env, args.policy, args.out, seed=args.seed, max_seconds=args.max_seconds,
@@ -146,8 +180,16 @@ def _train(args: argparse.Namespace) -> int:
         return _train_seeds(args)
     if args.backend != "local" or args.address is not None:
         raise UsageError("--backend and --address run several seeds: give them with --seeds (e.g. --seeds 0-4)")
-    run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config, her=args.her,
-                out_dir=args.out, progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
+    from cfr_gym.agents.train import TrainingInterrupted
+
+    try:
+        run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config,
+                    her=args.her, out_dir=args.out, progress_bar=not args.no_progress,
+                    init_from=args.init_from)  # fmt: skip
+    except TrainingInterrupted as stop:
+        print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
+              "(config.yml says interrupted: true)", file=sys.stderr)  # fmt: skip
+        return 130
     print(f"run folder: {run}")
     return 0
 
@@ -205,7 +247,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.env not in task.env_ids:
         raise ValueError(f"--env {args.env}: not an id of task {task.name!r} ({list(task.env_ids)})")
     scenarios = [s for s in suite(args.suite) if s.task == task.name]
-    policies = parse_policies(args.policy, [])
+    policies = parse_policies(args.policy, [], allow_pickle=args.allow_pickle)
     misfits = [p.label for p in policies if task.name not in p.tasks]
     if misfits:
         raise ValueError(f"policy {misfits[0]!r} does not serve {args.env} (task {task.name!r})")
@@ -238,6 +280,14 @@ def _soak(args: argparse.Namespace) -> int:
     return 1 if any(r.anomalies for r in results) else 0
 
 
+def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--allow-pickle",
+        action="store_true",
+        help="unpickle SB3 model files and vecnormalize.pkl in full: they can run any code (trusted files only)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -259,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--suite", default="thesis", help="thesis (default), standard or quick")
     source.add_argument("--scenarios", help="a JSON or YAML file of scenarios")
     bench.add_argument("--policies", help="comma-separated names, or label=path/to/sb3_model.zip")
+    _allow_pickle_flag(bench)
     bench.add_argument("--out", default="benchmark_out", help="output folder (default benchmark_out)")
     bench.add_argument("--workers", type=_at_least(1), default=2, help="processes (default 2)")
     bench.add_argument(
@@ -281,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--env", default="CFRParking-v0", help="env id (default CFRParking-v0)")
     render.add_argument("--policy", default=None, help="policy name (default: the thesis controller for the env)")
     render.add_argument("--out", default="episode.gif", help="output GIF (default episode.gif)")
-    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--seed", type=_at_least(0), default=0)
     render.add_argument("--max-seconds", type=_at_least(0.0, float, strict=True), default=60.0, help="[s] (default 60)")
     render.add_argument("--every", type=_at_least(1), default=4, help="keep one frame in N steps (default 4)")
     render.set_defaults(func=_render)
@@ -289,6 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust = sub.add_parser("robustness", help="the policies across friction, encoder resolution and plant mismatch")
     robust.add_argument("--policies", required=True, help="comma-separated names, as for benchmark")
     robust.add_argument("--task", required=True, choices=["parking", "path"])
+    _allow_pickle_flag(robust)
     robust.add_argument("--starts", type=_at_least(1), default=10, help="standard-suite scenarios per condition")
     robust.add_argument("--conditions", default=None, help="comma-separated (default: every one)")
     robust.add_argument("--workers", type=_at_least(1), default=2)
@@ -302,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
     seeding = train.add_mutually_exclusive_group()
-    seeding.add_argument("--seed", type=int, default=0)
+    seeding.add_argument("--seed", type=_at_least(0), default=0)
     seeding.add_argument("--seeds", default=None, help="one run per seed: a range 0-4 or a list 0,2,5")
     train.add_argument("--backend", choices=["local", "ray"], default="local",
                        help="with --seeds: one run after another (default) or each a Ray task")  # fmt: skip
@@ -323,7 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--storage", default=None, help="database URL (default sqlite:///OUT/STUDY.db)")
     where.add_argument("--journal", default=None, help="an Optuna journal file (a file system the machines share)")
     sweep.add_argument("--config", default=None, help="base hyperparameters (default agents/hyperparams/ALGO.yml)")
-    sweep.add_argument("--seed", type=int, default=0, help="training seed of every trial and the sampler's seed")
+    sweep.add_argument("--seed", type=_at_least(0), default=0, help="training seed of every trial and the sampler's")
     sweep.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                        help="hold a parameter of rl-zoo3's search space, e.g. net_arch=small (repeatable)")  # fmt: skip
     sweep.add_argument("--out", default="sweeps", help="trial configs, run folders, the SQLite file (default sweeps)")
@@ -332,6 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")
     evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")
     evaluate.add_argument("--env", default="CFRParking-v0")
+    _allow_pickle_flag(evaluate)
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
     evaluate.add_argument("--workers", type=_at_least(1), default=2)
     evaluate.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
@@ -340,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")
     soak.add_argument("--steps", type=_at_least(1), default=1_000_000, help="env-steps per run (default 1,000,000)")
-    soak.add_argument("--seed", type=int, default=0)
+    soak.add_argument("--seed", type=_at_least(0), default=0)
     soak.add_argument("--json", action="store_true")
     soak.set_defaults(func=_soak)
     return parser
