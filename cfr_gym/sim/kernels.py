@@ -370,6 +370,7 @@ def _advance_robot(
     psi_ref = s[L.PSI_REF]
     psi_cmd = deflection_for_curvature(command[1], length) if mode == L.MODE_MOTION else psi_ref
     cos_ref = math.cos(psi_ref)
+    sin_ref = math.sin(psi_ref)
     c_ref = 2.0 * psi_ref / (length * cos_ref)
     chord_gain = 0.5 * length if p[L.CHORD_FEEDFORWARD] != 0.0 else 0.0
     chord_factor = _chord_rate_factor(psi_ref)
@@ -391,6 +392,7 @@ def _advance_robot(
             if dpsi != 0.0:
                 psi_ref += dpsi
                 cos_ref = math.cos(psi_ref)
+                sin_ref = math.sin(psi_ref)
                 c_ref = 2.0 * psi_ref / (length * cos_ref)
                 chord_factor = _chord_rate_factor(psi_ref)
             # bend feedback from the odometry deflections: hold pure bending at psi_ref, with a
@@ -410,7 +412,7 @@ def _advance_robot(
             half_chord_rate = chord_gain * psi_rate * chord_factor
             if chord_gain != 0.0:
                 s_slow += s_gain * (0.5 * (odo_defl[0] + odo_defl[3]) - s_slow)
-                tilt = s_slow * math.sin(psi_ref)
+                tilt = s_slow * sin_ref
                 speed_f = (u_cmd + half_chord_rate) / (cos_ref - tilt)
                 speed_r = (u_cmd - half_chord_rate) / (cos_ref + tilt)
             else:
