@@ -89,7 +89,9 @@ def test_trajectory_tracker_starts_from_the_measured_state_and_converges():
     step = env.unwrapped.step_seconds
     at_9s = int(9.0 / step)
     assert record.info["measured_speed"][at_9s] == pytest.approx(0.2, abs=0.01)
-    assert record.info["measured_curvature"][at_9s] == pytest.approx(1.0, abs=0.12)  # exp(-0.25 * 9) = 0.1 left
+    # the extension (k_c = 0.25) has 1 - exp(-0.25 * 9) = 0.895 of the step at 9 s; the loaded loops
+    # bend the frame a little behind it (measured 0.878)
+    assert record.info["measured_curvature"][at_9s] == pytest.approx(1.0 - math.exp(-0.25 * 9.0), abs=0.03)
     assert np.abs(np.diff(record.actions[:, 1] * scaling.c_max)).max() < 1.6  # the jump at 10 s is smoothed
 
 

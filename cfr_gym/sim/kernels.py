@@ -227,6 +227,7 @@ def _strip_tension(
     length: float,
     dt: float,
     inv_dt: float,
+    grip: float,
 ) -> tuple[float, float, float, float, float, float]:
     """The strip's axial tension this tick, as forces on the four contacts.
 
@@ -241,7 +242,8 @@ def _strip_tension(
     motion, no tension).
 
     ``dtheta`` are the wheel turns this tick without ``T`` [rad], ``sx, sy`` the contacts' slip
-    velocities [m/s]; ``d'`` is the chord's rate from the deflection rates those turns give.
+    velocities [m/s]; ``d'`` is the chord's rate from the deflection rates those turns give;
+    ``grip`` [N] caps ``|T|`` (four times ``mu N``).
     """
     df, sdf, cdf, dr, sdr, cdr, d = defl
     v0 = r * dtheta[0] * inv_dt + sx[0]
@@ -273,7 +275,10 @@ def _strip_tension(
         compliance += c * (cdf * cdf if w < 2 else cdr * cdr)
     if compliance == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    tension = 4.0 * mismatch / compliance
+    # the four contacts cannot hold more tension than their grip: beyond it (reached where a
+    # deflection sits at the mechanical stop, whose motion the chord's rate cannot follow) the
+    # tension is capped, and what it cannot remove stays a mismatch
+    tension = min(max(4.0 * mismatch / compliance, -grip), grip)
     front, rear = -0.5 * tension * cdf, 0.5 * tension * cdr
     return front, front, rear, rear, 0.5 * tension * sdf, -0.5 * tension * sdr
 
@@ -497,7 +502,7 @@ def _advance_robot(
             # that constraint) pulls the axle midpoints together along the chord just enough that
             # the motion this tick ends without an along-chord mismatch (physics v3; v2 dropped the
             # mismatch with no force)
-            tension = _strip_tension(defl, dtheta_roll, sx, sy, braked, wp, r, a, qm, length, dt, inv_dt)
+            tension = _strip_tension(defl, dtheta_roll, sx, sy, braked, wp, r, a, qm, length, dt, inv_dt, 4.0 * limit)
             for w in range(4):
                 along_t = tension[w]
                 load[w] += along_t
