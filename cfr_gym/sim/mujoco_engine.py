@@ -62,7 +62,10 @@ from cfr_gym.model.parameters import STANDARD_GRAVITY, WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
 from cfr_gym.sim import layout as L
 from cfr_gym.sim.discretise import SimConfig, speed_sensor_zoh
-from cfr_gym.sim.kernels import S_SHAPE_TIME
+
+# the robot's software is the same in both engines: the set-point generator's helpers are the kernel's
+from cfr_gym.sim.kernels import S_SHAPE_TIME, deflection_for_curvature
+from cfr_gym.sim.kernels import _deadband as within_deadband
 from cfr_gym.sim.simulator import CFRSimulator
 
 FloatArray = NDArray[np.float64]
@@ -240,27 +243,6 @@ def _chord(delta_f: float, delta_r: float, length: float) -> float:
     beta = 0.5 * (delta_f + delta_r)
     sinc = math.sin(psi_m) / psi_m if psi_m != 0.0 else 1.0
     return length * sinc / (1.0 + beta * beta / 10.0)
-
-
-def _deadband(x: float, width: float) -> float:
-    """``x`` moved towards 0 by ``width``, and 0 within ``width`` of 0."""
-    if x > width:
-        return x - width
-    if x < -width:
-        return x + width
-    return 0.0
-
-
-def _deflection_for_curvature(c: float, length: float) -> float:
-    """``psi`` with ``psi / cos psi = c l / 2`` (18), by Newton's method."""
-    y = abs(c) * 0.5 * length
-    psi = min(y, 0.5 * math.pi)
-    for _ in range(60):
-        step = (psi - y * math.cos(psi)) / (1.0 + y * math.sin(psi))
-        psi -= step
-        if abs(step) <= 1e-15 * max(1.0, psi):
-            break
-    return math.copysign(psi, c)
 
 
 def odometry_tick(
@@ -520,7 +502,7 @@ class MujocoRobot:
         frame = self.robot.frame
         length, a, r = frame.length, frame.half_track, frame.wheel_radius
         u, c = self._command[0], self._command[1]
-        psi_cmd = _deflection_for_curvature(c, length)
+        psi_cmd = deflection_for_curvature(c, length)
         max_dpsi = self._rate_limit * self.dt
         dpsi = min(max(psi_cmd - self._psi_ref, -max_dpsi), max_dpsi)
         self._psi_ref += dpsi
@@ -529,8 +511,8 @@ class MujocoRobot:
         c_ref = 2.0 * psi / (length * cos_ref)
         # bend feedback from the odometry deflections, with a deadband of one count's deflection
         deadband = self._bend_deadband
-        bend_error = _deadband(psi - 0.5 * (self._odo[0] - self._odo[1]), deadband)
-        s_shape = _deadband(0.5 * (self._odo[0] + self._odo[1]), deadband)
+        bend_error = within_deadband(psi - 0.5 * (self._odo[0] - self._odo[1]), deadband)
+        s_shape = within_deadband(0.5 * (self._odo[0] + self._odo[1]), deadband)
         psi_rate = dpsi / self.dt + self._bend_gain * bend_error
         turn = u * c_ref - self._bend_gain * s_shape  # (14)
         # (19) with the chord feedforward d' = l psi' (psi cos psi - sin psi) / psi^2
