@@ -162,7 +162,7 @@ FAMILY_SCENARIOS = {
 #: the families trained on physics v2 that lose a floor scenario on the loaded robot (physics v3),
 #: measured: kept as strict expected failures until they are re-trained on it
 TRAINED_ON_V2_LOSES = {
-    "ppo_parking": "on physics v3 seeds 0 and 2 no longer park park-phi4pi/4-theta7pi/4 (trained on v2)",
+    "ppo_parking": "on physics v3 seed 0 no longer parks park-phi4pi/4-theta7pi/4 (trained on v2)",
     "ppo_parking_forward": "on physics v3 seeds 1 and 2 no longer park park-phi2pi/4-theta5pi/4 (trained on v2)",
 }
 

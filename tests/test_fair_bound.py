@@ -96,9 +96,9 @@ def plan_track_ratios(name: str) -> np.ndarray:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured on physics v3: 35 of 50 standard starts (70 %) within 30 % of the Dubins bound, 36 of 50 "
+    reason="measured on physics v3: 25 of 50 standard starts (50 %) within 30 % of the Dubins bound, 25 of 50 "
     "park (v2: 47 and 49); its c_max arcs at u_max with a chattering curvature command make the loaded inner "
-    "wheels slide (docs/benchmark.md)",
+    "wheels slide, and odometry cannot see the slide (docs/benchmark.md)",
 )
 def test_dubins_track_comes_within_30_percent_of_the_bound_on_90_percent_of_standard_starts():
     ratios = plan_track_ratios("dubins_track")
