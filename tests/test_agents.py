@@ -199,7 +199,7 @@ def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
 @pytest.mark.xfail(
     strict=True,
     reason="trained on physics v2: on the loaded robot (v3) the default seed ends the (5 pi/4, 0) start "
-    "2.48 cm from the goal after 60 s (it parks the other two); kept until the family is re-trained on v3",
+    "2.51 cm from the goal after 60 s (it parks the other two); kept until the family is re-trained on v3",
 )
 def test_the_shipped_parking_policy_parks_from_thesis_starts():
     from cfr_gym.evaluation.thesis_report import polar_start
