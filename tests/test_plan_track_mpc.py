@@ -18,25 +18,26 @@ from cfr_gym.paths.bounded_curvature import env_parking_bound
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 
 
+def lost_on_v3(start: tuple[float, float, float], reason: str) -> object:
+    """A start the tracker parked on physics v2 and loses on v3: a strict expected failure, with why."""
+    return pytest.param(
+        start, marks=pytest.mark.xfail(strict=True, reason=f"on physics v3 {reason} (docs/benchmark.md)")
+    )
+
+
 DUBINS_STARTS = [
     STARTS[0],
-    pytest.param(
+    lost_on_v3(
         STARTS[1],
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="on physics v3 the tracker's arcs at u_max slide its inner wheels (peak 1.41 mu N, 18 mm of "
-            "contact slide); odometry, which cannot see the slide, believes the goal reached, and the robot "
-            "stops 2.27 cm from it, past the 2 cm success test (docs/benchmark.md)",
-        ),
+        "the tracker's arcs at u_max slide its inner wheels (peak 1.41 mu N, 18 mm of contact slide); odometry, "
+        "which cannot see the slide, believes the goal reached, and the robot stops 2.27 cm from it, past the "
+        "2 cm success test",
     ),
-    pytest.param(
+    lost_on_v3(
         STARTS[2],
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="on physics v3 the tracker's c_max arcs at u_max, with its curvature command chattering, ask "
-            "the loaded inner wheels up to 1.67 mu N: the robot spins out (2.1 m of sliding, 1.5 m from the goal "
-            "after 60 s); a tracker that keeps within grip is left to the classical peers' rework (docs/benchmark.md)",
-        ),
+        "the tracker's c_max arcs at u_max, with its curvature command chattering, ask the loaded inner wheels up "
+        "to 1.67 mu N: the robot spins out (2.1 m of sliding, 1.5 m from the goal after 60 s); a tracker that "
+        "keeps within grip is left to the classical peers' rework",
     ),
 ]
 

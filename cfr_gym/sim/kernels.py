@@ -492,9 +492,6 @@ def _advance_robot(
                 sensed[w] = setpoint[w]
                 dtheta_roll[w] = setpoint[w] * dt
                 omega_roll[w] = setpoint[w]
-            # the ground force rolling needs along the wheel: the quarter mass's inertia minus the
-            # beam's push, m_q r_w w' - B_x
-            fx[w] = qmr * (omega_roll[w] - omega[w]) * inv_dt - load[w]
 
         if wheel_dynamics:
             # the strip does not stretch: four driven wheels over-determine the frame's three
@@ -521,10 +518,13 @@ def _advance_robot(
                     torque = r * along_t
                     dtheta_roll[w] += wp[w, L.P_ANGLE_FROM_LOAD] * torque
                     omega_roll[w] += wp[w, L.P_SPEED_FROM_LOAD] * torque
-                fx[w] = qmr * (omega_roll[w] - omega[w]) * inv_dt - load[w]
             lat_tf, lat_tr = tension[4], tension[5]
         else:
             lat_tf, lat_tr = 0.0, 0.0
+        for w in range(4):
+            # the ground force rolling needs along the wheel: the quarter mass's inertia minus the
+            # frame's push, m_q r_w w' - B_x
+            fx[w] = qmr * (omega_roll[w] - omega[w]) * inv_dt - load[w]
 
         # across the wheel: the centripetal force of each quarter mass at its contact's velocity
         # (the wheel surface plus the slide along it) and the beam's transverse force
