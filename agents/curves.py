@@ -1,7 +1,7 @@
 """Training success against environment steps, for runs of different algorithms in one plot.
 
-    python -m cfr_gym.agents.curves "TQC + HER=runs/CFRParkingGoal-v0_tqc_1" \\
-        "PPO fine-tune=runs/CFRParking-v0_ppo_1" --out docs/img/learning_curves.png
+    python -m cfr_gym.agents.curves "TQC + HER=runs/CFRParkingGoal-v1_tqc_1" \\
+        "PPO fine-tune=runs/CFRParking-v1_ppo_1" --out docs/img/learning_curves.png
 
 Reads SB3's TensorBoard scalar ``rollout/success_rate`` (the success rate of the last 100 finished
 training episodes, logged by every SB3 algorithm when the env reports ``is_success``) from each

@@ -1,7 +1,7 @@
 """One training run per seed: one after another here, or each a Ray task with its CPU reservation.
 
-    cfr-gym train --env CFRParking-v0 --algo ppo --seeds 0-4                  # seeds 0..4, one by one
-    cfr-gym train --env CFRParking-v0 --algo ppo --seeds 0,2,5 --backend ray  # three Ray tasks at once
+    cfr-gym train --env CFRParking-v1 --algo ppo --seeds 0-4                  # seeds 0..4, one by one
+    cfr-gym train --env CFRParking-v1 --algo ppo --seeds 0,2,5 --backend ray  # three Ray tasks at once
 
 Each seed is an ordinary :func:`cfr_gym.agents.train.train` run in its own numbered run folder
 (``runs/<env>_<algo>_<n>/``, claimed atomically, so runs started at the same moment never share

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from cfr_gym.evaluation.array_policy import load_policy
+from cfr_gym.tasks import current_env_id
 
 ONNX_OPSET = 17
 #: the model card's section on these formats (``{env}``: the env id)
@@ -72,7 +73,9 @@ def rebuild_ppo(folder: str | Path) -> tuple[Any, Any]:
         raise ValueError(f"{folder}: only a PPO with a Box observation is rebuilt, got {manifest['algo']}")
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[manifest["activation"]]
     log_std_init = _training_log_std_init(manifest)
-    venv = make_sb3_vec_env(manifest["env"], 1, seed=0, **manifest.get("env_kwargs", {}))
+    venv = make_sb3_vec_env(
+        current_env_id(manifest["env"]) or manifest["env"], 1, seed=0, **manifest.get("env_kwargs", {})
+    )
     normalizer = None
     if manifest["normalize_observations"]:
         normalizer = VecNormalize(venv, norm_obs=True, norm_reward=False, training=False,

@@ -1,13 +1,13 @@
 """RLlib's PPO on cfr-gym: the envs as RLlib sees them, and a few training iterations.
 
     from cfr_gym.agents.rllib import ppo_config
-    algo = ppo_config("CFRParking-v0", num_envs=32).build_algo()
+    algo = ppo_config("CFRParking-v1", num_envs=32).build_algo()
     for _ in range(10):
         result = algo.train()
 
 RLlib (its new API stack; Ray 2.61 is the oldest tested, since RLlib hands ``VECTOR_ENTRY_POINT``
 on to Gymnasium only from late 2025) builds each env runner's envs with ``gym.make_vec``, so nothing
-needs registering with RLlib itself: the env is named as Gymnasium knows it, ``"cfr_gym:CFRParking-v0"``
+needs registering with RLlib itself: the env is named as Gymnasium knows it, ``"cfr_gym:CFRParking-v1"``
 (the ``cfr_gym:`` prefix imports the package, and so registers the ids, in every env-runner process, as
 SubprocVecEnv workers need too). With ``native=True`` (the default)
 RLlib's ``gym_env_vectorize_mode`` is ``VECTOR_ENTRY_POINT``: the runner gets the package's own
@@ -32,7 +32,7 @@ RLLIB_ENVS = tuple(task.env_id for task in TASKS.values())
 
 
 def ppo_config(
-    env_id: str = "CFRParking-v0",
+    env_id: str = "CFRParking-v1",
     num_envs: int = 32,
     native: bool = True,
     env_kwargs: dict[str, Any] | None = None,

@@ -1,7 +1,7 @@
 """Ship trained runs as one agent: every training seed's safe policy, a default seed, a model card.
 
-    python -m cfr_gym.agents.ship ppo_parking runs/CFRParking-v0_ppo_1 runs/CFRParking-v0_ppo_2 \\
-        runs/CFRParking-v0_ppo_3 --default-seed 0 --baseline indiveri --notes notes.md
+    python -m cfr_gym.agents.ship ppo_parking runs/CFRParking-v1_ppo_1 runs/CFRParking-v1_ppo_2 \\
+        runs/CFRParking-v1_ppo_3 --default-seed 0 --baseline indiveri --notes notes.md
 
 writes ``agents/shipped/<name>/``: ``seed_<n>/`` per run (the run's policy chosen by evaluation,
 ``best_policy/``, else its final ``policy/``, published in the ecosystem's formats too),

@@ -1,6 +1,6 @@
 """Hyperparameter sweeps: Optuna with a database, rl-zoo3's samplers, cfr-gym's own training loop.
 
-    cfr-gym sweep --env CFRParking-v0 --algo ppo --trials 50 --timesteps 500000 --out sweeps
+    cfr-gym sweep --env CFRParking-v1 --algo ppo --trials 50 --timesteps 500000 --out sweeps
     cfr-gym sweep ... --storage postgresql://user:pass@db-host/cfr   # several machines, one study
     cfr-gym sweep ... --journal /shared/cfr_sweep.log                # several machines, a shared file
 

@@ -1,6 +1,6 @@
 """Stable-Baselines3 training on the native batched simulator, configured by rl-zoo-style YAML.
 
-    cfr-gym train --env CFRParking-v0 --algo ppo --timesteps 2000000 --seed 0
+    cfr-gym train --env CFRParking-v1 --algo ppo --timesteps 2000000 --seed 0
 
 One run folder ``runs/<env>_<algo>_<n>/`` holds everything (``n`` numbers the runs of that env and
 algorithm from 1, as rl-zoo3 does, so a new run never replaces an earlier one's model,
@@ -344,7 +344,7 @@ def train(
             raise ValueError("HER needs an off-policy algorithm: use --algo sac, td3 or tqc")
         goal_id = task_of(env_id).goal_env_id
         if goal_id is None:
-            raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v0 has)")
+            raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v1 has)")
         env_id = goal_id
     config = load_config(env_id, algo, config_file)
     if timesteps is not None:

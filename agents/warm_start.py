@@ -53,7 +53,7 @@ def warm_start(model: Any, normalizer: Any, folder: str | Path, env_id: str) -> 
     manifest = policy.manifest
     if manifest["algo"] != "ppo" or type(model).__name__ != "PPO":
         raise ValueError(f"--init-from: only a PPO starts from a PPO policy, got {manifest['algo']} into {model}")
-    if task_of(manifest["env"]).name != task_of(env_id).name:
+    if task_of(manifest["env"], older_versions=True).name != task_of(env_id).name:
         raise ValueError(f"--init-from: {folder} was trained on {manifest['env']}, not on the task of {env_id}")
     layers = actor_layers(model)
     theirs = [tuple(w.shape) for w in policy.weights]

@@ -5,17 +5,17 @@ actions in the env's action space.
 
 | name | policy | env |
 |---|---|---|
-| ``indiveri`` | :class:`IndiveriParking`, (22)-(44) | CFRParking-v0 |
-| ``signed_polar_parking`` | :class:`SignedPolarParking`, (78)-(88) | CFRParking-v0 |
-| ``aicardi`` | :class:`AicardiParking`, Aicardi et al. 1995 | CFRParking-v0 |
-| ``signed_polar`` | :class:`SignedPolarPathFollower`, (46)-(76) | CFRPathFollow-v0 |
-| ``pure_pursuit`` | :class:`PurePursuit` | CFRPathFollow-v0 |
-| ``stanley`` | :class:`Stanley` | CFRPathFollow-v0 |
-| ``dubins_track`` | :class:`DubinsTrack`, plan the Dubins path, track it (forward class) | CFRParking-v0 |
-| ``reeds_shepp_track`` | :class:`ReedsSheppTrack`, plan the Reeds-Shepp path, track it (reversing) | CFRParking-v0 |
-| ``mpc_parking`` | :class:`MPCParking`, nonlinear MPC, CasADi + IPOPT (forward class) | CFRParking-v0 |
-| ``mpc_parking_reversing`` | :class:`MPCParking` with ``motion_class="reversing"`` | CFRParking-v0 |
-| ``mpc_path`` | :class:`MPCPath`, nonlinear MPC path following | CFRPathFollow-v0 |
+| ``indiveri`` | :class:`IndiveriParking`, (22)-(44) | CFRParking-v1 |
+| ``signed_polar_parking`` | :class:`SignedPolarParking`, (78)-(88) | CFRParking-v1 |
+| ``aicardi`` | :class:`AicardiParking`, Aicardi et al. 1995 | CFRParking-v1 |
+| ``signed_polar`` | :class:`SignedPolarPathFollower`, (46)-(76) | CFRPathFollow-v1 |
+| ``pure_pursuit`` | :class:`PurePursuit` | CFRPathFollow-v1 |
+| ``stanley`` | :class:`Stanley` | CFRPathFollow-v1 |
+| ``dubins_track`` | :class:`DubinsTrack`, plan the Dubins path, track it (forward class) | CFRParking-v1 |
+| ``reeds_shepp_track`` | :class:`ReedsSheppTrack`, plan the Reeds-Shepp path, track it (reversing) | CFRParking-v1 |
+| ``mpc_parking`` | :class:`MPCParking`, nonlinear MPC, CasADi + IPOPT (forward class) | CFRParking-v1 |
+| ``mpc_parking_reversing`` | :class:`MPCParking` with ``motion_class="reversing"`` | CFRParking-v1 |
+| ``mpc_path`` | :class:`MPCPath`, nonlinear MPC path following | CFRPathFollow-v1 |
 | ``zero`` | :class:`ZeroPolicy`, the do-nothing floor | any |
 
 :class:`TrajectoryTracker` (45) tracks a given (u_t(t), c_t(t)).

@@ -82,7 +82,7 @@ class IndiveriParking(BasePolicy):
     (``on_bad_gains="warn"`` warns instead). ``u_max`` may not exceed the env's.
 
     Args:
-        env: the env (``CFRParking-v0``, motion actions) whose published facts it uses.
+        env: the env (``CFRParking-v1``, motion actions) whose published facts it uses.
         k1, k2, k3, k_u, k_c, u_max: gains (thesis: 0.3, 2, 2.9, 0.75, 0.25, 0.3 m/s).
         region: use the dead-zone region and the stopping rule.
         cutoff: [m/s] low-speed cut-off; 0 disables it.

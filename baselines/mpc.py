@@ -13,8 +13,8 @@ warm-started from the previous solution shifted by one step, as in safe-control-
 ``MPC`` controller. Each step the policy sends the first step's (u, c) and records how long
 IPOPT took in ``solve_seconds`` (one entry per solve) for the benchmark to report.
 
-* :class:`MPCParking` (CFRParking-v0): stage and terminal cost on the goal-frame pose.
-* :class:`MPCPath` (CFRPathFollow-v0): stage cost on the distance to the reference point moving
+* :class:`MPCParking` (CFRParking-v1): stage and terminal cost on the goal-frame pose.
+* :class:`MPCPath` (CFRPathFollow-v1): stage cost on the distance to the reference point moving
   at ``s_des`` along the observed path preview, and on ``u - s_des``.
 """
 
@@ -170,7 +170,7 @@ class _MPCBase(BasePolicy):
 
 
 class MPCParking(_MPCBase):
-    """Nonlinear MPC parking (CFRParking-v0); see the module docstring.
+    """Nonlinear MPC parking (CFRParking-v1); see the module docstring.
 
     Cost over the horizon, goal-frame pose (x, y, phi):
     ``sum_k q_pos (x^2 + y^2) + q_phi (1 - cos phi) + r_rate (a^2/a_max^2 + sigma^2/sigma_max^2)``
@@ -245,7 +245,7 @@ class MPCParking(_MPCBase):
 
 
 class MPCPath(_MPCBase):
-    """Nonlinear MPC path following (CFRPathFollow-v0); see the module docstring.
+    """Nonlinear MPC path following (CFRPathFollow-v1); see the module docstring.
 
     Works in the robot frame at each step: the reference points at ``s_des (k dt)`` ahead of the
     nearest path point come from the observation's path preview (linear between its points).

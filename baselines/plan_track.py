@@ -110,7 +110,7 @@ class PlanTrackParking(BasePolicy):
     """Plan the shortest bounded-curvature path at the start, then track it (see the module docstring).
 
     Args:
-        env: a CFRParking-v0 env in motion mode.
+        env: a CFRParking-v1 env in motion mode.
         motion_class: "forward" (Dubins, cusp-free) or "reversing" (Reeds-Shepp).
         curvature_margin: plan with curvature ``curvature_margin * c_max`` (in (0, 1]).
         u_max: [m/s] speed of the reference point (default the env's u_max).

@@ -285,7 +285,7 @@ class SignedPolarPathFollower(BasePolicy):
         )
 
     def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The odometry pose recovered from the observation and the path (see CFRPathFollow-v0)."""
+        """The odometry pose recovered from the observation and the path (see CFRPathFollow-v1)."""
         xs, ys, phis = (np.empty(self.num_envs) for _ in range(3))
         arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
         heading = self.heading(obs, "sin_heading_error", "cos_heading_error")

@@ -1,6 +1,6 @@
 """cfr-gym: Gymnasium environments for a compliant-framed wheeled modular mobile robot.
 
-``import cfr_gym`` registers the environment ids; ``gym.make("cfr_gym:CFRParking-v0")`` does the
+``import cfr_gym`` registers the environment ids; ``gym.make("cfr_gym:CFRParking-v1")`` does the
 same without the import (as SubprocVecEnv workers need).
 """
 

@@ -329,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_benchmark)
 
     render = sub.add_parser("render", help="render one episode of a policy to a GIF")
-    render.add_argument("--env", default="CFRParking-v0", help="env id (default CFRParking-v0)")
+    render.add_argument("--env", default="CFRParking-v1", help="env id (default CFRParking-v1)")
     render.add_argument("--policy", default=None, help="policy name (default: the thesis controller for the env)")
     render.add_argument("--out", default="episode.gif", help="output GIF (default episode.gif)")
     render.add_argument("--seed", type=_at_least(0), default=0)
@@ -349,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.set_defaults(func=_robustness)
 
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
-    train.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
+    train.add_argument("--env", required=True, help="CFRParking-v1 or CFRPathFollow-v1")
     train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "tqc"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
@@ -366,7 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(func=_train)
 
     sweep = sub.add_parser("sweep", help="an Optuna hyperparameter sweep in a database (rl-zoo3's search space)")
-    sweep.add_argument("--env", required=True, help="CFRParking-v0 or CFRPathFollow-v0")
+    sweep.add_argument("--env", required=True, help="CFRParking-v1 or CFRPathFollow-v1")
     sweep.add_argument("--algo", required=True, choices=["ppo", "sac"])
     sweep.add_argument("--trials", type=_at_least(1), required=True, help="finished trials the study should hold")
     sweep.add_argument("--timesteps", type=_at_least(1), required=True, help="environment steps per trial")
@@ -383,7 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     evaluate = sub.add_parser("evaluate", help="the benchmark metrics of one policy on one env")
     evaluate.add_argument("--policy", required=True, help="a name (baseline or shipped) or label=path/to/model.zip")
-    evaluate.add_argument("--env", default="CFRParking-v0")
+    evaluate.add_argument("--env", default="CFRParking-v1")
     _allow_pickle_flag(evaluate)
     evaluate.add_argument("--suite", default="standard", help="standard (default), thesis or quick")
     evaluate.add_argument("--workers", type=_at_least(1), default=2)

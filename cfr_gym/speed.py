@@ -155,7 +155,7 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
         results.append(simulator_rate(1024, calls=2 if quick else 20, contact=contact))
     highway = highway_parking_rate(steps=30 if quick else 300)
     ratios = []
-    for env_id in ("CFRParking-v0", "CFRPathFollow-v0"):
+    for env_id in ("CFRParking-v1", "CFRPathFollow-v1"):
         for contact in CONTACTS:
             single = env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5, contact=contact)
             vector = vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5, contact=contact)

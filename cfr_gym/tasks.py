@@ -68,8 +68,8 @@ class TaskSpec:
 PARKING = TaskSpec(
     name="parking",
     title="Parking",
-    env_id="CFRParking-v0",
-    goal_env_id="CFRParkingGoal-v0",
+    env_id="CFRParking-v1",
+    goal_env_id="CFRParkingGoal-v1",
     module="cfr_gym.envs.parking",
     env_class="CFRParkingEnv",
     vector_class="CFRParkingVectorEnv",
@@ -102,7 +102,7 @@ PARKING = TaskSpec(
 PATH_FOLLOWING = TaskSpec(
     name="path",
     title="Path following",
-    env_id="CFRPathFollow-v0",
+    env_id="CFRPathFollow-v1",
     goal_env_id=None,
     module="cfr_gym.envs.path_follow",
     env_class="CFRPathFollowEnv",
@@ -136,12 +136,57 @@ def all_env_ids() -> tuple[str, ...]:
     return tuple(env_id for task in TASKS.values() for env_id in task.env_ids)
 
 
-def task_of(env_id: str) -> TaskSpec:
-    """The task of ``env_id`` (plain or goal-conditioned); an unknown id raises ``ValueError`` listing the known."""
+#: what each version of the ids runs. The ids are versioned with the physics (Gymnasium's
+#: convention: a change that changes results changes the version), so results published under one
+#: id compare only with results under the same id. ``-v0`` served two physics, unversioned.
+ID_VERSIONS: dict[int, str] = {
+    0: "physics v1 (rolling wheels) and v2 (friction-limited contact)",
+    1: "physics v3 (loaded wheels, holding brakes, contact slide as slip)",
+}
+
+
+def _split_version(env_id: str) -> tuple[str, int | None]:
+    """``("CFRParking", 1)`` from ``"CFRParking-v1"``; ``(env_id, None)`` without a version."""
+    family, separator, version = env_id.rpartition("-v")
+    return (family, int(version)) if separator and version.isdigit() else (env_id, None)
+
+
+def current_env_id(env_id: str) -> str | None:
+    """This release's id of ``env_id``'s family (``"CFRParking-v1"`` for ``"CFRParking-v0"``), else None."""
+    family, _ = _split_version(env_id)
+    for known in all_env_ids():
+        if _split_version(known)[0] == family:
+            return known
+    return None
+
+
+def task_of(env_id: str, *, older_versions: bool = False) -> TaskSpec:
+    """The task of ``env_id`` (plain or goal-conditioned).
+
+    An older version of an id (``CFRParking-v0``) raises ``ValueError`` naming this release's id and
+    what each ran, unless ``older_versions`` (a trained policy's record of the id it was trained on);
+    an unknown id raises ``ValueError`` listing the known.
+    """
     for task in TASKS.values():
         if env_id in task.env_ids:
             return task
+    current = current_env_id(env_id)
+    if current is not None:
+        if older_versions:
+            return task_of(current)
+        raise ValueError(older_id_message(env_id, current))
     raise ValueError(f"unknown env id {env_id!r}; cfr-gym's ids are {list(all_env_ids())}")
+
+
+def older_id_message(env_id: str, current: str) -> str:
+    """Why ``env_id`` is refused and which id replaces it."""
+    version = _split_version(env_id)[1]
+    ran = ID_VERSIONS.get(version if version is not None else -1, "an unknown physics")
+    now = ID_VERSIONS[_split_version(current)[1] or 0]
+    return (
+        f"{env_id!r} is an older version of {current!r}: {env_id} ran {ran}, {current} runs {now}; "
+        f"results under the two ids are not comparable (see CHANGELOG.md); use {current!r}"
+    )
 
 
 def task_named(name: str) -> TaskSpec:

@@ -100,7 +100,7 @@ def test_a_forward_only_policy_never_reverses_wherever_it_runs(family_dir, tmp_p
     reversing = load_policy(family_dir / "solo")
     assert forward.action_space.low.tolist() == [0.0, -1.0]
     assert reversing.action_space.low.tolist() == [-1.0, -1.0]
-    env = gym.make("CFRParking-v0")  # the unrestricted env: the policy keeps its own class
+    env = gym.make("CFRParking-v1")  # the unrestricted env: the policy keeps its own class
     observations = np.stack([env.reset(seed=s)[0] for s in range(64)])
     a_forward, a_reversing = forward.predict(observations)[0], reversing.predict(observations)[0]
     assert np.any(a_reversing[:, 0] < 0.0)  # the reversing agent does back up from some starts

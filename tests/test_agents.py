@@ -21,7 +21,7 @@ from cfr_gym.evaluation.array_policy import policy_digest, shipped_families, shi
 
 
 @pytest.mark.parametrize(
-    ("algo", "env_id"), [("ppo", "CFRParking-v0"), ("sac", "CFRPathFollow-v0"), ("td3", "CFRParking-v0")]
+    ("algo", "env_id"), [("ppo", "CFRParking-v1"), ("sac", "CFRPathFollow-v1"), ("td3", "CFRParking-v1")]
 )
 def test_a_tiny_training_run_writes_one_complete_run_folder(tmp_path, algo, env_id):
     run = train(env_id, algo, timesteps=600, seed=1, out_dir=tmp_path, eval_every=300, eval_episodes=2,
@@ -41,22 +41,22 @@ def test_her_reaches_gradient_updates_and_the_goal_conditioned_policy_exports_an
     from cfr_gym.cli import main
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    learning_starts = load_config("CFRParkingGoal-v0", "sac").algo_kwargs["learning_starts"]
-    run = train("CFRParking-v0", "sac", her=True, timesteps=learning_starts + 100, out_dir=tmp_path,
+    learning_starts = load_config("CFRParkingGoal-v1", "sac").algo_kwargs["learning_starts"]
+    run = train("CFRParking-v1", "sac", her=True, timesteps=learning_starts + 100, out_dir=tmp_path,
                 eval_every=10_000, eval_episodes=1, progress_bar=False)  # fmt: skip
-    assert run.name.startswith("CFRParkingGoal-v0_sac")
-    model = SAC.load(run / "model.zip", env=make_sb3_vec_env("CFRParkingGoal-v0", 1), device="cpu")
+    assert run.name.startswith("CFRParkingGoal-v1_sac")
+    model = SAC.load(run / "model.zip", env=make_sb3_vec_env("CFRParkingGoal-v1", 1), device="cpu")
     assert model.num_timesteps > learning_starts
     assert model._n_updates > 0  # gradient steps were taken
     # the exported arrays take the Dict observation, flattened in SB3's order, and act as the model does
-    policy = load_policy(run / "policy", gym.make("CFRParkingGoal-v0"))
+    policy = load_policy(run / "policy", gym.make("CFRParkingGoal-v1"))
     assert policy.observation_keys == list(model.observation_space.spaces)
-    env = gym.make("CFRParkingGoal-v0")
+    env = gym.make("CFRParkingGoal-v1")
     obs, _ = env.reset(seed=3)
     expected, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(policy.predict(obs)[0], expected, atol=1e-5)
     # cfr-gym evaluate runs it on the goal-conditioned env (the HER model is loaded with that env)
-    assert main(["evaluate", "--policy", f"her={run / 'model.zip'}", "--env", "CFRParkingGoal-v0",
+    assert main(["evaluate", "--policy", f"her={run / 'model.zip'}", "--env", "CFRParkingGoal-v1",
                  "--suite", "quick", "--workers", "1"]) == 0  # fmt: skip
     assert "| her | " in capsys.readouterr().out
 
@@ -64,7 +64,7 @@ def test_her_reaches_gradient_updates_and_the_goal_conditioned_policy_exports_an
 def test_her_with_a_short_learning_start_is_raised_to_one_episode_per_env(capsys):
     from cfr_gym.agents.train import her_learning_starts
 
-    config = load_config("CFRParkingGoal-v0", "sac")
+    config = load_config("CFRParkingGoal-v1", "sac")
     config.n_envs, config.algo_kwargs["learning_starts"] = 4, 2000
     assert her_learning_starts(config, 1200) == 4800
     assert "raised to 4800 (= 4 x 1200 steps)" in capsys.readouterr().err
@@ -75,11 +75,11 @@ def test_the_exported_arrays_reproduce_the_sb3_policy(tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     for algo in (PPO, SAC):
-        venv = VecNormalize(DummyVecEnv([lambda: gym.make("CFRParking-v0")]))
+        venv = VecNormalize(DummyVecEnv([lambda: gym.make("CFRParking-v1")]))
         model = algo("MlpPolicy", venv, seed=0, device="cpu")
         venv.obs_rms.mean = np.linspace(-1, 1, 8)
         venv.obs_rms.var = np.linspace(0.5, 2.0, 8)
-        folder = export_policy(model, venv, "CFRParking-v0", {}, tmp_path / algo.__name__, {})
+        folder = export_policy(model, venv, "CFRParking-v1", {}, tmp_path / algo.__name__, {})
         arrays = load_policy(folder)
         obs = np.random.default_rng(0).normal(size=(50, 8)).astype(np.float32)
         expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
@@ -88,7 +88,7 @@ def test_the_exported_arrays_reproduce_the_sb3_policy(tmp_path):
 
 @pytest.fixture
 def shipped_copy(tmp_path):
-    run = train("CFRParking-v0", "ppo", timesteps=300, out_dir=tmp_path, eval_every=10_000, eval_episodes=1,
+    run = train("CFRParking-v1", "ppo", timesteps=300, out_dir=tmp_path, eval_every=10_000, eval_episodes=1,
                 progress_bar=False)  # fmt: skip
     return run / "policy"
 
@@ -143,12 +143,12 @@ def test_a_pickle_inside_the_weights_is_never_unpickled(shipped_copy):
 
 def test_the_wrong_env_is_refused(shipped_copy):
     with pytest.raises(ValueError, match="policy expects 8 observations"):
-        load_policy(shipped_copy, gym.make("CFRPathFollow-v0"))
+        load_policy(shipped_copy, gym.make("CFRPathFollow-v1"))
 
 
 def test_unknown_config_sections_and_algos_are_refused(tmp_path):
     with pytest.raises(ValueError, match=r"algo must be one of \('ppo', 'sac', 'td3', 'tqc'\)"):
-        load_config("CFRParking-v0", "dqn")
+        load_config("CFRParking-v1", "dqn")
     with pytest.raises(ValueError, match="has no section for 'CFRParkingX-v0'"):
         load_config("CFRParkingX-v0", "ppo")
 
@@ -157,8 +157,8 @@ def test_rl_zoo3_trains_on_cfr_gym_with_our_hyperparameters(tmp_path):
     pytest.importorskip("rl_zoo3")
     from cfr_gym.agents.train import HYPERPARAMS
 
-    ours = yaml.safe_load((HYPERPARAMS / "ppo.yml").read_text())["CFRParking-v0"]
-    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CFRParking-v0",
+    ours = yaml.safe_load((HYPERPARAMS / "ppo.yml").read_text())["CFRParking-v1"]
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CFRParking-v1",
                "--gym-packages", "cfr_gym", "--log-folder", str(tmp_path), "--eval-freq", "-1",
                "--conf-file", str(HYPERPARAMS / "ppo.yml"), "--hyperparams", "n_steps:16", "batch_size:128",
                "n_epochs:1", "n_timesteps:512"]  # fmt: skip
@@ -187,7 +187,7 @@ def test_every_seed_of_each_shipped_agent_loads_and_runs_an_episode(name):
 
 def test_there_is_a_shipped_policy_for_each_env():
     envs = {json.loads((f / "manifest.json").read_text())["env"] for f in shipped_policies().values()}
-    assert {"CFRParking-v0", "CFRPathFollow-v0"} <= envs
+    assert {"CFRParking-v1", "CFRPathFollow-v1"} <= envs
 
 
 def test_copying_a_policy_folder_keeps_it_loadable(shipped_copy, tmp_path):
@@ -205,7 +205,7 @@ def test_the_shipped_parking_policy_parks_from_thesis_starts():
     from cfr_gym.evaluation.thesis_report import polar_start
 
     folder = shipped_policies()["ppo_parking"]
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = load_policy(folder, env)
     for theta0, phi0 in ((np.pi / 4, 0.0), (5 * np.pi / 4, 0.0), (np.pi / 4, -np.pi / 2)):
         record = run_episode(env, policy, options={"start_pose": polar_start(3.0, theta0, phi0)})

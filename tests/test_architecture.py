@@ -127,7 +127,7 @@ PROBE = textwrap.dedent(
     sim.reset()
     sim.command_motion(np.array([0.2]), np.array([1.0]))
     sim.advance(300)
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0)
     for _ in range(10):
         obs, *_ = env.step(np.array([0.5, 0.5]))

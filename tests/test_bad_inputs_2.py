@@ -27,14 +27,14 @@ from cfr_gym.tasks import all_env_ids
 REPO = Path(__file__).resolve().parents[1]
 
 
-def make(env_id: str = "CFRParking-v0", **kwargs):
+def make(env_id: str = "CFRParking-v1", **kwargs):
     return gym.make(env_id, disable_env_checker=True, **kwargs)
 
 
 # ------------------------------------------------------------------ 1. a real number is a real number
 @pytest.mark.parametrize("value", [0.1, np.float32(0.1), np.float64(0.1), np.array(0.1), np.array(0.1, np.float32)])
 def test_numpy_scalars_and_0d_arrays_are_accepted_as_s_des(value):
-    env = make("CFRPathFollow-v0", s_des=value)
+    env = make("CFRPathFollow-v1", s_des=value)
     _, info = env.reset(seed=0)
     assert info["s_des"] == pytest.approx(0.1, rel=1e-6)
 
@@ -79,7 +79,7 @@ def test_friction_as_a_string_is_refused_not_converted(friction):
 
 
 def test_a_random_path_dict_draws_paths_with_its_options_at_every_reset():
-    env = make("CFRPathFollow-v0", path={"type": "random", "length": 3})
+    env = make("CFRPathFollow-v1", path={"type": "random", "length": 3})
     env.reset(seed=0)
     first = env.unwrapped.episode_path
     env.reset(seed=1)
@@ -93,7 +93,7 @@ def test_a_recorded_random_path_is_one_fixed_path():
     from cfr_gym.paths import random_path
 
     spec = random_path(np.random.default_rng(3), length=4.0).to_dict()
-    env = make("CFRPathFollow-v0", path=spec)
+    env = make("CFRPathFollow-v1", path=spec)
     env.reset(seed=0)
     first = env.unwrapped.episode_path.to_dict()
     env.reset(seed=1)
@@ -106,7 +106,7 @@ def test_a_recorded_random_path_is_one_fixed_path():
 def test_waypoints_closed_must_be_a_bool(closed):
     path = {"type": "waypoints", "points": [[0, 0], [1, 0], [2, 0.5]], "closed": closed}
     with pytest.raises(ValueError, match=rf"waypoints 'closed' must be True or False, got {closed!r}"):
-        make("CFRPathFollow-v0", path=path)
+        make("CFRPathFollow-v1", path=path)
 
 
 def test_waypoints_closed_accepts_numpy_bools():
@@ -119,14 +119,14 @@ def test_waypoints_closed_accepts_numpy_bools():
 def test_her_on_path_following_is_refused_not_trained_without_her(tmp_path):
     from cfr_gym.agents.train import train
 
-    with pytest.raises(ValueError, match="--her needs a goal-conditioned env; CFRPathFollow-v0 has none"):
-        train("CFRPathFollow-v0", "sac", timesteps=10, her=True, out_dir=tmp_path)
+    with pytest.raises(ValueError, match="--her needs a goal-conditioned env; CFRPathFollow-v1 has none"):
+        train("CFRPathFollow-v1", "sac", timesteps=10, her=True, out_dir=tmp_path)
     assert not any(tmp_path.iterdir())  # nothing trained
 
 
 @pytest.mark.parametrize(("shape", "message"), [((4,), r"\(4,\)"), ((2,), r"\(2,\)"), ((2, 1), r"\(2, 1\)")])
 def test_the_vector_env_refuses_actions_of_another_shape_as_given(shape, message):
-    envs = gym.make_vec("CFRParking-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec("CFRParking-v1", num_envs=2, vectorization_mode="vector_entry_point")
     envs.reset(seed=0)
     with pytest.raises(ValueError, match=rf"action must have shape \(2, 2\), got {message}"):
         envs.step(np.zeros(shape, dtype=np.float32))
@@ -135,7 +135,7 @@ def test_the_vector_env_refuses_actions_of_another_shape_as_given(shape, message
 def test_the_sb3_adapter_refuses_a_flat_action_for_two_envs():
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=2, seed=0, monitor=False)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=2, seed=0, monitor=False)
     venv.reset()
     with pytest.raises(ValueError, match=r"action must have shape \(2, 2\), got \(4,\)"):
         venv.step(np.zeros(4, dtype=np.float32))
@@ -277,9 +277,9 @@ def test_a_config_string_that_escapes_to_the_shell_is_refused_and_runs_nothing(t
         f".__init__.__globals__['system']('touch {target}')"
     )
     config = tmp_path / "sac.yml"
-    config.write_text(f"CFRParking-v0:\n  policy_kwargs: {json.dumps(payload)}\n")
+    config.write_text(f"CFRParking-v1:\n  policy_kwargs: {json.dumps(payload)}\n")
     with pytest.raises(ValueError, match=r"config expression .*is not allowed"):
-        load_config("CFRParking-v0", "sac", config)
+        load_config("CFRParking-v1", "sac", config)
     assert not target.exists()
 
 
@@ -305,7 +305,7 @@ def test_a_large_scenario_file_still_names_its_duplicates(tmp_path):
     from cfr_gym.evaluation.scenarios import load_scenarios
 
     rows = [
-        {"name": f"s{i % 9998}", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [1.0, 0.0, 0.0],
+        {"name": f"s{i % 9998}", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [1.0, 0.0, 0.0],
          "max_seconds": 60, "seed": i}
         for i in range(10_000)
     ]  # fmt: skip
@@ -347,7 +347,7 @@ def test_each_adversary_drives_at_the_edge_of_the_action_box(name):
 def test_the_soak_reports_an_observation_outside_its_space_with_where():
     from cfr_gym.soak import SoakResult, _watch
 
-    envs = gym.make_vec("CFRPathFollow-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec("CFRPathFollow-v1", num_envs=3, vectorization_mode="vector_entry_point")
     obs, _ = envs.reset(seed=0)
     obs = obs.copy()
     obs[1, 3] = 9.0  # along-path error, bounded by the clip of 2 m
@@ -359,7 +359,7 @@ def test_the_soak_reports_an_observation_outside_its_space_with_where():
 def test_the_soak_checks_dict_observations_of_the_goal_env():
     from cfr_gym.soak import SoakResult, _watch
 
-    envs = gym.make_vec("CFRParkingGoal-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec("CFRParkingGoal-v1", num_envs=2, vectorization_mode="vector_entry_point")
     obs, _ = envs.reset(seed=0)
     obs = {k: v.copy() for k, v in obs.items()}
     obs["achieved_goal"][0, 2] = 1.5  # a cosine
@@ -372,7 +372,7 @@ def test_the_soak_checks_dict_observations_of_the_goal_env():
 def test_a_short_soak_of_the_adversaries_runs_on_every_id(env_id):
     from cfr_gym.soak import ADVERSARIES, soak, soak_single
 
-    kwargs = {"path": "circle"} if env_id == "CFRPathFollow-v0" else {}
+    kwargs = {"path": "circle"} if env_id == "CFRPathFollow-v1" else {}
     results = [soak(env_id, name, 64, num_envs=8, **kwargs) for name in ADVERSARIES]
     results += soak_single(env_id, 20, **kwargs)
     for result in results:

@@ -40,7 +40,7 @@ def config_file(tmp_path, section):
     import yaml
 
     file = tmp_path / "ppo.yml"
-    file.write_text(yaml.safe_dump({"CFRParking-v0": {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy",
+    file.write_text(yaml.safe_dump({"CFRParking-v1": {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy",
                                                        **section}}))  # fmt: skip
     return file
 
@@ -64,14 +64,14 @@ def test_a_training_config_value_of_the_wrong_type_is_refused(tmp_path, section,
     from cfr_gym.agents.train import load_config
 
     with pytest.raises(ValueError, match=message):
-        load_config("CFRParking-v0", "ppo", config_file(tmp_path, section))
+        load_config("CFRParking-v1", "ppo", config_file(tmp_path, section))
 
 
 def test_rl_zoos_forms_are_honoured(tmp_path):
     from cfr_gym.agents.train import LinearSchedule, load_config
 
     section = {"normalize": {"norm_obs": True, "norm_reward": False}, "learning_rate": "lin_0.001", "n_timesteps": 1e4}
-    config = load_config("CFRParking-v0", "ppo", config_file(tmp_path, section))
+    config = load_config("CFRParking-v1", "ppo", config_file(tmp_path, section))
     assert config.normalize is True and config.normalize_kwargs == {"norm_obs": True, "norm_reward": False}
     assert config.algo_kwargs["learning_rate"] == LinearSchedule(0.001) and LinearSchedule(0.001)(0.5) == 0.0005
     assert config.n_timesteps == 10_000
@@ -84,7 +84,7 @@ def test_a_train_whose_setup_fails_leaves_no_run_folder(tmp_path):
     file = config_file(tmp_path, {"n_stepz": 8})  # not a PPO argument
     runs = tmp_path / "runs"
     with pytest.raises(TypeError, match="n_stepz"):
-        train("CFRParking-v0", "ppo", config_file=file, out_dir=runs, progress_bar=False)
+        train("CFRParking-v1", "ppo", config_file=file, out_dir=runs, progress_bar=False)
     assert not runs.exists() or not any(runs.iterdir())
 
 
@@ -97,7 +97,7 @@ def test_best_model_runs_with_the_statistics_of_its_evaluation_not_those_at_the_
     from cfr_gym.envs.sb3 import make_sb3_vec_env
     from cfr_gym.evaluation.policies import normalisation_file, parse_policies
 
-    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 1, seed=0), norm_obs=True)
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v1", 1, seed=0), norm_obs=True)
     PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu").save(tmp_path / "best_model.zip")
     venv.save(str(tmp_path / "vecnormalize.pkl"))
     (tmp_path / "config.yml").write_text("normalize: true\n")
@@ -123,7 +123,7 @@ def test_a_study_name_that_is_a_path_is_refused(name):
 
     with pytest.raises(ValueError, match=r"a study name may hold letters, digits"):
         check_study_name(name)
-    assert check_study_name("CFRParking-v0_ppo") == "CFRParking-v0_ppo"
+    assert check_study_name("CFRParking-v1_ppo") == "CFRParking-v1_ppo"
 
 
 # ---------------------------------------------------------------- actions, seeds and starts: numbers only
@@ -139,7 +139,7 @@ def test_a_study_name_that_is_a_path_is_refused(name):
 def test_an_action_that_is_not_real_numbers_is_refused(action, shown):
     import gymnasium as gym
 
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match=rf"action must hold real numbers \(integers or floats\), got {shown}"):
         env.step(action)
@@ -149,7 +149,7 @@ def test_numpy_integers_are_accepted_as_actions_seeds_and_starts():
     import gymnasium as gym
     import numpy as np
 
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     first, _ = env.reset(seed=np.int64(3), options={"start_pose": [np.int64(-1), 0, 0]})
     again, _ = env.reset(seed=3, options={"start_pose": [-1.0, 0.0, 0.0]})
     assert np.array_equal(first, again)
@@ -161,7 +161,7 @@ def test_a_seed_that_is_not_an_integer_at_least_zero_is_refused(seed):
     import gymnasium as gym
 
     with pytest.raises(ValueError, match=r"seed must be None or an integer >= 0, got"):
-        gym.make("CFRParking-v0").reset(seed=seed)
+        gym.make("CFRParking-v1").reset(seed=seed)
 
 
 def test_a_vector_envs_seeds_are_checked_one_by_one():
@@ -169,7 +169,7 @@ def test_a_vector_envs_seeds_are_checked_one_by_one():
 
     import cfr_gym  # noqa: F401
 
-    env = gym.make_vec("CFRParking-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    env = gym.make_vec("CFRParking-v1", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(ValueError, match=r"seed\[1\] must be None or an integer >= 0, got True"):
         env.reset(seed=[0, True])
 
@@ -179,10 +179,10 @@ def test_a_start_that_is_not_three_real_numbers_is_refused(start):
     import gymnasium as gym
 
     with pytest.raises(ValueError, match=r"options\['start_pose'\] must be three finite numbers"):
-        gym.make("CFRParking-v0").reset(seed=0, options={"start_pose": start})
+        gym.make("CFRParking-v1").reset(seed=0, options={"start_pose": start})
     masked = __import__("numpy").ma.masked_array([1.0, 0.0, 0.0], mask=[1, 0, 0])
     with pytest.raises(ValueError, match=r"not a masked array"):
-        gym.make("CFRParking-v0").reset(seed=0, options={"start_pose": masked})
+        gym.make("CFRParking-v1").reset(seed=0, options={"start_pose": masked})
 
 
 # ---------------------------------------------------------------- bounded work: an episode's recording
@@ -194,7 +194,7 @@ def test_an_episodes_recording_costs_its_numbers_not_an_object_per_entry():
     from cfr_gym.baselines import POLICIES
     from cfr_gym.evaluation.runner import run_episode
 
-    env = gym.make("CFRParking-v0", max_episode_steps=10**7)
+    env = gym.make("CFRParking-v1", max_episode_steps=10**7)
     policy = POLICIES["zero"](env)
     run_episode(env, policy, seed=0, max_steps=50)  # compiled, cached: only the recording is measured below
     tracemalloc.start()
@@ -219,7 +219,7 @@ def test_a_train_stopped_with_ctrl_c_saves_the_model_so_far(tmp_path, monkeypatc
         raise KeyboardInterrupt  # what Python raises in the main process on Ctrl-C
 
     monkeypatch.setattr(PPO, "learn", ctrl_c)
-    argv = ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--config", str(config_file(tmp_path, {})),
+    argv = ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--config", str(config_file(tmp_path, {})),
             "--out", str(tmp_path / "runs"), "--no-progress"]  # fmt: skip
     assert main(argv) == 130
     err = capsys.readouterr().err.strip()

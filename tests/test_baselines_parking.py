@@ -56,7 +56,7 @@ def test_curvature_stays_within_c_max_on_most_starts(indiveri_runs):
 
 
 def _ideal_polar_run(policy_cls, start, **kwargs):
-    env = gym.make("CFRParking-v0", control_hz=200, sim_config=IDEAL, max_episode_steps=20000)
+    env = gym.make("CFRParking-v1", control_hz=200, sim_config=IDEAL, max_episode_steps=20000)
     policy = policy_cls(env, dynamic_extension=False, **kwargs)
     return run_episode(env, policy, seed=0, options={"start_pose": start}), policy
 
@@ -94,11 +94,11 @@ def test_lyapunov_63_does_not_increase_for_signed_polar_parking(start):
 )
 def test_the_region_removes_the_chatter_near_the_goal():
     """Chapter VI: with quantised encoders the 1/e curvature chatters near the origin; the region cures it."""
-    c_max = gym.make("CFRParking-v0").unwrapped.action_scaling.c_max
+    c_max = gym.make("CFRParking-v1").unwrapped.action_scaling.c_max
     for theta0, phi0 in ((5 * math.pi / 4, 0.0), (math.pi / 4, -math.pi / 2)):
         chatter = {}
         for region in (False, True):
-            env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi)
+            env = gym.make("CFRParking-v1", success_position=0.01, success_heading=math.pi)
             record = run_episode(env, IndiveriParking(env, region=region), seed=0,
                                  options={"start_pose": polar_start(3.0, theta0, phi0)})  # fmt: skip
             assert record.success
@@ -110,7 +110,7 @@ def test_the_region_removes_the_chatter_near_the_goal():
 
 
 def test_the_stopping_rule_stops_the_robot_at_the_regions_edge():
-    env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi)
+    env = gym.make("CFRParking-v1", success_position=0.01, success_heading=math.pi)
     with_rule = run_episode(
         env, IndiveriParking(env), seed=0, options={"start_pose": polar_start(3.0, math.pi / 4, 0.0)}
     )
@@ -118,7 +118,7 @@ def test_the_stopping_rule_stops_the_robot_at_the_regions_edge():
 
 
 def test_gains_outside_35_are_refused_or_warned():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     with pytest.raises(ValueError, match=r"condition \(35\).*k3 = 3.5 must lie in \(2, k2 \+ 1\) = \(2, 3\)"):
         IndiveriParking(env, k3=3.5)
     with pytest.raises(ValueError, match=r"k2 = 0.5 must be > 1"):
@@ -130,7 +130,7 @@ def test_gains_outside_35_are_refused_or_warned():
 
 
 def test_gains_outside_88_are_refused():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     with pytest.raises(
         ValueError, match=r"condition \(88\): k2 = 0.5 must lie in \(2 k1, k1 \(1 \+ k3\)\) = \(0.6, 2.1\)"
     ):
@@ -138,7 +138,7 @@ def test_gains_outside_88_are_refused():
 
 
 def test_signed_polar_parking_refuses_a_start_in_front_of_the_goal_unless_reverse_is_allowed():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     with pytest.raises(ValueError, match=r"forward only from a start behind the goal .* x = 2.000 m"):
         run_episode(env, SignedPolarParking(env, allow_reverse=False), options={"start_pose": [2.0, 0.5, 0.0]})
     record = run_episode(env, SignedPolarParking(env), options={"start_pose": [2.0, 0.5, 0.0]})
@@ -146,7 +146,7 @@ def test_signed_polar_parking_refuses_a_start_in_front_of_the_goal_unless_revers
 
 
 def test_aicardi_reverses_where_the_thesis_laws_do_not():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = AicardiParking(env)
     record = run_episode(env, policy, options={"start_pose": [2.0, 1.0, 0.3]})
     speed = record.actions[:, 0]
@@ -160,7 +160,7 @@ def test_aicardi_reverses_where_the_thesis_laws_do_not():
     "start", [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [1e-9, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.0, 0.3, 1.5708]]
 )
 def test_no_nan_where_e_alpha_or_u_vanish(policy_cls, start):
-    env = gym.make("CFRParking-v0", max_episode_steps=200)
+    env = gym.make("CFRParking-v1", max_episode_steps=200)
     policy = policy_cls(env)
     record = run_episode(env, policy, options={"start_pose": start})
     assert np.all(np.isfinite(record.actions)) and np.all(np.abs(record.actions) <= 1.0)
@@ -172,7 +172,7 @@ def test_indiveri_runs_under_sb3_evaluate_policy():
     from cfr_gym.baselines import ZeroPolicy
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=0)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=4, seed=0)
     mean, _ = evaluate_policy(IndiveriParking(venv), venv, n_eval_episodes=4)
     venv.seed(0)
     floor, _ = evaluate_policy(ZeroPolicy(venv), venv, n_eval_episodes=4)

@@ -28,7 +28,7 @@ def test_each_path_is_followed_from_an_offset_start(path, policy_cls):
 
 
 def test_the_reference_point_starts_ahead_so_e_is_negative_and_theta_inside_pi_2():
-    env = gym.make("CFRPathFollow-v0", path="line")
+    env = gym.make("CFRPathFollow-v1", path="line")
     policy = SignedPolarPathFollower(env)
     obs, info = env.reset(seed=0, options={"start_pose": [0.0, 0.3, 0.2]})
     policy.reset(info)
@@ -48,7 +48,7 @@ def test_lyapunov_63_does_not_increase_on_a_straight_path_on_ideal_kinematics():
         wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0,
         contact="rolling", chord_feedforward=False,
     )  # fmt: skip
-    env = gym.make("CFRPathFollow-v0", path="line", control_hz=200, sim_config=ideal, max_episode_steps=20000)
+    env = gym.make("CFRPathFollow-v1", path="line", control_hz=200, sim_config=ideal, max_episode_steps=20000)
     policy = SignedPolarPathFollower(env, dynamic_extension=False, epsilon=0.02)
     obs, info = env.reset(seed=0, options={"start_pose": [0.0, 0.1, 0.1]})
     policy.reset(info)
@@ -69,7 +69,7 @@ def test_lyapunov_63_does_not_increase_on_a_straight_path_on_ideal_kinematics():
 
 
 def test_the_path_follower_reads_each_random_episodes_path_from_the_env():
-    env = gym.make("CFRPathFollow-v0", path="random")
+    env = gym.make("CFRPathFollow-v1", path="random")
     policy = SignedPolarPathFollower(env)
     obs, _ = env.reset(seed=0)
     assert np.all(np.isfinite(policy.predict(obs)[0]))
@@ -80,7 +80,7 @@ def test_the_path_follower_reads_each_random_episodes_path_from_the_env():
 
 
 def test_trajectory_tracker_starts_from_the_measured_state_and_converges():
-    env = gym.make("CFRParking-v0", max_episode_steps=400)
+    env = gym.make("CFRParking-v1", max_episode_steps=400)
     policy = TrajectoryTracker(env, trajectory=lambda t: (0.2, 1.0 if t < 10 else -0.5))
     record = run_episode(env, policy, options={"start_pose": [-1.0, 0.0, 0.0]})
     scaling = env.unwrapped.action_scaling
@@ -101,12 +101,12 @@ def test_path_policies_run_batched_through_sb3_evaluate_policy(policy_cls):
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRPathFollow-v0", n_envs=3, seed=0, path="circle")
+    venv = make_sb3_vec_env("CFRPathFollow-v1", n_envs=3, seed=0, path="circle")
     mean, _ = evaluate_policy(policy_cls(venv), venv, n_eval_episodes=3)
     assert np.isfinite(mean) and mean > 5.0
 
 
 def test_motion_policies_refuse_a_wheel_mode_env():
-    env = gym.make("CFRPathFollow-v0", action_mode="wheels")
+    env = gym.make("CFRPathFollow-v1", action_mode="wheels")
     with pytest.raises(ValueError, match="action_mode='motion'"):
         PurePursuit(env)

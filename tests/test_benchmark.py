@@ -12,7 +12,7 @@ from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, run_benchmark, write_ou
 from cfr_gym.evaluation.metrics import bootstrap_interval
 from cfr_gym.evaluation.policies import parse_policies
 
-GOOD = {"name": "s", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 30,
+GOOD = {"name": "s", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 30,
         "seed": 0}  # fmt: skip
 
 
@@ -32,7 +32,7 @@ def test_suites_are_fixed_and_sized_as_documented():
     ("change", "message"),
     [
         ({"nmae": "x"}, r"unknown field\(s\) \['nmae'\]"),
-        ({"env": "Parking"}, r"field 'env' must be one of \['CFRParking-v0', 'CFRPathFollow-v0'\], got 'Parking'"),
+        ({"env": "Parking"}, r"field 'env' must be one of \['CFRParking-v1', 'CFRPathFollow-v1'\], got 'Parking'"),
         ({"start_pose": [1, 2]}, r"field 'start_pose' must be null or three finite numbers"),
         ({"max_seconds": -1}, r"field 'max_seconds' must be null or a number in \(0, 3600\] s"),
         ({"seed": 1.5}, r"field 'seed' must be an integer >= 0"),
@@ -55,7 +55,7 @@ def test_a_missing_field_is_named(tmp_path):
 
 def test_a_scenario_file_takes_waypoint_paths(tmp_path):
     path = {"type": "waypoints", "points": [[0, 0], [1, 0.2], [2, 0.0]]}
-    data = [GOOD, {**GOOD, "name": "w", "env": "CFRPathFollow-v0", "env_kwargs": {"path": path}, "start_pose": None}]
+    data = [GOOD, {**GOOD, "name": "w", "env": "CFRPathFollow-v1", "env_kwargs": {"path": path}, "start_pose": None}]
     file = tmp_path / "s.json"
     file.write_text(json.dumps(data))
     scenarios = load_scenarios(file)
@@ -142,7 +142,7 @@ def test_cli_benchmark_prints_the_table(tmp_path, capsys):
 
 def test_cli_render_writes_a_gif(tmp_path):
     gif = tmp_path / "episode.gif"
-    assert main(["render", "--env", "CFRParking-v0", "--out", str(gif), "--max-seconds", "3", "--every", "10"]) == 0
+    assert main(["render", "--env", "CFRParking-v1", "--out", str(gif), "--max-seconds", "3", "--every", "10"]) == 0
     from PIL import Image
 
     with Image.open(gif) as image:

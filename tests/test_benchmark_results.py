@@ -17,7 +17,7 @@ from cfr_gym.evaluation import scenario_from_dict
 from cfr_gym.evaluation.benchmark_plots import plot_trajectories
 from cfr_gym.evaluation.policies import parse_policies
 
-PARK = {"name": "p", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 3,
+PARK = {"name": "p", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 3,
         "seed": 0}  # fmt: skip
 
 
@@ -37,7 +37,7 @@ def strict_load(path):
 # ---------------------------------------------------------------- the scenario's limit wins
 def test_a_scenario_longer_than_the_registered_limit_runs_its_own_length():
     parking = scenarios({"max_seconds": 90})  # registered: 1200 steps = 60 s
-    path = [scenario_from_dict({**PARK, "name": "line", "env": "CFRPathFollow-v0", "start_pose": None,
+    path = [scenario_from_dict({**PARK, "name": "line", "env": "CFRPathFollow-v1", "start_pose": None,
                                 "env_kwargs": {"path": "line", "s_des": 0.05}, "max_seconds": 150})]  # fmt: skip
     episodes = bench.run_benchmark(parking + path, parse_policies("zero", []), progress=False)
     steps = {e["scenario"]: e["steps"] for e in episodes}
@@ -60,7 +60,7 @@ def sb3_run(tmp_path_factory):
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
     folder = tmp_path_factory.mktemp("run")
-    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 2, seed=0), norm_obs=True)
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v1", 2, seed=0), norm_obs=True)
     venv.obs_rms.mean = np.linspace(-1.0, 1.0, venv.observation_space.shape[0])
     venv.obs_rms.var = np.full(venv.observation_space.shape[0], 0.25)
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0)
@@ -76,7 +76,7 @@ def test_an_sb3_model_runs_with_the_statistics_beside_it_and_says_so(sb3_run):
     folder, model, venv = sb3_run
     (spec,) = parse_policies(f"mine={folder / 'model.zip'}", [])
     assert spec.label == "mine (normalised)"
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = spec.build(env)
     obs, _ = env.reset(seed=3)
     expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
@@ -98,8 +98,8 @@ def test_a_model_trained_with_normalisation_is_refused_without_its_statistics(sb
     ("argv", "message"),
     [
         (["--env", "Pendulum-v1", "--policy", "zero"], r"unknown env id 'Pendulum-v1'"),
-        (["--env", "CFRParkingGoal-v0", "--policy", "zero"], r"is plain: evaluate it with --env CFRParking-v0"),
-        (["--env", "CFRPathFollow-v0", "--policy", "indiveri"], r"policy 'indiveri' does not serve CFRPathFollow-v0"),
+        (["--env", "CFRParkingGoal-v1", "--policy", "zero"], r"is plain: evaluate it with --env CFRParking-v1"),
+        (["--env", "CFRPathFollow-v1", "--policy", "indiveri"], r"policy 'indiveri' does not serve CFRPathFollow-v1"),
     ],
 )
 def test_evaluate_refuses_what_it_cannot_evaluate(argv, message, capsys):
@@ -111,7 +111,7 @@ def test_evaluate_refuses_what_it_cannot_evaluate(argv, message, capsys):
 
 def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
     folder, _, _ = sb3_run  # a parking model: its spaces fit no path scenario
-    path = [scenario_from_dict({**PARK, "env": "CFRPathFollow-v0", "start_pose": None, "env_kwargs": {}})]
+    path = [scenario_from_dict({**PARK, "env": "CFRPathFollow-v1", "start_pose": None, "env_kwargs": {}})]
     with pytest.raises(ValueError, match=r"no episode to run"):
         bench.run_benchmark(path, parse_policies(f"mine={folder / 'model.zip'}", []), progress=False)
 
@@ -121,7 +121,7 @@ def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(
     ran = []
     monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
     bad = scenarios({}, {}, {"env_kwargs": {"succes_position": 0.01}})
-    with pytest.raises(ValueError, match=r"scenario 'p2' \(CFRParking-v0.*succes_position"):
+    with pytest.raises(ValueError, match=r"scenario 'p2' \(CFRParking-v1.*succes_position"):
         bench.run_benchmark(bad, parse_policies("zero", []), progress=False)
     assert ran == []
 
@@ -129,7 +129,7 @@ def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(
 def test_a_bad_start_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
     ran = []
     monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
-    far = {"env": "CFRPathFollow-v0", "env_kwargs": {"path": "line"}, "start_pose": [1000.0, 0.0, 0.0]}
+    far = {"env": "CFRPathFollow-v1", "env_kwargs": {"path": "line"}, "start_pose": [1000.0, 0.0, 0.0]}
     with pytest.raises(ValueError, match=r"scenario 'p1'.*start_pose must lie within"):
         bench.run_benchmark(scenarios({}, far), parse_policies("zero", []), progress=False)
     assert ran == []
@@ -294,13 +294,13 @@ def test_force_replaces_an_earlier_benchmark_and_its_plots(tmp_path):
 def test_training_runs_are_numbered_and_never_replace_an_earlier_one(tmp_path):
     from cfr_gym.agents.train import _claim_run_folder, next_run_folder
 
-    assert next_run_folder(tmp_path, "CFRParking-v0", "ppo").name == "CFRParking-v0_ppo_1"
-    first = _claim_run_folder(tmp_path, "CFRParking-v0", "ppo")
+    assert next_run_folder(tmp_path, "CFRParking-v1", "ppo").name == "CFRParking-v1_ppo_1"
+    first = _claim_run_folder(tmp_path, "CFRParking-v1", "ppo")
     (first / "model.zip").write_text("first")
-    second = _claim_run_folder(tmp_path, "CFRParking-v0", "ppo")
-    assert (first.name, second.name) == ("CFRParking-v0_ppo_1", "CFRParking-v0_ppo_2")
+    second = _claim_run_folder(tmp_path, "CFRParking-v1", "ppo")
+    assert (first.name, second.name) == ("CFRParking-v1_ppo_1", "CFRParking-v1_ppo_2")
     assert (first / "model.zip").read_text() == "first" and not any(second.iterdir())
-    assert next_run_folder(tmp_path, "CFRParking-v0", "sac").name == "CFRParking-v0_sac_1"
+    assert next_run_folder(tmp_path, "CFRParking-v1", "sac").name == "CFRParking-v1_sac_1"
 
 
 # ---------------------------------------------------------------- plot names

@@ -12,8 +12,8 @@ def test_speed_json_is_one_object_with_positive_rates(capsys):
     assert any("N=1," in n for n in names) and any("N=1024" in n for n in names)
     assert all(r["rate"] > 0 for r in report["results"])
     units = {r["name"]: r["unit"] for r in report["results"]}
-    assert units["CFRParking-v0, single env (gym.make)"] == "env-steps/s"
-    assert "CFRPathFollow-v0, vector env N=1024" in units
+    assert units["CFRParking-v1, single env (gym.make)"] == "env-steps/s"
+    assert "CFRPathFollow-v1, vector env N=1024" in units
     assert report["machine"]["cpus"] >= 1
 
 

@@ -22,7 +22,7 @@ def one_line_error(capsys, argv):
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (["train", "--env", "CFRParking-v0", "--algo", "ppo", "--timesteps", "-5"], "--timesteps: must be >= 1"),
+        (["train", "--env", "CFRParking-v1", "--algo", "ppo", "--timesteps", "-5"], "--timesteps: must be >= 1"),
         (["soak", "--steps", "-1"], "--steps: must be >= 1, got -1"),
         (["render", "--max-seconds", "-2"], "--max-seconds: must be > 0.0"),
         (["render", "--every", "0"], "--every: must be >= 1, got 0"),
@@ -30,9 +30,9 @@ def one_line_error(capsys, argv):
         (["evaluate", "--policy", "zero", "--workers", "-3"], "--workers: must be >= 1"),
         (["manoeuvre", "--duration", "0"], "--duration: must be >= 1.0, got 0"),
         (["soak", "--steps", "many"], "--steps: must be an integer, got 'many'"),
-        (["train", "--env", "CFRParking-v0", "--algo", "dqn"], "argument --algo: invalid choice"),
+        (["train", "--env", "CFRParking-v1", "--algo", "dqn"], "argument --algo: invalid choice"),
         (["render", "--seed", "-1"], "--seed: must be >= 0, got -1"),
-        (["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seed", "-2"], "--seed: must be >= 0, got -2"),
+        (["train", "--env", "CFRParking-v1", "--algo", "ppo", "--seed", "-2"], "--seed: must be >= 0, got -2"),
         (["soak", "--seed", "x"], "--seed: must be an integer, got 'x'"),
         (["render", "--out", "/nonexistent-folder/x.gif"], "--out '/nonexistent-folder/x.gif': the folder"),
         (["robustness", "--policies", "zero", "--task", "parking", "--out", "/"], "--out '/' is a folder"),
@@ -48,7 +48,7 @@ def test_an_unknown_suite_names_the_suites(capsys):
 
 
 def test_an_unknown_policy_names_the_known_ones(capsys):
-    err = one_line_error(capsys, ["evaluate", "--policy", "nope", "--env", "CFRParking-v0"])
+    err = one_line_error(capsys, ["evaluate", "--policy", "nope", "--env", "CFRParking-v1"])
     assert "unknown policy 'nope'" in err and "indiveri" in err
 
 
@@ -61,7 +61,7 @@ def test_a_missing_file_is_named(capsys, tmp_path):
 
 def test_a_bad_scenario_field_is_named(capsys, tmp_path):
     file = tmp_path / "s.json"
-    file.write_text(json.dumps([{"name": "a", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": None,
+    file.write_text(json.dumps([{"name": "a", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": None,
                                  "max_seconds": -1, "seed": 0}]))  # fmt: skip
     err = one_line_error(capsys, ["benchmark", "--scenarios", str(file), "--no-plots"])
     assert "field 'max_seconds' must be null or a number in (0, 3600] s, got -1" in err
@@ -70,20 +70,20 @@ def test_a_bad_scenario_field_is_named(capsys, tmp_path):
 def test_malformed_yaml_is_named(capsys, tmp_path):
     pytest.importorskip("yaml")
     bad = tmp_path / "bad.yml"
-    bad.write_text("CFRParking-v0: [unclosed\n")
+    bad.write_text("CFRParking-v1: [unclosed\n")
     err = one_line_error(capsys, ["benchmark", "--scenarios", str(bad), "--no-plots"])
     assert "bad.yml' is not valid YAML" in err
     pytest.importorskip("stable_baselines3")
-    err = one_line_error(capsys, ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--config", str(bad)])
+    err = one_line_error(capsys, ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--config", str(bad)])
     assert "hyperparameter file" in err and "is not valid YAML" in err
 
 
 def test_her_with_an_on_policy_algorithm_or_a_task_without_a_goal_form_is_refused(capsys):
     pytest.importorskip("stable_baselines3")
-    err = one_line_error(capsys, ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--her"])
+    err = one_line_error(capsys, ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--her"])
     assert "HER needs an off-policy algorithm: use --algo sac, td3 or tqc" in err
-    err = one_line_error(capsys, ["train", "--env", "CFRPathFollow-v0", "--algo", "sac", "--her"])
-    assert "--her needs a goal-conditioned env; CFRPathFollow-v0 has none" in err
+    err = one_line_error(capsys, ["train", "--env", "CFRPathFollow-v1", "--algo", "sac", "--her"])
+    assert "--her needs a goal-conditioned env; CFRPathFollow-v1 has none" in err
 
 
 def test_an_unknown_env_names_the_ids(capsys):
@@ -121,10 +121,10 @@ def test_the_scale_out_commands_name_their_extra_when_it_is_missing(capsys, monk
     err = one_line_error(capsys, ["benchmark", "--suite", "quick", "--no-plots", "--backend", "ray", "--out",
                                   str(tmp_path / "b")])  # fmt: skip
     assert 'benchmark --backend ray needs ray, which is not installed: pip install "cfr-gym[ray]"' in err
-    err = one_line_error(capsys, ["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "0-1", "--backend",
+    err = one_line_error(capsys, ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--seeds", "0-1", "--backend",
                                   "ray"])  # fmt: skip
     assert 'train --backend ray needs ray, which is not installed: pip install "cfr-gym[ray]"' in err
-    err = one_line_error(capsys, ["sweep", "--env", "CFRParking-v0", "--algo", "ppo", "--trials", "1",
+    err = one_line_error(capsys, ["sweep", "--env", "CFRParking-v1", "--algo", "ppo", "--trials", "1",
                                   "--timesteps", "10", "--out", str(tmp_path / "s")])  # fmt: skip
     assert 'sweep needs optuna, which is not installed: pip install "cfr-gym[sweep]"' in err
 
@@ -138,5 +138,5 @@ def test_no_plots_does_not_promise_plots(capsys, tmp_path):
 
 
 def test_a_plain_policy_on_the_goal_conditioned_env_is_refused(capsys):
-    err = one_line_error(capsys, ["evaluate", "--policy", "ppo_parking", "--env", "CFRParkingGoal-v0"])
-    assert "policy 'ppo_parking' is plain: evaluate it with --env CFRParking-v0, not CFRParkingGoal-v0" in err
+    err = one_line_error(capsys, ["evaluate", "--policy", "ppo_parking", "--env", "CFRParkingGoal-v1"])
+    assert "policy 'ppo_parking' is plain: evaluate it with --env CFRParking-v1, not CFRParkingGoal-v1" in err

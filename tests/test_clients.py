@@ -16,7 +16,7 @@ from gymnasium.vector import AutoresetMode
 
 import cfr_gym  # noqa: F401
 
-ENV_IDS = ["CFRParking-v0", "CFRParkingGoal-v0", "CFRPathFollow-v0"]
+ENV_IDS = ["CFRParking-v1", "CFRParkingGoal-v1", "CFRPathFollow-v1"]
 N = 4
 
 
@@ -72,7 +72,7 @@ def test_torchrl_gym_wrapper_takes_the_native_vector_env(env_id, mode):
     env = GymWrapper(native(env_id, autoreset_mode=mode, max_episode_steps=8))
     assert env.batch_size == (N,)
     check_env_specs(env, seed=0)
-    if env_id == "CFRParkingGoal-v0" and mode == AutoresetMode.SAME_STEP:
+    if env_id == "CFRParkingGoal-v1" and mode == AutoresetMode.SAME_STEP:
         # TorchRL 0.15's terminal-observation reader cannot read a Dict final_obs ("iteration over a
         # 0-d tensordict"), from Gymnasium's own SyncVectorEnv alike; DISABLED (TorchRL's preferred
         # mode) runs through episode ends below
@@ -86,7 +86,7 @@ def test_torchrl_refusal_of_next_step_autoreset_is_the_only_obstacle():
     from torchrl.envs import GymWrapper
 
     with pytest.raises(RuntimeError, match="auto-reset mode must be one of SAME_STEP or DISABLED"):
-        GymWrapper(native("CFRParking-v0"))
+        GymWrapper(native("CFRParking-v1"))
 
 
 # ------------------------------------------------------------------- Gymnasium utilities
@@ -111,7 +111,7 @@ def test_numpy_to_torch_converts_single_and_vector_envs(env_id):
 def test_two_envs_made_alike_match_in_gymnasiums_check_environments_match(env_id):
     from gymnasium.utils.env_match import check_environments_match
 
-    kwargs = {"path": "random"} if env_id == "CFRPathFollow-v0" else {}
+    kwargs = {"path": "random"} if env_id == "CFRPathFollow-v1" else {}
     check_environments_match(gym.make(env_id, **kwargs), gym.make(env_id, **kwargs), num_steps=50, seed=3)
 
 
@@ -119,7 +119,7 @@ def test_check_environments_match_notices_a_different_env():
     from gymnasium.utils.env_match import check_environments_match
 
     with pytest.raises(AssertionError):
-        check_environments_match(gym.make("CFRPathFollow-v0", path="sine"), gym.make("CFRPathFollow-v0"), 20, seed=3)
+        check_environments_match(gym.make("CFRPathFollow-v1", path="sine"), gym.make("CFRPathFollow-v1"), 20, seed=3)
 
 
 def test_vector_record_video_records_the_native_env(tmp_path):
@@ -131,7 +131,7 @@ def test_vector_record_video_records_the_native_env(tmp_path):
     RecordVideo = vector_wrappers.RecordVideo
 
     envs = RecordVideo(
-        native("CFRPathFollow-v0", 2, render_mode="rgb_array", max_episode_steps=6),
+        native("CFRPathFollow-v1", 2, render_mode="rgb_array", max_episode_steps=6),
         video_folder=str(tmp_path / "videos"),
         episode_trigger=lambda episode: episode == 0,
         video_length=10,
@@ -147,8 +147,8 @@ def test_vector_record_video_records_the_native_env(tmp_path):
 def test_the_native_vector_env_draws_what_sync_mode_draws():
     pytest.importorskip("pygame")
     kwargs = {"render_mode": "rgb_array", "max_episode_steps": 3}
-    ours = native("CFRParking-v0", 2, **kwargs)
-    sync = gym.make_vec("CFRParking-v0", 2, vectorization_mode="sync", **kwargs)
+    ours = native("CFRParking-v1", 2, **kwargs)
+    sync = gym.make_vec("CFRParking-v1", 2, vectorization_mode="sync", **kwargs)
     for envs in (ours, sync):
         with pytest.raises(gym.error.ResetNeeded):
             envs.render()
@@ -205,7 +205,7 @@ def _episode_returns(envs, actions, seed):
     return returns
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_cleanrls_wrapper_stack_on_the_native_env_gives_sync_modes_episode_returns(env_id):
     n, gamma, limit = 4, 0.99, 15
     gaussian = np.random.default_rng(0).normal(0.0, 1.5, (70, n, 2)).astype(np.float32)  # often outside [-1, 1]
@@ -235,7 +235,7 @@ def test_an_sb3_callback_reads_the_reward_terms_from_the_adapters_infos():
                 self.progress.append(float(info["reward/progress"]))
             return True
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=0, max_episode_steps=10)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=4, seed=0, max_episode_steps=10)
     logger = RewardTermLogger()
     sb3.PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0).learn(64, callback=logger)
     assert len(logger.sums) == 64
@@ -245,7 +245,7 @@ def test_an_sb3_callback_reads_the_reward_terms_from_the_adapters_infos():
 
 
 def test_an_action_outside_the_box_names_the_standard_fix():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action\[0\] .* got 1\.5; .*gymnasium\.wrappers\.ClipAction"):
         env.step(np.array([1.5, 0.0], dtype=np.float32))

@@ -1,4 +1,4 @@
-"""CFRParking-v0: starts, success, termination, rewards, and the goal-conditioned form."""
+"""CFRParking-v1: starts, success, termination, rewards, and the goal-conditioned form."""
 
 import math
 
@@ -11,7 +11,7 @@ from cfr_gym.envs.config import ParkingRewardWeights
 
 
 def test_starts_lie_1_to_3_m_from_the_goal_at_any_bearing_and_heading():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     starts = np.array([env.reset(seed=s)[1]["start_pose"] for s in range(300)])
     distance = np.hypot(starts[:, 0], starts[:, 1])
     assert distance.min() >= 1.0 and distance.max() <= 3.0
@@ -22,7 +22,7 @@ def test_starts_lie_1_to_3_m_from_the_goal_at_any_bearing_and_heading():
 
 
 def test_a_robot_at_rest_on_the_goal_has_succeeded():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0, options={"start_pose": [0.005, -0.005, 0.05]})
     _, reward, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
     assert terminated and not truncated and info["is_success"]
@@ -35,21 +35,21 @@ def test_a_robot_at_rest_on_the_goal_has_succeeded():
     [([0.03, 0.0, 0.0], "too far"), ([0.0, 0.0, 0.3], "heading off by 17 degrees"), ([0.0, 0.0, math.pi], "backwards")],
 )
 def test_success_needs_position_speed_and_heading(start, why):
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0, options={"start_pose": start})
     *_, terminated, _, info = env.step(np.zeros(2, dtype=np.float32))
     assert not info["is_success"] and not terminated, why
 
 
 def test_success_thresholds_are_configurable():
-    env = gym.make("CFRParking-v0", success_position=0.05, success_heading=math.radians(20))
+    env = gym.make("CFRParking-v1", success_position=0.05, success_heading=math.radians(20))
     env.reset(seed=0, options={"start_pose": [0.03, 0.0, 0.3]})
     *_, info = env.step(np.zeros(2, dtype=np.float32))
     assert info["is_success"]
 
 
 def test_a_moving_robot_has_not_parked():
-    env = gym.make("CFRParking-v0", success_position=0.2)
+    env = gym.make("CFRParking-v1", success_position=0.2)
     env.reset(seed=0, options={"start_pose": [-0.1, 0.0, 0.0]})
     for _ in range(10):
         *_, info = env.step(np.array([0.5, 0.0], dtype=np.float32))
@@ -57,7 +57,7 @@ def test_a_moving_robot_has_not_parked():
 
 
 def test_leaving_the_arena_terminates_with_the_failure_term():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0, options={"start_pose": [4.8, 0.0, 0.0]})
     for _ in range(200):
         _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
@@ -69,13 +69,13 @@ def test_leaving_the_arena_terminates_with_the_failure_term():
 
 
 def test_a_start_outside_the_arena_is_refused():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     with pytest.raises(ValueError, match=r"start_pose \(x, y\) must lie within the arena \|x\|, \|y\| < 5 m"):
         env.reset(options={"start_pose": [6.0, 0.0, 0.0]})
 
 
 def test_episodes_are_truncated_at_60_s_by_the_registered_time_limit():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     assert env.spec.max_episode_steps * env.unwrapped.step_seconds == pytest.approx(60.0)
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, 0.0]})
     steps = 0
@@ -87,7 +87,7 @@ def test_episodes_are_truncated_at_60_s_by_the_registered_time_limit():
 
 
 def test_progress_rewards_driving_towards_the_goal():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, 0.0]})
     towards = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["reward/progress"] for _ in range(40)]
     env.reset(seed=0, options={"start_pose": [-2.0, 0.0, math.pi]})
@@ -98,8 +98,8 @@ def test_progress_rewards_driving_towards_the_goal():
 
 
 def test_reward_weights_scale_their_terms():
-    base = gym.make("CFRParking-v0")
-    heavy = gym.make("CFRParking-v0", reward_weights={"goal": 1.0})
+    base = gym.make("CFRParking-v1")
+    heavy = gym.make("CFRParking-v1", reward_weights={"goal": 1.0})
     for env in (base, heavy):
         env.reset(seed=5)
     a = np.array([0.3, 0.1], dtype=np.float32)
@@ -109,15 +109,15 @@ def test_reward_weights_scale_their_terms():
 
 
 def test_observation_is_in_the_goal_frame():
-    env = gym.make("CFRParking-v0", goal_pose=(1.0, 2.0, math.pi / 2), arena_half_size=6.0)
+    env = gym.make("CFRParking-v1", goal_pose=(1.0, 2.0, math.pi / 2), arena_half_size=6.0)
     obs, _ = env.reset(seed=0, options={"start_pose": [1.0, 1.0, math.pi / 2]})
     np.testing.assert_allclose(obs[:4], [-1.0, 0.0, 1.0, 0.0], atol=1e-6)
 
 
 def test_the_agent_sees_odometry_not_the_truth():
     kwargs = {"randomisation": {"odometry_noise": 0.05}}
-    seen = gym.make("CFRParking-v0", **kwargs)
-    truth = gym.make("CFRParking-v0", observe_true_pose=True, **kwargs)
+    seen = gym.make("CFRParking-v1", **kwargs)
+    truth = gym.make("CFRParking-v1", observe_true_pose=True, **kwargs)
     for env in (seen, truth):
         env.reset(seed=2, options={"start_pose": [-2.0, 0.0, 0.0]})
         for _ in range(100):
@@ -132,7 +132,7 @@ def test_the_agent_sees_odometry_not_the_truth():
 
 
 def test_goal_conditioned_reward_is_vectorised_and_matches_the_step_reward():
-    env = gym.make("CFRParkingGoal-v0")
+    env = gym.make("CFRParkingGoal-v1")
     obs, _ = env.reset(seed=0, options={"start_pose": [0.01, 0.0, 0.0]})
     assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
     obs, reward, *_ = env.step(np.zeros(2, dtype=np.float32))

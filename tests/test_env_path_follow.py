@@ -1,4 +1,4 @@
-"""CFRPathFollow-v0: paths, the nearest-point search, episode ends, and what the agent sees."""
+"""CFRPathFollow-v1: paths, the nearest-point search, episode ends, and what the agent sees."""
 
 import math
 
@@ -25,7 +25,7 @@ def _pure_pursuit(obs: np.ndarray, s_des: float = 0.1, lookahead: int = 2) -> np
 
 @pytest.mark.parametrize(("path", "length"), [("line", 5.0), ("circle", 2 * math.pi), ("sine", None)])
 def test_thesis_shapes_are_followed_to_their_end(path, length):
-    env = gym.make("CFRPathFollow-v0", path=path)
+    env = gym.make("CFRPathFollow-v1", path=path)
     obs, info = env.reset(seed=0)
     if length is not None:
         assert env.unwrapped.episode_path.length == pytest.approx(length, rel=1e-6)
@@ -39,12 +39,12 @@ def test_thesis_shapes_are_followed_to_their_end(path, length):
 
 
 def test_random_paths_are_new_at_every_reset_and_reproducible_by_seed():
-    env = gym.make("CFRPathFollow-v0", path="random")
+    env = gym.make("CFRPathFollow-v1", path="random")
     env.reset(seed=1)
     first = env.unwrapped.episode_path
     env.reset()
     second = env.unwrapped.episode_path
-    other = gym.make("CFRPathFollow-v0", path="random")
+    other = gym.make("CFRPathFollow-v1", path="random")
     other.reset(seed=1)
     again = other.unwrapped.episode_path
     assert again == first and second != first  # value equality
@@ -54,21 +54,21 @@ def test_random_paths_are_new_at_every_reset_and_reproducible_by_seed():
 
 
 def test_a_waypoint_dict_and_a_path_object_are_accepted():
-    env = gym.make("CFRPathFollow-v0", path={"type": "waypoints", "points": [[0, 0], [1, 0.3], [2, 0], [3, -0.3]]})
+    env = gym.make("CFRPathFollow-v1", path={"type": "waypoints", "points": [[0, 0], [1, 0.3], [2, 0], [3, -0.3]]})
     env.reset(seed=0)
     assert env.unwrapped.episode_path.name == "waypoints"
-    env = gym.make("CFRPathFollow-v0", path=circle(radius=1.5))
+    env = gym.make("CFRPathFollow-v1", path=circle(radius=1.5))
     assert env.reset(seed=0)[1]["path_length"] == pytest.approx(3 * math.pi, rel=1e-6)
     assert env.unwrapped.episode_path == circle(radius=1.5)
 
 
 def test_a_path_tighter_than_the_robot_can_turn_is_refused():
     with pytest.raises(ValueError, match=r"too tight|exceeds c_max"):
-        gym.make("CFRPathFollow-v0", path={"type": "circle", "radius": 0.2})
+        gym.make("CFRPathFollow-v1", path={"type": "circle", "radius": 0.2})
 
 
 def test_progress_never_jumps_across_the_crossing_of_a_figure_eight():
-    env = gym.make("CFRPathFollow-v0", path=FIGURE_EIGHT, s_des=0.2)
+    env = gym.make("CFRPathFollow-v1", path=FIGURE_EIGHT, s_des=0.2)
     obs, info = env.reset(seed=0)
     path = env.unwrapped.episode_path
     s_values = [0.0]
@@ -88,7 +88,7 @@ def test_the_episode_path_recovers_the_odometry_pose_from_the_observation():
     the odometry pose, to the interpolation of the env's nearest-point table: over 200 steps the
     position is within 0.5 mm (measured: median 0.09 mm, 90th percentile 0.22 mm, at most 0.30 mm;
     physics v2 the same within 10 %) and the heading within 1e-6 rad."""
-    env = gym.make("CFRPathFollow-v0", path="sine", randomisation={"odometry_noise": 0.02})
+    env = gym.make("CFRPathFollow-v1", path="sine", randomisation={"odometry_noise": 0.02})
     obs, info = env.reset(seed=3)
     path = env.unwrapped.episode_path
     errors = []
@@ -102,7 +102,7 @@ def test_the_episode_path_recovers_the_odometry_pose_from_the_observation():
 
 
 def test_leaving_the_path_terminates_in_failure():
-    env = gym.make("CFRPathFollow-v0", lateral_limit=0.3)
+    env = gym.make("CFRPathFollow-v1", lateral_limit=0.3)
     env.reset(seed=0, options={"start_pose": [0.0, 0.2, 1.2]})
     for _ in range(200):
         _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
@@ -113,13 +113,13 @@ def test_leaving_the_path_terminates_in_failure():
 
 
 def test_a_start_far_from_the_path_is_refused():
-    env = gym.make("CFRPathFollow-v0")
+    env = gym.make("CFRPathFollow-v1")
     with pytest.raises(ValueError, match=r"start_pose must lie within lateral_limit = 0.5 m of the path"):
         env.reset(options={"start_pose": [1.0, 2.0, 0.0]})
 
 
 def test_standing_still_is_truncated_by_the_time_budget():
-    env = gym.make("CFRPathFollow-v0", path={"type": "line", "length": 1.0}, s_des=0.2)
+    env = gym.make("CFRPathFollow-v1", path={"type": "line", "length": 1.0}, s_des=0.2)
     env.reset(seed=0)
     steps, terminated, truncated = 0, False, False
     while not (terminated or truncated):
@@ -132,17 +132,17 @@ def test_standing_still_is_truncated_by_the_time_budget():
 
 
 def test_s_des_is_observed_and_bounded_by_u_max():
-    env = gym.make("CFRPathFollow-v0", s_des=0.25)
+    env = gym.make("CFRPathFollow-v1", s_des=0.25)
     obs, _ = env.reset(seed=0)
     assert obs[18] == pytest.approx(0.25)
     with pytest.raises(ValueError, match=r"s_des must lie in \(0, 0.3\]"):
-        gym.make("CFRPathFollow-v0", s_des=0.5)
+        gym.make("CFRPathFollow-v1", s_des=0.5)
     with pytest.raises(ValueError, match=r"s_des must not exceed u_max = 0.2 m/s"):
-        gym.make("CFRPathFollow-v0", s_des=0.25, u_max=0.2)
+        gym.make("CFRPathFollow-v1", s_des=0.25, u_max=0.2)
 
 
 def test_on_schedule_progress_earns_one_per_step():
-    env = gym.make("CFRPathFollow-v0", start_lateral=1e-9, start_heading=1e-9)
+    env = gym.make("CFRPathFollow-v1", start_lateral=1e-9, start_heading=1e-9)
     env.reset(seed=0)
     for _ in range(100):
         *_, info = env.step(np.array([0.1 / 0.3, 0.0], dtype=np.float32))

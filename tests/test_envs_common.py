@@ -10,15 +10,15 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import cfr_gym  # noqa: F401
 
 VARIANTS = [
-    ("CFRParking-v0", {}),
-    ("CFRParking-v0", {"action_mode": "wheels"}),
-    ("CFRParking-v0", {"observe_true_pose": True, "control_hz": 50}),
-    ("CFRParking-v0", {"randomisation": {"plant_mismatch": 0.1, "encoder_counts": (200, 1000), "friction": (0.3, 0.9),
+    ("CFRParking-v1", {}),
+    ("CFRParking-v1", {"action_mode": "wheels"}),
+    ("CFRParking-v1", {"observe_true_pose": True, "control_hz": 50}),
+    ("CFRParking-v1", {"randomisation": {"plant_mismatch": 0.1, "encoder_counts": (200, 1000), "friction": (0.3, 0.9),
                                          "odometry_noise": 0.01}}),
-    ("CFRParkingGoal-v0", {}),
-    ("CFRPathFollow-v0", {}),
-    ("CFRPathFollow-v0", {"path": "circle"}),
-    ("CFRPathFollow-v0", {"path": "random", "action_mode": "wheels"}),
+    ("CFRParkingGoal-v1", {}),
+    ("CFRPathFollow-v1", {}),
+    ("CFRPathFollow-v1", {"path": "circle"}),
+    ("CFRPathFollow-v1", {"path": "random", "action_mode": "wheels"}),
 ]  # fmt: skip
 IDS = [f"{env_id}-{'-'.join(kwargs) or 'default'}" for env_id, kwargs in VARIANTS]
 
@@ -105,7 +105,7 @@ def test_step_before_reset_raises(variant):
         env.step(np.zeros(env.action_space.shape, dtype=np.float32))
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_an_unknown_kwarg_raises(env_id):
     with pytest.raises(TypeError, match="unexpected keyword argument 'colour'"):
         gym.make(env_id, colour="red")
@@ -122,7 +122,7 @@ def test_an_unknown_kwarg_raises(env_id):
         ({"randomisation": {"plant_mismatch": 0.9}}, r"plant_mismatch must lie in \[0, 0.5\]"),
     ],
 )
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_bad_configuration_is_refused_by_name(env_id, kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make(env_id, **kwargs)
@@ -178,17 +178,17 @@ def test_the_environment_docs_equal_the_docstrings():
 
 @pytest.mark.parametrize("dtype", [np.float64, np.int64, np.float16])
 def test_actions_of_another_dtype_are_converted_not_refused(dtype):
-    env = gym.make("CFRParking-v0", disable_env_checker=True)
+    env = gym.make("CFRParking-v1", disable_env_checker=True)
     env.reset(seed=0)
     obs, *_ = env.step(np.array([1, 0], dtype=dtype))
     assert obs.dtype == np.float32
 
 
 def test_the_ids_resolve_without_importing_cfr_gym_first():
-    """SubprocVecEnv workers make envs by id alone: "cfr_gym:CFRParking-v0" imports and registers."""
+    """SubprocVecEnv workers make envs by id alone: "cfr_gym:CFRParking-v1" imports and registers."""
     import subprocess
     import sys
 
-    code = "import gymnasium as gym; env = gym.make('cfr_gym:CFRParking-v0'); env.reset(seed=0); print('ok')"
+    code = "import gymnasium as gym; env = gym.make('cfr_gym:CFRParking-v1'); env.reset(seed=0); print('ok')"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]

@@ -47,7 +47,7 @@ def check_never_beats_its_bound(names: list[str], starts: list[tuple[float, floa
     smallest = math.inf
     for name in names:
         for start in starts:
-            env = gym.make("CFRParking-v0", max_episode_steps=2400)
+            env = gym.make("CFRParking-v1", max_episode_steps=2400)
             policy, motion_class = build(name, env)
             record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
             final = record.info["true_pose"][-1]
@@ -81,7 +81,7 @@ def plan_track_ratios(name: str) -> np.ndarray:
     for scenario in standard_suite():
         if scenario.task != "parking":
             continue
-        env = gym.make("CFRParking-v0", max_episode_steps=100000)
+        env = gym.make("CFRParking-v1", max_episode_steps=100000)
         bound = env_parking_bound(env, scenario.start_pose, (0.0, 0.0, 0.0), MOTION_CLASS[name])
         record = run_episode(
             env,

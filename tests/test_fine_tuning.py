@@ -35,10 +35,10 @@ def _deterministic_actions(model, normalizer, obs):
 
 def test_a_warm_started_model_acts_as_the_shipped_policy_it_starts_from():
     folder = shipped_policies()["ppo_parking"]
-    model, venv = _model_for("CFRParking-v0")
-    copied = warm_start(model, venv, folder, "CFRParking-v0")
+    model, venv = _model_for("CFRParking-v1")
+    copied = warm_start(model, venv, folder, "CFRParking-v1")
     assert copied["sha256"] == load_policy(folder).manifest["sha256"]
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     shipped = load_policy(folder, env)
     obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
     expected, _ = shipped.predict(obs, deterministic=True)
@@ -46,19 +46,19 @@ def test_a_warm_started_model_acts_as_the_shipped_policy_it_starts_from():
 
 
 def test_warm_start_refuses_another_task_and_other_layer_shapes():
-    path_model, path_venv = _model_for("CFRPathFollow-v0")
+    path_model, path_venv = _model_for("CFRPathFollow-v1")
     with pytest.raises(ValueError, match="not on the task of"):
-        warm_start(path_model, path_venv, shipped_policies()["ppo_parking"], "CFRPathFollow-v0")
-    narrow, venv = _model_for("CFRParking-v0", policy_kwargs={"net_arch": [32, 32]})
+        warm_start(path_model, path_venv, shipped_policies()["ppo_parking"], "CFRPathFollow-v1")
+    narrow, venv = _model_for("CFRParking-v1", policy_kwargs={"net_arch": [32, 32]})
     with pytest.raises(ValueError, match="actor layers"):
-        warm_start(narrow, venv, shipped_policies()["ppo_parking"], "CFRParking-v0")
+        warm_start(narrow, venv, shipped_policies()["ppo_parking"], "CFRParking-v1")
 
 
 def test_during_the_critic_warmup_the_actor_is_frozen_and_the_critic_learns():
     import torch
 
-    model, venv = _model_for("CFRParking-v0")
-    warm_start(model, venv, shipped_policies()["ppo_parking"], "CFRParking-v0")
+    model, venv = _model_for("CFRParking-v1")
+    warm_start(model, venv, shipped_policies()["ppo_parking"], "CFRParking-v1")
     actor_before = [p.detach().clone() for layer in actor_layers(model) for p in layer.parameters()]
     log_std_before = model.policy.log_std.detach().clone()
     critic_before = [p.detach().clone() for p in model.policy.value_net.parameters()]
@@ -74,8 +74,8 @@ def test_during_the_critic_warmup_the_actor_is_frozen_and_the_critic_learns():
 def test_after_the_warmup_the_actor_trains_on_the_observation_scaling_it_started_with():
     import torch
 
-    model, venv = _model_for("CFRParking-v0")
-    warm_start(model, venv, shipped_policies()["ppo_parking"], "CFRParking-v0")
+    model, venv = _model_for("CFRParking-v1")
+    warm_start(model, venv, shipped_policies()["ppo_parking"], "CFRParking-v1")
     shipped = load_policy(shipped_policies()["ppo_parking"])
     before = [p.detach().clone() for layer in actor_layers(model) for p in layer.parameters()]
     model.learn(256, callback=critic_warmup(128))  # frozen for the first rollout only
@@ -88,15 +88,15 @@ def test_after_the_warmup_the_actor_trains_on_the_observation_scaling_it_started
 def test_a_cloned_teacher_is_a_forward_only_policy_folder_that_a_run_starts_from(tmp_path):
     config = tmp_path / "ppo.yml"
     config.write_text(
-        "CFRParking-v0:\n  n_envs: 4\n  n_timesteps: 1000\n  policy: MlpPolicy\n  normalize: true\n"
+        "CFRParking-v1:\n  n_envs: 4\n  n_timesteps: 1000\n  policy: MlpPolicy\n  normalize: true\n"
         "  env_kwargs: {forward_only: true}\n  n_steps: 64\n  batch_size: 64\n"
         '  policy_kwargs: "dict(net_arch=[32, 32])"\n'
     )
-    folder = clone("dubins_track", "CFRParking-v0", tmp_path / "bc", config, steps=2048, epochs=5)
+    folder = clone("dubins_track", "CFRParking-v1", tmp_path / "bc", config, steps=2048, epochs=5)
     record = json.loads((folder / "imitation.json").read_text())
     assert record["steps"] == 2048 and record["teacher"] == "dubins_track"
     assert record["losses"][-1] < record["losses"][0]
-    env = gym.make("CFRParking-v0", forward_only=True)
+    env = gym.make("CFRParking-v1", forward_only=True)
     policy = load_policy(folder, env)
     assert policy.action_space.low[0] == 0.0
     obs = np.stack([env.reset(seed=s)[0] for s in range(16)])
@@ -104,15 +104,15 @@ def test_a_cloned_teacher_is_a_forward_only_policy_folder_that_a_run_starts_from
     assert env.action_space.contains(action[0]) and np.all(action[:, 0] >= 0.0)
     from stable_baselines3.common.vec_env import VecNormalize
 
-    cfg = load_config("CFRParking-v0", "ppo", config)
-    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 2, seed=0, **cfg.env_kwargs), norm_reward=False)
+    cfg = load_config("CFRParking-v1", "ppo", config)
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v1", 2, seed=0, **cfg.env_kwargs), norm_reward=False)
     model = _make_model(cfg, venv, 0, None)
-    assert warm_start(model, venv, folder, "CFRParking-v0")["env"] == "CFRParking-v0"
+    assert warm_start(model, venv, folder, "CFRParking-v1")["env"] == "CFRParking-v1"
 
 
 def test_cloning_refuses_a_teacher_that_is_not_a_reference_policy(tmp_path):
     with pytest.raises(ValueError, match="--teacher must be a reference policy"):
-        clone("no_such_law", "CFRParking-v0", tmp_path / "bc", steps=64, epochs=1)
+        clone("no_such_law", "CFRParking-v1", tmp_path / "bc", steps=64, epochs=1)
 
 
 def test_robustness_scenarios_change_one_factor_per_condition():
@@ -186,8 +186,8 @@ def test_learning_curves_are_read_from_the_runs_tensorboard_logs_and_plotted(tmp
     with pytest.raises(ValueError, match="has no rollout/success_rate"):
         success_curve(tmp_path)
     # with its config, the steps before every env lived one time limit (2 envs x 1,200 steps) are dropped
-    (run / "config.yml").write_text("env_id: CFRParking-v0\nn_envs: 2\nenv_kwargs: {}\n")
+    (run / "config.yml").write_text("env_id: CFRParking-v1\nn_envs: 2\nenv_kwargs: {}\n")
     assert success_curve(run)[0].tolist() == [3000, 4000]
-    (run / "config.yml").write_text("env_id: CFRParking-v0\nn_envs: 64\nenv_kwargs: {}\n")  # 76,800 steps
+    (run / "config.yml").write_text("env_id: CFRParking-v1\nn_envs: 64\nenv_kwargs: {}\n")  # 76,800 steps
     with pytest.raises(ValueError, match="only before step 76,800"):
         success_curve(run)

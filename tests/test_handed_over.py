@@ -30,7 +30,7 @@ from cfr_gym.evaluation.model_files import (
 )
 from cfr_gym.evaluation.policies import PolicySpec, load_sb3_model, parse_policies
 
-PARK = {"name": "p", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 2,
+PARK = {"name": "p", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 2,
         "seed": 0}  # fmt: skip
 
 
@@ -54,7 +54,7 @@ def clean_run(tmp_path_factory):
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
     folder = tmp_path_factory.mktemp("clean")
-    venv = VecNormalize(make_sb3_vec_env("CFRParking-v0", 1, seed=0), norm_obs=True)
+    venv = VecNormalize(make_sb3_vec_env("CFRParking-v1", 1, seed=0), norm_obs=True)
     venv.obs_rms.mean = np.linspace(-1.0, 1.0, venv.observation_space.shape[0])
     venv.obs_rms.var = np.full(venv.observation_space.shape[0], 0.25)
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0)
@@ -114,7 +114,7 @@ def trojans(clean_run, tmp_path):
 
 def test_the_trojans_are_live_they_run_with_full_unpickling(trojans, capsys):
     runs, marker = trojans
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     for name in ("space", "schedule", "pkl"):
         marker.unlink(missing_ok=True)
         (spec,) = parse_policies(f"mine={runs[name]}", [], allow_pickle=True)
@@ -136,7 +136,7 @@ def test_a_trojaned_observation_space_is_refused_by_the_api_naming_what_it_calls
 def test_a_trojaned_schedule_is_never_unpickled_and_the_model_acts_as_the_clean_one(trojans, clean_run):
     runs, marker = trojans
     _, model, venv = clean_run
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     (spec,) = parse_policies(f"mine={runs['schedule']}", [])
     obs, _ = env.reset(seed=4)
     got, _ = spec.build(env).predict(obs)
@@ -149,7 +149,7 @@ def test_a_trojaned_vecnormalize_pkl_beside_a_clean_zip_is_refused(trojans):
     runs, marker = trojans
     (spec,) = parse_policies(f"mine={runs['pkl']}", [])  # the zip is clean: its spaces are read
     with pytest.raises(UnsafePickleError, match=r"vecnormalize\.pkl names builtins\.eval"):
-        spec.build(gym.make("CFRParking-v0"))
+        spec.build(gym.make("CFRParking-v1"))
     with pytest.raises(UnsafePickleError):
         load_statistics(runs["pkl"].parent / "vecnormalize.pkl")
     assert not marker.exists()
@@ -278,7 +278,7 @@ def test_statistics_with_nonsense_values_are_refused_naming_the_file_and_field(c
     (run / "vecnormalize.pkl").write_bytes(pickle.dumps(statistics))
     (spec,) = parse_policies(f"mine={run / 'model.zip'}", [])
     with pytest.raises(ValueError, match=r"vecnormalize\.pkl: " + message):
-        spec.build(gym.make("CFRParking-v0"))
+        spec.build(gym.make("CFRParking-v1"))
 
 
 def test_an_sb3_model_with_a_nan_weight_is_refused(clean_run, tmp_path):
@@ -299,10 +299,10 @@ def test_the_shipped_sb3_zip_runs_with_the_statistics_in_rl_zoos_sub_folder():
     from cfr_gym.evaluation.array_policy import load_policy, shipped_folder
 
     folder = shipped_folder("ppo_parking")
-    zoo = folder / "sb3" / "ppo" / "CFRParking-v0_1" / "CFRParking-v0.zip"
+    zoo = folder / "sb3" / "ppo" / "CFRParking-v1_1" / "CFRParking-v1.zip"
     (spec,) = parse_policies(f"zoo={zoo}", [])
     assert spec.label == "zoo (normalised)"
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy, npz = spec.build(env), load_policy(folder, env)
     for seed in range(3):
         obs, _ = env.reset(seed=seed)

@@ -85,9 +85,9 @@ def test_the_installed_wheel_benchmarks_evaluates_and_trains_from_another_direct
     for name in [*SHIPPED, "indiveri", "signed_polar", "zero"]:
         assert f"| {name} | " in table, name
     assert list((work / "bench").rglob("*.png"))
-    table = run([cli, "evaluate", "--policy", "ppo_parking", "--env", "CFRParking-v0", "--suite", "quick"], cwd=work)
+    table = run([cli, "evaluate", "--policy", "ppo_parking", "--env", "CFRParking-v1", "--suite", "quick"], cwd=work)
     assert "| ppo_parking | " in table
-    out = run([cli, "train", "--env", "CFRParking-v0", "--algo", "ppo", "--timesteps", "2000", "--no-progress"],
+    out = run([cli, "train", "--env", "CFRParking-v1", "--algo", "ppo", "--timesteps", "2000", "--no-progress"],
               cwd=work)  # fmt: skip
     assert list((work / "runs").rglob("model.zip")) and list((work / "runs").rglob("policy/policy.npz")), out
 

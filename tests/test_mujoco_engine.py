@@ -61,7 +61,7 @@ def test_the_engine_switch_is_validated():
 )
 def test_settings_without_a_mujoco_counterpart_are_refused(settings, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("CFRParking-v0", sim_config=SimConfig(engine="mujoco", **settings))
+        gym.make("CFRParking-v1", sim_config=SimConfig(engine="mujoco", **settings))
 
 
 def test_without_mujoco_the_error_is_one_line_naming_the_extra(monkeypatch):
@@ -69,7 +69,7 @@ def test_without_mujoco_the_error_is_one_line_naming_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
     try:
         with pytest.raises(ImportError) as caught:
-            gym.make("CFRParking-v0", sim_config=MUJOCO)
+            gym.make("CFRParking-v1", sim_config=MUJOCO)
     finally:
         engine_module._mujoco.cache_clear()
     message = str(caught.value)
@@ -109,7 +109,7 @@ def test_observations_and_info_are_the_fast_engines(env_id):
 
 def test_randomisation_reaches_the_mujoco_robot():
     env = gym.make(
-        "CFRParking-v0",
+        "CFRParking-v1",
         sim_config=MUJOCO,
         randomisation={"friction": (0.1, 0.2), "encoder_counts": (400, 600), "plant_mismatch": 0.2,
                        "odometry_noise": 0.05},
@@ -397,7 +397,7 @@ def test_the_quick_suite_runs_on_mujoco_from_the_cli(tmp_path):
 @pytest.mark.slow
 def test_evaluate_runs_on_mujoco_from_the_cli(capsys):
     """As the user types it; ``with_engine`` and the single-scenario benchmark cover the same path by default."""
-    code = main(["evaluate", "--policy", "indiveri", "--env", "CFRParking-v0", "--suite", "quick", "--engine", "mujoco",
+    code = main(["evaluate", "--policy", "indiveri", "--env", "CFRParking-v1", "--suite", "quick", "--engine", "mujoco",
                  "--workers", "1"])  # fmt: skip
     assert code == 0
     assert "mujoco engine" in capsys.readouterr().out
@@ -408,8 +408,8 @@ def test_the_engine_reaches_every_env_of_a_benchmark():
     from cfr_gym.evaluation.scenarios import Scenario
 
     given = [
-        Scenario("a", "CFRParking-v0", {}, (1.0, 0.0, 0.0), 1.0, 0),
-        Scenario("b", "CFRPathFollow-v0", {"path": "line", "sim_config": {"bend_feedback_gain": 1.0}}, None, 1.0, 0),
+        Scenario("a", "CFRParking-v1", {}, (1.0, 0.0, 0.0), 1.0, 0),
+        Scenario("b", "CFRPathFollow-v1", {"path": "line", "sim_config": {"bend_feedback_gain": 1.0}}, None, 1.0, 0),
     ]
     assert with_engine(given, "fast") == given
     mujoco = with_engine(given, "mujoco")
@@ -418,7 +418,7 @@ def test_the_engine_reaches_every_env_of_a_benchmark():
     assert given[1].env_kwargs["sim_config"] == {"bend_feedback_gain": 1.0}  # the caller's scenarios are kept
     with pytest.raises(ValueError, match=r"engine must be one of \('fast', 'mujoco'\), got 'ode'"):
         with_engine(given, "ode")
-    odd = [Scenario("c", "CFRParking-v0", {"sim_config": SimConfig()}, None, 1.0, 0)]
+    odd = [Scenario("c", "CFRParking-v1", {"sim_config": SimConfig()}, None, 1.0, 0)]
     with pytest.raises(ValueError, match=r"scenario 'c': env_kwargs\['sim_config'\] must be a dict"):
         with_engine(odd, "mujoco")
 
@@ -427,7 +427,7 @@ def test_a_pickled_env_continues_as_the_original():
     """Process pools and Ray ship envs by pickle: the MuJoCo model and data travel with the env."""
     import pickle
 
-    env = gym.make("CFRParking-v0", sim_config={"engine": "mujoco"})
+    env = gym.make("CFRParking-v1", sim_config={"engine": "mujoco"})
     env.reset(seed=0)
     for _ in range(5):
         env.step(np.array([0.5, 0.3]))

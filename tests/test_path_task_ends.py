@@ -1,4 +1,4 @@
-"""CFRPathFollow-v0 at the path's ends and crossings: far starts refused, escapes fail, bounds fixed per id."""
+"""CFRPathFollow-v1 at the path's ends and crossings: far starts refused, escapes fail, bounds fixed per id."""
 
 import math
 
@@ -23,13 +23,13 @@ class Constant:
 
 
 def test_a_start_beyond_the_end_of_the_path_is_refused_naming_the_option():
-    env = gym.make("CFRPathFollow-v0", path="line")
+    env = gym.make("CFRPathFollow-v1", path="line")
     with pytest.raises(ValueError, match=r"start_pose must lie within lateral_limit = 0.5 m of the path.*995 m away"):
         env.reset(seed=0, options={"start_pose": [1000.0, 0.0, 0.0]})
 
 
 def test_driving_off_the_start_of_the_path_in_reverse_fails_once_half_a_metre_away():
-    env = gym.make("CFRPathFollow-v0", path="line", start_lateral=0.01, start_heading=0.01)
+    env = gym.make("CFRPathFollow-v1", path="line", start_lateral=0.01, start_heading=0.01)
     record = run_episode(env, Constant([-1.0, 0.0]), seed=0)
     assert record.terminated and not record.success
     end = record.info["true_pose"][-1]
@@ -38,7 +38,7 @@ def test_driving_off_the_start_of_the_path_in_reverse_fails_once_half_a_metre_aw
 
 
 def test_reverse_on_random_paths_keeps_the_observation_inside_its_space():
-    env = gym.make("CFRPathFollow-v0", path="random")
+    env = gym.make("CFRPathFollow-v1", path="random")
     space = env.observation_space
     for seed in range(1, 6):  # straight back off the start: the preview once passed its 2.5 m bound here
         obs, _ = env.reset(seed=seed)
@@ -50,7 +50,7 @@ def test_reverse_on_random_paths_keeps_the_observation_inside_its_space():
 
 
 def test_a_start_just_behind_a_circle_begins_its_lap_not_its_end():
-    env = gym.make("CFRPathFollow-v0", path="circle")
+    env = gym.make("CFRPathFollow-v1", path="circle")
     _, info = env.reset(seed=0, options={"start_pose": [-0.01, 0.0, 0.0]})
     assert info["s_start"] < 0.05
     _, _, terminated, _, _ = env.step(np.array([0.3, 0.3], dtype=np.float32))
@@ -65,7 +65,7 @@ def _crossing_path():
 
 def test_a_start_at_a_crossing_takes_the_branch_it_faces():
     path = _crossing_path()
-    along_x = gym.make("CFRPathFollow-v0", path=path, lateral_limit=0.3, start_lateral=0.1)
+    along_x = gym.make("CFRPathFollow-v1", path=path, lateral_limit=0.3, start_lateral=0.1)
     # near the crossing, heading along +x: the first branch (s ~ 1), even if the second is nearer
     _, info = along_x.reset(seed=0, options={"start_pose": [1.0, 0.0, 0.0]})
     assert info["s_start"] < 1.5
@@ -75,7 +75,7 @@ def test_a_start_at_a_crossing_takes_the_branch_it_faces():
 
 
 def test_completion_counts_only_the_path_driven():
-    env = gym.make("CFRPathFollow-v0", path="line", s_des=0.3)
+    env = gym.make("CFRPathFollow-v1", path="line", s_des=0.3)
     record = run_episode(env, Constant([1.0, 0.0]), seed=0, options={"start_pose": [2.5, 0.0, 0.0]})
     assert record.success
     assert path_metrics(record)["completion"] == pytest.approx(0.5, abs=0.01)
@@ -83,10 +83,10 @@ def test_completion_counts_only_the_path_driven():
 
 @pytest.mark.parametrize("other", ["line", "sine", "circle", {"type": "circle", "radius": 2.0}])
 def test_the_observation_space_is_the_same_for_every_path(other):
-    reference = gym.make("CFRPathFollow-v0", path="random").observation_space
-    assert gym.make("CFRPathFollow-v0", path=other).observation_space == reference
+    reference = gym.make("CFRPathFollow-v1", path="random").observation_space
+    assert gym.make("CFRPathFollow-v1", path=other).observation_space == reference
 
 
 def test_a_path_longer_than_the_arc_length_bound_is_refused():
     with pytest.raises(ValueError, match=r"path must be at most 100 m long, got 120 m"):
-        gym.make("CFRPathFollow-v0", path={"type": "line", "length": 120.0})
+        gym.make("CFRPathFollow-v1", path={"type": "line", "length": 120.0})

@@ -13,7 +13,7 @@ from cfr_gym.sim import SimConfig
 
 def _indiveri_30_s(contact: str):
     robot = pctr_robot().replace(friction_coefficient=5.0)
-    env = gym.make("CFRParking-v0", robot=robot, sim_config=SimConfig(contact=contact), max_episode_steps=600)
+    env = gym.make("CFRParking-v1", robot=robot, sim_config=SimConfig(contact=contact), max_episode_steps=600)
     policy = IndiveriParking(env)
     record = run_episode(env, policy, seed=0, options={"start_pose": polar_start(3.0, 3 * np.pi / 4, 0.0)})
     return record

@@ -44,7 +44,7 @@ DUBINS_STARTS = [
 
 @pytest.mark.parametrize("start", DUBINS_STARTS)
 def test_dubins_track_parks_forward_only_close_to_the_bound(start):
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = DubinsTrack(env)
     record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
     bound = env_parking_bound(env, start, (0, 0, 0), "forward")
@@ -56,7 +56,7 @@ def test_dubins_track_parks_forward_only_close_to_the_bound(start):
 
 @pytest.mark.parametrize("start", STARTS)
 def test_reeds_shepp_track_parks_and_reverses_only_where_the_plan_has_cusps(start):
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = ReedsSheppTrack(env)
     record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
     bound = env_parking_bound(env, start, (0, 0, 0), "reversing")
@@ -70,7 +70,7 @@ def test_reeds_shepp_track_parks_and_reverses_only_where_the_plan_has_cusps(star
 def test_plan_track_runs_in_the_forward_only_env():
     """The tracker runs in the forward-only env as in the default one (a start it parks in both;
     the (2, 1, 2.5) start it no longer parks on physics v3 is the expected failure above)."""
-    env = gym.make("CFRParking-v0", forward_only=True)
+    env = gym.make("CFRParking-v1", forward_only=True)
     record = run_episode(env, DubinsTrack(env), seed=0, options={"start_pose": list(STARTS[0])})
     assert record.success
 
@@ -86,11 +86,11 @@ def test_plan_track_runs_in_the_forward_only_env():
 )
 def test_plan_track_bad_arguments_name_themselves(kwargs, name):
     with pytest.raises(ValueError, match=name):
-        PlanTrackParking(gym.make("CFRParking-v0"), **kwargs)
+        PlanTrackParking(gym.make("CFRParking-v1"), **kwargs)
 
 
 def test_mpc_parks_in_the_reversing_class_and_records_its_solve_times():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = MPCParking(env, motion_class="reversing")
     start = (-1.1386290447255996, -0.3647261390909921, 2.591546388156295)  # the standard suite's park-01
     record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
@@ -101,7 +101,7 @@ def test_mpc_parks_in_the_reversing_class_and_records_its_solve_times():
 
 
 def test_mpc_forward_class_never_commands_a_negative_speed():
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     policy = MPCParking(env, motion_class="forward")
     obs, _ = env.reset(seed=0, options={"start_pose": [1.5, 0.5, 2.0]})
     for _ in range(40):
@@ -111,7 +111,7 @@ def test_mpc_forward_class_never_commands_a_negative_speed():
 
 
 def test_mpc_follows_the_line_from_an_offset():
-    env = gym.make("CFRPathFollow-v0", path="line", s_des=0.1)
+    env = gym.make("CFRPathFollow-v1", path="line", s_des=0.1)
     policy = MPCPath(env)
     record = run_episode(env, policy, seed=0, options={"start_pose": [0.0, 0.15, 0.0]}, max_steps=600)
     metrics = path_metrics(record, s_des=0.1)
@@ -126,4 +126,4 @@ def test_mpc_follows_the_line_from_an_offset():
                                               ({"model_dt": 0.01}, "model_dt")])  # fmt: skip
 def test_mpc_bad_arguments_name_themselves(kwargs, name):
     with pytest.raises(ValueError, match=name):
-        MPCParking(gym.make("CFRParking-v0"), **kwargs)
+        MPCParking(gym.make("CFRParking-v1"), **kwargs)

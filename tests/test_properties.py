@@ -53,7 +53,7 @@ def test_any_documented_robot_simulates_without_nan(length, half_track, wheel_ra
     actions=st.lists(st.tuples(action_value, action_value), min_size=1, max_size=60),
 )
 def test_any_start_and_action_sequence_keeps_parking_finite_and_in_space(start, actions):
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     obs, _ = env.reset(seed=0, options={"start_pose": list(start)})
     assert env.observation_space.contains(obs)
     for a in actions:
@@ -67,7 +67,7 @@ def test_any_start_and_action_sequence_keeps_parking_finite_and_in_space(start, 
 @FAST
 @given(actions=st.lists(st.tuples(action_value, action_value, action_value, action_value), min_size=1, max_size=60))
 def test_any_wheel_action_sequence_stays_finite(actions):
-    env = gym.make("CFRPathFollow-v0", action_mode="wheels", path="circle")
+    env = gym.make("CFRPathFollow-v1", action_mode="wheels", path="circle")
     env.reset(seed=1)
     for a in actions:
         obs, reward, terminated, truncated, _ = env.step(np.array(a, dtype=np.float32))
@@ -89,7 +89,7 @@ def test_random_waypoint_paths_work_or_are_refused_clearly(points):
     except ValueError as exc:
         assert any(word in str(exc) for word in ("too tight", "duplicate", "zero speed", "cusp", "waypoint"))
         return
-    env = gym.make("CFRPathFollow-v0", path=spec)
+    env = gym.make("CFRPathFollow-v1", path=spec)
     obs, _ = env.reset(seed=0)
     for _ in range(20):
         obs, reward, terminated, truncated, _ = env.step(np.array([0.3, 0.0], dtype=np.float32))
@@ -114,7 +114,7 @@ def test_indiveri_converges_where_its_theory_says_it_must(k1, k2, k3_fraction, t
         wheel_dynamics=False, encoder_quantisation=False, deflection_rate_limit=1000.0,
         contact="rolling", chord_feedforward=False,
     )  # fmt: skip
-    env = gym.make("CFRParking-v0", control_hz=100, sim_config=ideal, max_episode_steps=20000,
+    env = gym.make("CFRParking-v1", control_hz=100, sim_config=ideal, max_episode_steps=20000,
                    success_position=0.02, success_heading=math.pi)  # fmt: skip
     policy = IndiveriParking(env, k1=k1, k2=k2, k3=k3, dynamic_extension=False, region=False, cutoff=0.0)
     start = [-2.0 * math.cos(theta0), -2.0 * math.sin(theta0), phi0]
@@ -141,10 +141,10 @@ def test_indiveri_v_never_rises_from_a_start_the_property_search_found():
 
 
 @FAST
-@given(seed=st.integers(0, 2**31 - 1), env_id=st.sampled_from(["CFRParking-v0", "CFRPathFollow-v0"]))
+@given(seed=st.integers(0, 2**31 - 1), env_id=st.sampled_from(["CFRParking-v1", "CFRPathFollow-v1"]))
 def test_the_same_seed_always_gives_the_same_episode(seed, env_id):
     def rollout():
-        env = gym.make(env_id, path="random") if env_id == "CFRPathFollow-v0" else gym.make(env_id)
+        env = gym.make(env_id, path="random") if env_id == "CFRPathFollow-v1" else gym.make(env_id)
         env.action_space.seed(seed)
         obs, _ = env.reset(seed=seed)
         out = [obs]

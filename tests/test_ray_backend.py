@@ -33,7 +33,7 @@ def without_timing(episodes: list[dict]) -> list[str]:
 
 def parking_start(name: str, max_seconds: float, seed: int, y: float = 0.5):
     """A parking scenario from (-1 m, ``y`` [m]) facing the goal's heading, ``max_seconds`` [s] long."""
-    return scenario_from_dict({"name": name, "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, y, 0.0],
+    return scenario_from_dict({"name": name, "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, y, 0.0],
                                "max_seconds": max_seconds, "seed": seed})  # fmt: skip
 
 
@@ -151,10 +151,10 @@ TINY_PPO = {"n_envs": 4, "n_timesteps": 2000, "policy": "MlpPolicy", "normalize"
 
 def test_two_seeds_train_through_ray_each_in_its_own_run_folder(local_ray, tmp_path):
     config = tmp_path / "tiny.yml"
-    config.write_text(yaml.safe_dump({"CFRParking-v0": TINY_PPO}))
-    runs = train_seeds("CFRParking-v0", "ppo", [0, 1], backend="ray", timesteps=2000, config_file=config,
+    config.write_text(yaml.safe_dump({"CFRParking-v1": TINY_PPO}))
+    runs = train_seeds("CFRParking-v1", "ppo", [0, 1], backend="ray", timesteps=2000, config_file=config,
                        out_dir=tmp_path / "runs", eval_every=1000, eval_episodes=2)  # fmt: skip
-    assert sorted(p.name for p in runs.values()) == ["CFRParking-v0_ppo_1", "CFRParking-v0_ppo_2"]
+    assert sorted(p.name for p in runs.values()) == ["CFRParking-v1_ppo_1", "CFRParking-v1_ppo_2"]
     for seed, run in runs.items():
         resolved = yaml.safe_load((run / "config.yml").read_text())
         assert resolved["seed"] == seed and resolved["n_timesteps"] == 2000
@@ -168,15 +168,15 @@ def test_several_seeds_on_the_command_line_run_one_after_another_without_ray(tmp
 
     trained = []
     monkeypatch.setattr(multi_seed, "_train_one", lambda env, algo, seed, kwargs: trained.append(seed) or f"r{seed}")
-    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "0,2,5", "--out", str(tmp_path)]) == 0
+    assert main(["train", "--env", "CFRParking-v1", "--algo", "ppo", "--seeds", "0,2,5", "--out", str(tmp_path)]) == 0
     assert trained == [0, 2, 5]
     assert capsys.readouterr().out.splitlines() == ["seed 0: run folder r0", "seed 2: run folder r2",
                                                     "seed 5: run folder r5"]  # fmt: skip
-    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--backend", "ray"]) == 2
+    assert main(["train", "--env", "CFRParking-v1", "--algo", "ppo", "--backend", "ray"]) == 2
     assert "give them with --seeds" in capsys.readouterr().err
-    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "0-1", "--address", "auto"]) == 2
+    assert main(["train", "--env", "CFRParking-v1", "--algo", "ppo", "--seeds", "0-1", "--address", "auto"]) == 2
     assert "--address 'auto' joins a Ray cluster: it needs --backend ray" in capsys.readouterr().err
-    assert main(["train", "--env", "CFRParking-v0", "--algo", "ppo", "--seeds", "2-1"]) == 2
+    assert main(["train", "--env", "CFRParking-v1", "--algo", "ppo", "--seeds", "2-1"]) == 2
     assert "the range '2-1' runs backwards" in capsys.readouterr().err
 
 
@@ -185,8 +185,8 @@ def test_a_policy_to_start_from_reaches_every_seeds_run_and_a_plain_run_passes_n
 
     calls = []
     monkeypatch.setattr(multi_seed, "_train_one", lambda env, algo, seed, kwargs: calls.append(kwargs) or f"r{seed}")
-    train_seeds("CFRParking-v0", "ppo", [0, 1], init_from=tmp_path / "shipped", out_dir="runs")
+    train_seeds("CFRParking-v1", "ppo", [0, 1], init_from=tmp_path / "shipped", out_dir="runs")
     assert calls == [{"out_dir": "runs", "init_from": str(tmp_path / "shipped")}] * 2
     calls.clear()
-    train_seeds("CFRParking-v0", "ppo", [3], out_dir="runs")
+    train_seeds("CFRParking-v1", "ppo", [3], out_dir="runs")
     assert calls == [{"out_dir": "runs"}]  # the plain call train() has always taken

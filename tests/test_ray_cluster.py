@@ -26,7 +26,7 @@ TESTS = Path(__file__).resolve().parent
 
 def parking_start(name: str, seed: int) -> bench.Scenario:
     """A 2 s parking scenario from (-1 m, 0.5 m)."""
-    return scenario_from_dict({"name": name, "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0],
+    return scenario_from_dict({"name": name, "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0],
                                "max_seconds": 2, "seed": seed})  # fmt: skip
 
 

@@ -12,7 +12,7 @@ import pytest
 from cfr_gym.cli import main
 from cfr_gym.evaluation import benchmark as bench
 
-PARK = {"name": "p", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 2,
+PARK = {"name": "p", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 2,
         "seed": 0}  # fmt: skip
 
 
@@ -113,7 +113,7 @@ def test_resume_refuses_episodes_of_another_model_file_under_the_same_label(tmp_
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
     scenarios = scenario_file(tmp_path, count=2)
-    venv = make_sb3_vec_env("CFRParking-v0", 1, seed=0)
+    venv = make_sb3_vec_env("CFRParking-v1", 1, seed=0)
     model_file = tmp_path / "model.zip"
     PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0).save(model_file)
     out = tmp_path / "out"

@@ -20,7 +20,7 @@ def local_ray():
     ray.shutdown()
 
 
-def tiny(native: bool, env_id: str = "CFRParking-v0"):
+def tiny(native: bool, env_id: str = "CFRParking-v1"):
     """Eight robots, 512 steps an iteration, one pass of four minibatches, a 32-32 network."""
     config = ppo_config(env_id, num_envs=8, native=native, train_batch_size=512, minibatch_size=128, num_epochs=1,
                         hidden=(32, 32))  # fmt: skip
@@ -44,7 +44,7 @@ def test_ppo_trains_on_the_native_batched_env_for_two_iterations(local_ray):
 
 
 def test_rllib_can_vectorise_the_single_env_itself_and_path_following_trains_too(local_ray):
-    algo = tiny(native=False, env_id="CFRPathFollow-v0")
+    algo = tiny(native=False, env_id="CFRPathFollow-v1")
     try:
         env = algo.env_runner.env.unwrapped
         assert type(env).__name__ == "SyncVectorEnv" and env.num_envs == 8
@@ -55,6 +55,6 @@ def test_rllib_can_vectorise_the_single_env_itself_and_path_following_trains_too
 
 def test_an_env_rllib_cannot_train_here_is_refused():
     with pytest.raises(ValueError, match="for RLlib"):
-        ppo_config("CFRParkingGoal-v0")
+        ppo_config("CFRParkingGoal-v1")
     with pytest.raises(ValueError, match="num_envs must be >= 1"):
         ppo_config(num_envs=0)

@@ -11,7 +11,7 @@ from cfr_gym.evaluation.metrics import aggregate, bootstrap_interval
 from cfr_gym.evaluation.policies import parse_policies
 from cfr_gym.evaluation.statistics import normalised_score
 
-PARK = {"name": "p", "env": "CFRParking-v0", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 3,
+PARK = {"name": "p", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 3,
         "seed": 0}  # fmt: skip
 
 
@@ -82,5 +82,5 @@ def test_the_episode_runner_hands_a_recurrent_policys_state_back():
             return np.zeros(2, dtype=np.float32), (0 if state is None else state) + 1
 
     policy = Counting()
-    run_episode(gym.make("CFRParking-v0"), policy, seed=0, max_steps=5)
+    run_episode(gym.make("CFRParking-v1"), policy, seed=0, max_steps=5)
     assert policy.seen == [None, 1, 2, 3, 4]

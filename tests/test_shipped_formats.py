@@ -137,7 +137,7 @@ def test_the_onnx_policy_drives_the_env():
     onnxruntime = pytest.importorskip("onnxruntime")
     folder = shipped_policies()["ppo_parking"]
     session = onnxruntime.InferenceSession(str(folder / "policy.onnx"), providers=["CPUExecutionProvider"])
-    env = gym.make("CFRParking-v0")
+    env = gym.make("CFRParking-v1")
     obs, _ = env.reset(seed=0)
     for _ in range(20):
         (action,) = session.run(["action"], {"observation": obs[None].astype(np.float32)})

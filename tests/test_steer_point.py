@@ -16,9 +16,9 @@ THESIS_LAWS = [IndiveriParking, SignedPolarParking]
 
 @pytest.mark.parametrize("law", THESIS_LAWS)
 def test_the_default_steers_q_under_the_chord_feedforward_and_o_without(law):
-    assert law(gym.make("CFRParking-v0")).steer_point == "Q"
-    assert law(gym.make("CFRParking-v0", sim_config=SimConfig(chord_feedforward=False))).steer_point == "O"
-    assert law(gym.make("CFRParking-v0"), steer_point="O").steer_point == "O"
+    assert law(gym.make("CFRParking-v1")).steer_point == "Q"
+    assert law(gym.make("CFRParking-v1", sim_config=SimConfig(chord_feedforward=False))).steer_point == "O"
+    assert law(gym.make("CFRParking-v1"), steer_point="O").steer_point == "O"
 
 
 def test_a_steer_point_that_is_neither_is_refused_by_name():
@@ -51,7 +51,7 @@ def test_on_the_default_robot_steering_q_follows_the_sine_and_steering_o_loses_i
     """Measured (tools/steer_point_study.py): Q 0.7 mm RMS, completed; O 82 mm RMS, not completed."""
     results = {}
     for point in ("O", "Q"):
-        env = gym.make("CFRPathFollow-v0", path="sine", s_des=0.1)
+        env = gym.make("CFRPathFollow-v1", path="sine", s_des=0.1)
         record = run_episode(env, SignedPolarPathFollower(env, steer_point=point), seed=0)
         results[point] = (record.success, converged_rms(record)[1])
     assert results["Q"][0] and results["Q"][1] < 0.005

@@ -6,7 +6,7 @@ import pytest
 
 import cfr_gym  # noqa: F401
 
-ENV_IDS = ["CFRParking-v0", "CFRParkingGoal-v0", "CFRPathFollow-v0"]
+ENV_IDS = ["CFRParking-v1", "CFRParkingGoal-v1", "CFRPathFollow-v1"]
 
 
 def _flat(x):
@@ -68,7 +68,7 @@ def test_a_nan_action_in_any_sub_env_is_refused(env_id):
         envs.step(actions)
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_100k_random_steps_leave_no_nan_or_inf(env_id):
     envs = gym.make_vec(env_id, num_envs=256, vectorization_mode="vector_entry_point", max_episode_steps=200)
     envs.action_space.seed(0)
@@ -84,7 +84,7 @@ def test_sb3_trains_on_the_batched_simulator():
     sb3 = pytest.importorskip("stable_baselines3")
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=8, seed=0, max_episode_steps=30)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=8, seed=0, max_episode_steps=30)
     model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0)
     model.learn(512)
     obs = venv.reset()
@@ -105,13 +105,13 @@ def test_sb3_evaluate_policy_runs_on_the_adapter():
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=4, seed=1, max_episode_steps=20)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=4, seed=1, max_episode_steps=20)
     model = sb3.PPO("MlpPolicy", venv, n_steps=16, batch_size=32, seed=0)
     mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
     assert np.isfinite(mean) and np.isfinite(std)
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_the_vector_env_takes_exactly_the_single_envs_arguments(env_id):
     with pytest.raises(TypeError, match="colour"):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", colour="red")
@@ -165,7 +165,7 @@ def _envs(env_id, n, mode, vectorization_mode, **kwargs):
 def test_every_autoreset_mode_equals_gymnasiums_sync_vector_env_bit_for_bit(env_id, mode):
     """Observations, rewards, episode ends and infos (final_obs / final_info included) equal N single envs."""
     n, steps = 3, 45
-    kwargs = {"max_episode_steps": 12} if env_id != "CFRPathFollow-v0" else {"max_episode_steps": 12, "path": "random"}
+    kwargs = {"max_episode_steps": 12} if env_id != "CFRPathFollow-v1" else {"max_episode_steps": 12, "path": "random"}
     native, sync = _envs(env_id, n, mode, "native", **kwargs), _envs(env_id, n, mode, "sync", **kwargs)
     assert native.metadata["autoreset_mode"] == mode and native.unwrapped.autoreset_mode == mode
     rng = np.random.default_rng(1)
@@ -192,7 +192,7 @@ def test_every_autoreset_mode_equals_gymnasiums_sync_vector_env_bit_for_bit(env_
 
 
 def test_same_step_puts_the_last_observation_and_info_in_final_obs_and_final_info():
-    envs = _envs("CFRParking-v0", 2, gym.vector.AutoresetMode.SAME_STEP, "native", max_episode_steps=3)
+    envs = _envs("CFRParking-v1", 2, gym.vector.AutoresetMode.SAME_STEP, "native", max_episode_steps=3)
     envs.reset(seed=0)
     for _ in range(2):
         _, _, _, truncated, info = envs.step(np.zeros((2, 2), dtype=np.float32))
@@ -205,7 +205,7 @@ def test_same_step_puts_the_last_observation_and_info_in_final_obs_and_final_inf
 
 
 def test_disabled_autoreset_refuses_to_step_an_ended_sub_env_until_it_is_reset():
-    envs = _envs("CFRParking-v0", 2, gym.vector.AutoresetMode.DISABLED, "native", max_episode_steps=1)
+    envs = _envs("CFRParking-v1", 2, gym.vector.AutoresetMode.DISABLED, "native", max_episode_steps=1)
     envs.reset(seed=0)
     envs.step(np.zeros((2, 2), dtype=np.float32))
     with pytest.raises(gym.error.ResetNeeded, match=r"sub-envs \[0, 1\] have ended .*reset_mask"):
@@ -218,8 +218,8 @@ def test_disabled_autoreset_refuses_to_step_an_ended_sub_env_until_it_is_reset()
 
 def test_an_unknown_autoreset_mode_is_refused_with_the_allowed_ones():
     with pytest.raises(ValueError, match=r"autoreset_mode must be .*NEXT_STEP.*SAME_STEP.*DISABLED"):
-        gym.make_vec("CFRParking-v0", 2, vectorization_mode="vector_entry_point", autoreset_mode="sometimes")
-    envs = gym.make_vec("CFRParking-v0", 2, vectorization_mode="vector_entry_point", autoreset_mode="SameStep")
+        gym.make_vec("CFRParking-v1", 2, vectorization_mode="vector_entry_point", autoreset_mode="sometimes")
+    envs = gym.make_vec("CFRParking-v1", 2, vectorization_mode="vector_entry_point", autoreset_mode="SameStep")
     assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
 
 
@@ -236,11 +236,11 @@ def test_reset_and_step_infos_have_one_key_set_of_numpy_values(env_id):
 
 
 def test_the_native_path_env_publishes_each_sub_envs_episode_path():
-    envs = gym.make_vec("CFRPathFollow-v0", 3, vectorization_mode="vector_entry_point", path="random")
+    envs = gym.make_vec("CFRPathFollow-v1", 3, vectorization_mode="vector_entry_point", path="random")
     with pytest.raises(gym.error.ResetNeeded):
         envs.unwrapped.current_path(0)
     _, info = envs.reset(seed=4)
-    singles = [gym.make("CFRPathFollow-v0", path="random") for _ in range(3)]
+    singles = [gym.make("CFRPathFollow-v1", path="random") for _ in range(3)]
     for i, env in enumerate(singles):
         env.reset(seed=4 + i)
         assert envs.unwrapped.current_path(i) == env.unwrapped.episode_path
@@ -248,7 +248,7 @@ def test_the_native_path_env_publishes_each_sub_envs_episode_path():
 
 
 # --------------------------------------------------------------------------- the SB3 adapter
-@pytest.mark.parametrize("env_id", ["CFRParking-v0", "CFRPathFollow-v0"])
+@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
 def test_the_sb3_adapter_gives_the_infos_make_vec_env_gives(env_id):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_util import make_vec_env
@@ -281,7 +281,7 @@ def test_the_sb3_adapter_gives_the_infos_make_vec_env_gives(env_id):
 def test_the_sb3_adapter_honours_per_env_reset_options():
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=2, seed=0, monitor=False)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=2, seed=0, monitor=False)
     starts = [[1.0, 0.5, 0.2], [-2.0, 1.0, -1.0]]
     venv.set_options([{"start_pose": starts[0]}, {"start_pose": starts[1]}])
     venv.reset()

@@ -21,7 +21,7 @@ import math
 import numpy as np
 import matplotlib.pyplot as plt
 import gymnasium as gym
-import cfr_gym  # registers CFRParking-v0 and CFRPathFollow-v0"""
+import cfr_gym  # registers CFRParking-v1 and CFRPathFollow-v1"""
 
 NOTEBOOKS: dict[str, list[tuple[str, str]]] = {
     "01_quickstart": [
@@ -32,7 +32,7 @@ NOTEBOOKS: dict[str, list[tuple[str, str]]] = {
         ("code", SETUP),
         (
             "code",
-            """env = gym.make("CFRParking-v0", render_mode="rgb_array")
+            """env = gym.make("CFRParking-v1", render_mode="rgb_array")
 obs, info = env.reset(seed=0, options={"start_pose": [-2.0, 1.5, 0.0]})
 print(env.observation_space)
 print(env.action_space, env.unwrapped.action_scaling)""",
@@ -71,7 +71,7 @@ plot_paths({"thesis (Indiveri)": thesis, "random": random_run});""",
         (
             "code",
             """from cfr_gym.baselines import SignedPolarPathFollower
-path_env = gym.make("CFRPathFollow-v0", path="sine", s_des=0.1)
+path_env = gym.make("CFRPathFollow-v1", path="sine", s_des=0.1)
 run = run_episode(path_env, SignedPolarPathFollower(path_env), seed=0)
 path = run.path
 plot_paths({"signed polar": run}, goal=False, path_xy=np.column_stack([path.x, path.y]));
@@ -98,7 +98,7 @@ from cfr_gym.sim import SimConfig""",
         (
             "code",
             """for phi0 in THESIS_PHI0:
-    env = gym.make("CFRParking-v0", success_position=0.015, success_heading=math.pi)
+    env = gym.make("CFRParking-v1", success_position=0.015, success_heading=math.pi)
     runs = {f"theta0 = {t / math.pi:.2f} pi": run_episode(env, IndiveriParking(env), options={"start_pose": polar_start(3.0, t, phi0)})
             for t in THESIS_THETA0}
     fig = plot_paths(runs); fig.axes[0].set_title(f"phi0 = {phi0 / math.pi:.2f} pi")""",
@@ -106,7 +106,7 @@ from cfr_gym.sim import SimConfig""",
         ("md", "## Figure 19: theta0 = pi/4, phi0 = -pi/2: commands, measurements and polar states"),
         (
             "code",
-            """env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi)
+            """env = gym.make("CFRParking-v1", success_position=0.01, success_heading=math.pi)
 scaling = env.unwrapped.action_scaling
 record = run_episode(env, IndiveriParking(env), options={"start_pose": polar_start(3.0, math.pi / 4, -math.pi / 2)})
 plot_parking_run(record, scaling.u_max, scaling.c_max, "figure 19 start");""",
@@ -121,7 +121,7 @@ plot_parking_run(record, scaling.u_max, scaling.c_max, "figure 19 start");""",
             """start = polar_start(3.0, 5 * math.pi / 4, 0.0)
 for quantised in (False, True):
     for region in (False, True):
-        env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi,
+        env = gym.make("CFRParking-v1", success_position=0.01, success_heading=math.pi,
                        sim_config=SimConfig(encoder_quantisation=quantised))
         record = run_episode(env, IndiveriParking(env, region=region), options={"start_pose": start})
         fig = plot_parking_run(record, scaling.u_max, scaling.c_max,
@@ -131,7 +131,7 @@ for quantised in (False, True):
         ("md", "## Figure 22: e0 = 1.8 m, theta0 = 7 pi/8, phi0 = 0, snapshots at 0, 3, 5, 12 s"),
         (
             "code",
-            """env = gym.make("CFRParking-v0", render_mode="rgb_array")
+            """env = gym.make("CFRParking-v1", render_mode="rgb_array")
 policy = IndiveriParking(env)
 obs, info = env.reset(options={"start_pose": polar_start(1.8, 7 * math.pi / 8, 0.0)})
 policy.reset(info)
@@ -165,7 +165,7 @@ from cfr_gym.evaluation.episode_figures import plot_paths""",
             """for shape in ("line", "sine", "circle"):
     runs = {}
     for name, cls in (("signed polar (thesis)", SignedPolarPathFollower), ("pure pursuit", PurePursuit), ("Stanley", Stanley)):
-        env = gym.make("CFRPathFollow-v0", path=shape, s_des=0.1)
+        env = gym.make("CFRPathFollow-v1", path=shape, s_des=0.1)
         runs[name] = run_episode(env, cls(env), seed=0)
     path = runs["pure pursuit"].path
     plot_paths(runs, goal=False, path_xy=np.column_stack([path.x, path.y])).axes[0].set_title(shape)

@@ -77,7 +77,7 @@ def rllib_costs() -> dict[str, Any]:
     out: dict[str, Any] = {}
     for num_envs in (8, 32):
         for native in (True, False):
-            algo = ppo_config("CFRParking-v0", num_envs=num_envs, native=native).build_algo()
+            algo = ppo_config("CFRParking-v1", num_envs=num_envs, native=native).build_algo()
             rates = [sampling_rate(algo, 20_000) for _ in range(3)]
             iterations = []
             if num_envs == 32:

@@ -30,7 +30,7 @@ def costs(name: str) -> None:
     for scenario in standard_suite():
         if scenario.task != "parking":
             continue
-        env = gym.make("CFRParking-v0", max_episode_steps=100000)
+        env = gym.make("CFRParking-v1", max_episode_steps=100000)
         bound = env_parking_bound(env, scenario.start_pose, (0.0, 0.0, 0.0), MOTION_CLASS[name])
         policy = POLICIES[name](env)
         record = run_episode(env, policy, seed=scenario.seed, options={"start_pose": list(scenario.start_pose)},

@@ -1,6 +1,6 @@
 """What the SB3 adapter's per-env infos cost: env-steps/s with and without building them.
 
-    python tools/sb3_info_cost.py [--env CFRParking-v0] [--sizes 64 1024]
+    python tools/sb3_info_cost.py [--env CFRParking-v1] [--sizes 64 1024]
 
 "no infos" steps the batch and restarts ended episodes, building nothing (what the adapter did
 before it reported infos); "arrays" is the vector env's same-step ``step_same_step``, which also
@@ -55,7 +55,7 @@ def rates(env_id: str, num_envs: int, steps: int, repeats: int) -> tuple[float, 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="CFRParking-v0")
+    parser.add_argument("--env", default="CFRParking-v1")
     parser.add_argument("--sizes", type=int, nargs="+", default=[64, 1024])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=5)

@@ -31,7 +31,7 @@ def parking_row(config: SimConfig, steer_point: str) -> tuple[int, float]:
     times = []
     for phi0 in THESIS_PHI0:
         for theta0 in THESIS_THETA0:
-            env = gym.make("CFRParking-v0", sim_config=config)
+            env = gym.make("CFRParking-v1", sim_config=config)
             policy = IndiveriParking(env, steer_point=steer_point)
             record = run_episode(env, policy, seed=0, options={"start_pose": list(polar_start(3.0, theta0, phi0))})
             if record.success:
@@ -41,7 +41,7 @@ def parking_row(config: SimConfig, steer_point: str) -> tuple[int, float]:
 
 def path_row(config: SimConfig, steer_point: str, path: str) -> tuple[bool, float, float]:
     """(completed, RMS cross-track after convergence [m], peak voltage [V]) on ``path`` at 0.1 m/s."""
-    env = gym.make("CFRPathFollow-v0", path=path, s_des=0.1, sim_config=config)
+    env = gym.make("CFRPathFollow-v1", path=path, s_des=0.1, sim_config=config)
     record = run_episode(env, SignedPolarPathFollower(env, steer_point=steer_point), seed=0)
     _, rms, _ = converged_rms(record)
     return bool(record.success), rms, float(np.max(np.abs(record.info["wheel_voltages"])))

@@ -1,5 +1,5 @@
 # PPO hyperparameters for cfr-gym, laid out as in rl-baselines3-zoo: top-level keys are env ids.
-CFRParking-v0:
+CFRParking-v1:
   n_envs: 32
   n_timesteps: 10000000
   policy: MlpPolicy
@@ -20,7 +20,7 @@ CFRParking-v0:
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.0)"
 
-CFRPathFollow-v0:
+CFRPathFollow-v1:
   n_envs: 32
   n_timesteps: 4000000
   policy: MlpPolicy

@@ -4,7 +4,7 @@
 # (log_std_init -2.3) instead of 0.37. A shipped policy holds no log_std; at std 0.37 a starting policy that parks
 # 81 % deterministically parks 50 % in its own rollouts, and PPO's updates for that noisy policy pulled the
 # deterministic one down to 31 % within 400,000 steps.
-CFRParking-v0:
+CFRParking-v1:
   n_envs: 64
   n_timesteps: 1000000
   policy: MlpPolicy
@@ -25,7 +25,7 @@ CFRParking-v0:
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-2.3)"
 
-CFRPathFollow-v0:
+CFRPathFollow-v1:
   n_envs: 64
   n_timesteps: 1000000
   policy: MlpPolicy

@@ -1,9 +1,9 @@
 # PPO for forward-only parking (the thesis's class: u in [0, u_max], no cusps), rl-zoo layout: the fine-tuning
 # recipe of ppo_finetune.yml, started from a behaviour clone of the Dubins plan-then-track law:
-#   python -m cfr_gym.agents.imitate --teacher dubins_track --env CFRParking-v0 \
+#   python -m cfr_gym.agents.imitate --teacher dubins_track --env CFRParking-v1 \
 #       --config agents/hyperparams/ppo_forward_only.yml --steps 200000 --out runs/bc_forward
-#   cfr-gym train --env CFRParking-v0 --algo ppo --config agents/hyperparams/ppo_forward_only.yml --init-from runs/bc_forward
-CFRParking-v0:
+#   cfr-gym train --env CFRParking-v1 --algo ppo --config agents/hyperparams/ppo_forward_only.yml --init-from runs/bc_forward
+CFRParking-v1:
   n_envs: 64
   n_timesteps: 1000000
   policy: MlpPolicy

@@ -1,6 +1,6 @@
 # SAC hyperparameters (rl-baselines3-zoo layout). SAC runs at about 130 steps/s on a 2-core CPU:
 # budgets stay small.
-CFRParking-v0:
+CFRParking-v1:
   n_envs: 4
   n_timesteps: 200000
   policy: MlpPolicy
@@ -17,7 +17,7 @@ CFRParking-v0:
 
 # HER relabels finished episodes only: learning_starts must cover one whole episode of every env
 # (60 s at 20 Hz = 1,200 steps each). One env and 1,500 steps let a short run reach gradient updates.
-CFRParkingGoal-v0:
+CFRParkingGoal-v1:
   n_envs: 1
   n_timesteps: 200000
   policy: MultiInputPolicy
@@ -32,7 +32,7 @@ CFRParkingGoal-v0:
   learning_starts: 1500
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-CFRPathFollow-v0:
+CFRPathFollow-v1:
   n_envs: 4
   n_timesteps: 200000
   policy: MlpPolicy

@@ -1,5 +1,5 @@
 # TD3 hyperparameters (rl-baselines3-zoo layout); budgets as SAC's.
-CFRParking-v0:
+CFRParking-v1:
   n_envs: 4
   n_timesteps: 200000
   policy: MlpPolicy
@@ -14,7 +14,7 @@ CFRParking-v0:
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # HER: learning_starts covers one whole 1,200-step episode of every env (see sac.yml).
-CFRParkingGoal-v0:
+CFRParkingGoal-v1:
   n_envs: 1
   n_timesteps: 200000
   policy: MultiInputPolicy
@@ -30,7 +30,7 @@ CFRParkingGoal-v0:
   noise_std: 0.2
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-CFRPathFollow-v0:
+CFRPathFollow-v1:
   n_envs: 4
   n_timesteps: 200000
   policy: MlpPolicy

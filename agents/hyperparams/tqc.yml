@@ -3,7 +3,7 @@
 # 'future' goals), with batches of 256 (not 512) and a 256-256 network (not 512-512-512: six times the CPU per update
 # here) and gamma 0.99: our robot needs about 200 control steps to park, four times the zoo's horizon.
 # Episodes are cut at 20 s (400 steps) so that HER sees more episode ends per environment step.
-CFRParkingGoal-v0:
+CFRParkingGoal-v1:
   n_envs: 1
   n_timesteps: 60000
   policy: MultiInputPolicy

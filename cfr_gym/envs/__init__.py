@@ -1,4 +1,4 @@
-"""Gymnasium environments: CFRParking-v0, CFRParkingGoal-v0 and CFRPathFollow-v0."""
+"""Gymnasium environments: CFRParking-v1, CFRParkingGoal-v1 and CFRPathFollow-v1."""
 
 from cfr_gym.envs.registration import register_envs
 

@@ -102,12 +102,12 @@ def environments_markdown() -> str:
         "Generated from the env docstrings by `python -m cfr_gym.envs.docs`; `help(env.unwrapped)` shows the same.",
         "",
     ]
-    for env_id, cls in (("CFRParking-v0", CFRParkingEnv), ("CFRPathFollow-v0", CFRPathFollowEnv)):
+    for env_id, cls in (("CFRParking-v1", CFRParkingEnv), ("CFRPathFollow-v1", CFRPathFollowEnv)):
         doc = inspect.cleandoc(cls.__doc__ or "")
         summary, _, body = doc.partition("\n")
         parts += [f"## {env_id}", "", summary, ("\n" + body.strip()).replace("\n## ", "\n### "), ""]
     parts += [SCHEMA_INTRO]
-    for env_id, cls in (("CFRParking-v0", CFRParkingEnv), ("CFRPathFollow-v0", CFRPathFollowEnv)):
+    for env_id, cls in (("CFRParking-v1", CFRParkingEnv), ("CFRPathFollow-v1", CFRPathFollowEnv)):
         parts += info_schema_markdown(env_id, cls())
     return "\n".join(parts).rstrip() + "\n"
 

@@ -139,12 +139,12 @@ PATH_ENTRIES = (
 
 
 def parking_layout(action_dim: int = 2) -> ObservationLayout:
-    """CFRParking-v0's observation (and the ``observation`` of CFRParkingGoal-v0, in world coordinates)."""
+    """CFRParking-v1's observation (and the ``observation`` of CFRParkingGoal-v1, in world coordinates)."""
     return with_action(PARKING_ENTRIES, "parking", action_dim)
 
 
 def path_layout(action_dim: int = 2) -> ObservationLayout:
-    """CFRPathFollow-v0's observation."""
+    """CFRPathFollow-v1's observation."""
     return with_action(PATH_ENTRIES, "path", action_dim)
 
 

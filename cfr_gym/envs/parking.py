@@ -1,4 +1,4 @@
-"""CFRParking-v0: park the compliant-framed robot at a goal pose, knowing only its encoders."""
+"""CFRParking-v1: park the compliant-framed robot at a goal pose, knowing only its encoders."""
 
 from __future__ import annotations
 
@@ -126,7 +126,7 @@ def _parking_kernel(
 
 @dataclass(frozen=True)
 class ParkingSettings:
-    """Task settings of CFRParking-v0 (the env's keyword arguments of the same names)."""
+    """Task settings of CFRParking-v1 (the env's keyword arguments of the same names)."""
 
     goal_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_distance: tuple[float, float] = (1.0, 3.0)
@@ -416,7 +416,7 @@ class CFRParkingEnv(CFRBaseEnv):
 
     {observation_table}
 
-    ``CFRParkingGoal-v0`` (:class:`CFRParkingGoalEnv`) is the goal-conditioned form, a ``Dict`` for HER:
+    ``CFRParkingGoal-v1`` (:class:`CFRParkingGoalEnv`) is the goal-conditioned form, a ``Dict`` for HER:
     ``observation`` (the table above in world coordinates), ``achieved_goal`` = (x, y, cos phi,
     sin phi, u) from odometry, ``desired_goal`` = the goal with u = 0; ``compute_reward`` is
     vectorised.
@@ -456,7 +456,7 @@ class CFRParkingEnv(CFRBaseEnv):
     (stepping on would pay the terminal reward again).
 
     ## Arguments
-    ``gym.make("CFRParking-v0", render_mode=None, control_hz=20, action_mode="motion",
+    ``gym.make("CFRParking-v1", render_mode=None, control_hz=20, action_mode="motion",
     u_max=0.3, observe_true_pose=False, robot=None, randomisation=None, reward_weights=None,
     goal_pose=(0, 0, 0), start_distance=(1.0, 3.0), success_position=0.02, success_speed=0.01,
     success_heading=radians(10), arena_half_size=5.0, sim_config=None, forward_only=False)``.
@@ -516,7 +516,7 @@ class GoalConditionedReward:
 
 
 class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
-    """CFRParking-v0 in goal-conditioned form for HER (``CFRParkingGoal-v0``); see :class:`CFRParkingEnv`.
+    """CFRParking-v1 in goal-conditioned form for HER (``CFRParkingGoal-v1``); see :class:`CFRParkingEnv`.
 
     Observation: ``Dict(observation, achieved_goal, desired_goal)``; reward: the sparse, vectorised
     :meth:`compute_reward`.
@@ -526,7 +526,7 @@ class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
 
 
 class CFRParkingVectorEnv(CFRBaseVectorEnv):
-    """``num_envs`` CFRParking-v0 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
+    """``num_envs`` CFRParking-v1 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
 
     Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs``,
     ``max_episode_steps`` (its own time limit; the registered one by default) and
@@ -557,7 +557,7 @@ class CFRParkingVectorEnv(CFRBaseVectorEnv):
 
 
 class CFRParkingGoalVectorEnv(GoalConditionedReward, CFRParkingVectorEnv):
-    """``num_envs`` CFRParkingGoal-v0 robots on one batched simulator."""
+    """``num_envs`` CFRParkingGoal-v1 robots on one batched simulator."""
 
     goal_conditioned = True
 

@@ -1,4 +1,4 @@
-"""CFRPathFollow-v0: follow a path at a desired speed, knowing only the encoders."""
+"""CFRPathFollow-v1: follow a path at a desired speed, knowing only the encoders."""
 
 from __future__ import annotations
 
@@ -226,7 +226,7 @@ def is_random_path_spec(path: Any) -> bool:
 
 @dataclass(frozen=True)
 class PathSettings:
-    """Task settings of CFRPathFollow-v0 (the env's keyword arguments of the same names).
+    """Task settings of CFRPathFollow-v1 (the env's keyword arguments of the same names).
 
     ``s_des`` is a speed [m/s] or a ``(low, high)`` range drawn uniformly at every reset.
     """
@@ -466,7 +466,7 @@ class CFRPathFollowEnv(CFRBaseEnv):
     """Follow a path at a desired speed with the compliant-framed robot, knowing only its encoders.
 
     ## Description
-    The robot of ``CFRParking-v0`` (two axles, a bending frame, ``|c| <= c_max`` = 2.91 1/m,
+    The robot of ``CFRParking-v1`` (two axles, a bending frame, ``|c| <= c_max`` = 2.91 1/m,
     motor wheel loops at 1 kHz, odometry from quantised encoders) must follow a path at the
     desired speed ``s_des`` from an offset start. Paths: ``"line"`` (5 m), ``"sine"`` (amplitude
     0.25 m, wavelength 3 m, 6 m along), ``"circle"`` (radius 1 m, one lap), ``"random"`` (a new
@@ -477,7 +477,7 @@ class CFRPathFollowEnv(CFRBaseEnv):
     ``s_des`` may be a ``(low, high)`` range, drawn at every reset (the observation carries it).
 
     ## Action Space
-    As ``CFRParking-v0``: ``Box(-1, 1, (2,))`` = (u / u_max, c / c_max), or four wheel speeds with
+    As ``CFRParking-v1``: ``Box(-1, 1, (2,))`` = (u / u_max, c / c_max), or four wheel speeds with
     ``action_mode="wheels"``; see ``env.unwrapped.action_scaling``.
 
     ## Observation Space
@@ -526,7 +526,7 @@ class CFRPathFollowEnv(CFRBaseEnv):
     (stepping on would pay the terminal reward again).
 
     ## Arguments
-    ``gym.make("CFRPathFollow-v0", path="line", s_des=0.1, lateral_limit=0.5, start_lateral=0.2,
+    ``gym.make("CFRPathFollow-v1", path="line", s_des=0.1, lateral_limit=0.5, start_lateral=0.2,
     start_heading=0.4, render_mode=None, control_hz=20, action_mode="motion", u_max=0.3,
     observe_true_pose=False, robot=None, randomisation=None, reward_weights=None, sim_config=None)``.
 
@@ -582,7 +582,7 @@ CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_l
 
 
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
-    """``num_envs`` CFRPathFollow-v0 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
+    """``num_envs`` CFRPathFollow-v1 robots on one batched simulator; arguments as :class:`CFRPathFollowEnv`."""
 
     def __init__(
         self,

@@ -7,7 +7,7 @@ autoreset (a finished sub-env is reset inside ``step``; its last observation goe
 the physics is not copied and no subprocesses are needed.
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
-    venv = make_sb3_vec_env("CFRParking-v0", n_envs=64, seed=0)
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs=64, seed=0)
     model = PPO("MlpPolicy", venv).learn(100_000)
 """
 

@@ -3,7 +3,7 @@
 * A policy's **motion class** is what its action set permits: ``"forward"`` (u >= 0, cusp-free:
   the thesis's condition 2) or ``"reversing"``. The reference policies declare theirs
   (``cfr_gym.baselines.MOTION_CLASS``); any other policy is forward when its action space has
-  ``low[0] >= 0`` (e.g. trained on ``CFRParking-v0(forward_only=True)``), else reversing.
+  ``low[0] >= 0`` (e.g. trained on ``CFRParking-v1(forward_only=True)``), else reversing.
 * Each episode is compared with the bound of its class (:mod:`cfr_gym.paths.bounded_curvature`):
   ``time_ratio = time to goal / minimum time``, ``length_ratio = path length / shortest length``,
   ``score = minimum time / time to goal`` (0 on failure, see :mod:`cfr_gym.evaluation.statistics`).

@@ -41,7 +41,7 @@ def _common(record: EpisodeRecord) -> dict[str, float]:
 
 
 def parking_metrics(record: EpisodeRecord) -> dict[str, float]:
-    """Metrics of a CFRParking-v0 episode."""
+    """Metrics of a CFRParking-v1 episode."""
     info = record.info
     pose = info["true_pose"]
     metrics = {
@@ -81,7 +81,7 @@ def _convergence(lateral: np.ndarray, settle: float, dt: float) -> tuple[int | N
 
 
 def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: float = 2.0) -> dict[str, float]:
-    """Metrics of a CFRPathFollow-v0 episode; "after convergence" = from ``settle`` s after |lateral| < 2 cm.
+    """Metrics of a CFRPathFollow-v1 episode; "after convergence" = from ``settle`` s after |lateral| < 2 cm.
 
     ``s_des`` [m/s] defaults to the episode's, from its reset info.
     """

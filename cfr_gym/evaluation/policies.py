@@ -22,7 +22,7 @@ class PolicySpec:
         target: baseline name, shipped name, or model path.
         tasks: the tasks it can run ("parking", "path"); an SB3 model's is read from its spaces.
         goal_conditioned: it takes the ``Dict`` observation of the task's goal form (HER), so it runs
-            on ``CFRParkingGoal-v0`` where a scenario names ``CFRParking-v0``.
+            on ``CFRParkingGoal-v1`` where a scenario names ``CFRParking-v1``.
         seed_run: the training seed, when the label stands for every seed of a shipped agent (its
             episodes are pooled under the label, and the seed statistics take one run per seed).
         allow_pickle: an SB3 model and its statistics are unpickled in full (they may run code);
@@ -252,7 +252,7 @@ def shipped_specs(name: str) -> list[PolicySpec]:
     folder = shipped_folder(name)  # refuses an unknown agent or seed, naming the known
     manifest = json.loads((folder / "manifest.json").read_text())
     goal = manifest.get("observation_keys") is not None
-    tasks = (task_of(manifest.get("env", "")).name,)
+    tasks = (task_of(manifest.get("env", ""), older_versions=True).name,)
     if seed is not None:
         return [PolicySpec(name, "shipped", name, tasks, goal)]
     seeds = shipped_families()[family_name].seeds

@@ -11,7 +11,7 @@ limit and the reset seed. Suites:
 
 User files: a JSON (or YAML) list of objects with ``name``, ``env``, ``env_kwargs``,
 ``start_pose``, ``max_seconds`` and ``seed``; paths in ``env_kwargs["path"]`` take the same forms
-as CFRPathFollow-v0's ``path=``. A missing, unknown or misspelt field gets a ``ValueError`` that
+as CFRPathFollow-v1's ``path=``. A missing, unknown or misspelt field gets a ``ValueError`` that
 names it and the scenario.
 """
 
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from cfr_gym.paths import make_path
-from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, task_of
+from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, current_env_id, older_id_message, task_of
 
 #: the ids a scenario may name: each task's plain form
 ENV_IDS = tuple(task.env_id for task in TASKS.values())
@@ -41,7 +41,7 @@ class Scenario:
 
     Attributes:
         name: unique within its suite.
-        env: "CFRParking-v0" or "CFRPathFollow-v0".
+        env: "CFRParking-v1" or "CFRPathFollow-v1".
         env_kwargs: keyword arguments of the env (e.g. ``{"path": "sine", "s_des": 0.1}``).
         start_pose: ``[x, y, phi]`` [m, m, rad], or None for the env's own random start.
         max_seconds: [s] episode time limit; it wins over every other limit. None (``null`` in a
@@ -82,6 +82,8 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
         raise ValueError(f"{label}: missing field(s) {missing}; every scenario needs {list(FIELDS)}")
     if not isinstance(data["name"], str) or not data["name"]:
         raise ValueError(f"{label}: field 'name' must be a non-empty string, got {data['name']!r}")
+    if isinstance(data["env"], str) and data["env"] not in ENV_IDS and current_env_id(data["env"]):
+        raise ValueError(f"{label}: field 'env': {older_id_message(data['env'], str(current_env_id(data['env'])))}")
     if data["env"] not in ENV_IDS:
         raise ValueError(f"{label}: field 'env' must be one of {list(ENV_IDS)}, got {data['env']!r}")
     if not isinstance(data["env_kwargs"], dict):

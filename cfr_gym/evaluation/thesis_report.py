@@ -60,8 +60,8 @@ PATH_HEADER = (
 
 
 def parking_env(**kwargs: object) -> gym.Env:
-    """CFRParking-v0 that ends at 1.5 cm and 1 cm/s, heading reported but not required."""
-    return gym.make("CFRParking-v0", success_position=0.015, success_heading=math.pi, **kwargs)
+    """CFRParking-v1 that ends at 1.5 cm and 1 cm/s, heading reported but not required."""
+    return gym.make("CFRParking-v1", success_position=0.015, success_heading=math.pi, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def curvature_chatter(record: EpisodeRecord, c_max: float, within: float = 0.1) 
 
 def path_run(path: str, policy_cls: type = SignedPolarPathFollower, s_des: float = 0.1, seed: int = 0, **kw: object):
     """One path-following episode from the env's offset start; returns (record, policy)."""
-    env = gym.make("CFRPathFollow-v0", path=path, s_des=s_des)
+    env = gym.make("CFRPathFollow-v1", path=path, s_des=s_des)
     policy = policy_cls(env, **kw)
     return run_episode(env, policy, seed=seed), policy
 
@@ -127,7 +127,7 @@ def print_parking_table(runs: list[ParkingRun]) -> None:
 
 
 def main() -> None:
-    c_max = gym.make("CFRParking-v0").unwrapped.action_scaling.c_max
+    c_max = gym.make("CFRParking-v1").unwrapped.action_scaling.c_max
     print("# The thesis controllers on the simulator\n")
     print("Produced by `python -m cfr_gym.evaluation.thesis_report`. Full simulator (wheel loops, 500-count encoders,")
     print("odometry) at 20 Hz unless stated. Thesis figures from chapter VI of Albiston (2003).\n")
@@ -143,7 +143,7 @@ def main() -> None:
     print("|---|---|---:|---:|")
     for theta0, phi0 in ((5 * math.pi / 4, 0.0), (math.pi / 4, -math.pi / 2), (math.pi / 4, 0.0)):
         for region in (False, True):
-            env = gym.make("CFRParking-v0", success_position=0.01, success_heading=math.pi)
+            env = gym.make("CFRParking-v1", success_position=0.01, success_heading=math.pi)
             record = run_episode(env, IndiveriParking(env, region=region), seed=0,
                                  options={"start_pose": list(polar_start(3.0, theta0, phi0))})  # fmt: skip
             flips, rms = curvature_chatter(record, c_max)
@@ -238,7 +238,7 @@ def epsilon_sweep_row(
     epsilon: float, control_hz: int, path: str = "sine", seconds: float = 25.0
 ) -> tuple[float, float]:
     """(RMS lateral error from 10 s on [m], share of steps with |theta| > 1 rad) of the path follower."""
-    env = gym.make("CFRPathFollow-v0", path=path, s_des=0.1, control_hz=control_hz,
+    env = gym.make("CFRPathFollow-v1", path=path, s_des=0.1, control_hz=control_hz,
                    max_episode_steps=int(seconds * control_hz))  # fmt: skip
     policy = SignedPolarPathFollower(env, epsilon=epsilon)
     obs, info = env.reset(seed=0)
@@ -267,7 +267,7 @@ def print_epsilon_sweep(rates: tuple[int, ...] = (20, 200)) -> None:
 
 def neglected_term_size(path: str) -> float:
     """Mean |-(alpha + k3 theta) phi_s'| along a thesis-variant run (zero on the line)."""
-    env = gym.make("CFRPathFollow-v0", path=path, s_des=0.1)
+    env = gym.make("CFRPathFollow-v1", path=path, s_des=0.1)
     policy = SignedPolarPathFollower(env)
     obs, info = env.reset(seed=0)
     policy.reset(info)

@@ -1,4 +1,4 @@
-"""Path geometry for path following (``CFRPathFollow-v0`` and the controllers).
+"""Path geometry for path following (``CFRPathFollow-v1`` and the controllers).
 
 Every path is a :class:`Path`: a smooth directed planar curve stored as a dense arc-length table
 (samples at most 5 mm apart holding s, x, y, unwrapped heading and signed curvature). One

@@ -1,6 +1,7 @@
 algo: ppo
-env: CFRParking-v0
+env: CFRPathFollow-v1
 env_kwargs:
+  path: random
   randomisation:
     encoder_counts:
     - 200
@@ -10,11 +11,7 @@ env_kwargs:
     - 0.9
     odometry_noise: 0.002
     plant_mismatch: 0.1
-  reward_weights:
-    distance: 0.0
-    failure: 10.0
-    goal: 0.2
-    heading: 0.1
-    progress: 0.2
-    stop: 0.5
-    success: 100.0
+  s_des:
+  - 0.05
+  - 0.2
+  start_lateral: 0.35

@@ -1,7 +1,6 @@
 algo: ppo
-env: CFRParking-v0
+env: CFRParking-v1
 env_kwargs:
-  forward_only: true
   randomisation:
     encoder_counts:
     - 200
