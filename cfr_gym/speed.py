@@ -96,17 +96,21 @@ def env_rate(env_id: str, steps: int = 5000, repeats: int = 5, contact: str = "f
     return _median_rate(work, repeats, f"{env_id}{_label(contact)}, single env (gym.make)", "env-steps/s")
 
 
+def _threads_label(threads: int) -> str:
+    """Name suffix: none for the default (one thread), else how many."""
+    return "" if threads == 1 else (", all threads" if threads == 0 else f", {threads} threads")
+
+
 def vector_env_rate(
-    env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5, contact: str = "friction"
+    env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5, contact: str = "friction", threads: int = 1
 ) -> SpeedResult:
     """Env-steps/s of the native vector env (``gym.make_vec(..., "vector_entry_point")``)."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    envs = gym.make_vec(
-        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", sim_config=SimConfig(contact=contact)
-    )
+    config = SimConfig(contact=contact, threads=threads)
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", sim_config=config)
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
 
@@ -115,7 +119,38 @@ def vector_env_rate(
             envs.step(action)
         return steps * num_envs
 
-    return _median_rate(work, repeats, f"{env_id}{_label(contact)}, vector env N={num_envs}", "env-steps/s")
+    name = f"{env_id}{_label(contact)}, vector env N={num_envs}{_threads_label(threads)}"
+    return _median_rate(work, repeats, name, "env-steps/s")
+
+
+def sb3_ppo_rate(
+    n_envs: int = 64, threads: int = 1, rollouts: int = 2, repeats: int = 3, n_steps: int = 128
+) -> SpeedResult | None:
+    """Env-steps/s of SB3 PPO learning on ``make_sb3_vec_env("CFRParking-v1", n_envs)``, when SB3 is installed.
+
+    The learner (64-64 MLP, ``n_steps`` a rollout, 4 epochs, minibatch 2,048, on the CPU) runs beside
+    the env in one process, as in a training script: this is where the kernel's threads and the
+    learner's compete for the cores.
+    """
+    try:
+        from stable_baselines3 import PPO
+    except ImportError:
+        return None
+    from cfr_gym.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("CFRParking-v1", n_envs, seed=0, sim_config=SimConfig(threads=threads))
+    model = PPO(
+        "MlpPolicy", venv, n_steps=n_steps, batch_size=min(2048, n_steps * n_envs), n_epochs=4, seed=0,
+        device="cpu", verbose=0, policy_kwargs={"net_arch": [64, 64]},
+    )  # fmt: skip
+
+    def work() -> int:
+        steps = rollouts * n_steps * n_envs
+        model.learn(total_timesteps=steps, reset_num_timesteps=False)
+        return steps
+
+    name = f"SB3 PPO learning on make_sb3_vec_env(n_envs={n_envs}){_threads_label(threads)}"
+    return _median_rate(work, repeats, name, "env-steps/s")
 
 
 def highway_parking_rate(steps: int = 300, repeats: int = 3) -> SpeedResult | None:
@@ -166,6 +201,21 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
             ratios.append(_ratio(f"{label}: vector env N=1024 / single env", vector, single))
     if highway is not None:
         results.append(highway)
+    # the kernel's threading: the default (one thread) against all of numba's, alone and beside a learner
+    for num_envs in (64, 1024):
+        steps = 3 if quick else 50
+        for threads in (1, 0):
+            results.append(
+                vector_env_rate("CFRParking-v1", num_envs, steps=steps, repeats=2 if quick else 5, threads=threads)
+            )
+    learner = [
+        sb3_ppo_rate(threads=t, rollouts=1 if quick else 2, repeats=1 if quick else 3, n_steps=8 if quick else 128)
+        for t in (1, 0)
+    ]
+    if learner[0] is not None and learner[1] is not None:
+        results += learner
+        best = max(learner, key=lambda r: r.rate)
+        ratios.append(_ratio("SB3 PPO, 64 envs: the default threading / the best setting", learner[0], best))
     results += ratios
     return {
         "machine": {

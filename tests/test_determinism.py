@@ -29,19 +29,19 @@ def test_same_inputs_give_bitwise_identical_runs():
 
 
 def test_a_parallel_batch_equals_n_single_runs_with_their_own_parameters():
-    n = 70  # above the parallel threshold: the batch runs on the prange kernel
+    n = 70  # above the parallel threshold: with threads=0 (all cores) the batch runs on the prange kernel
     rng = np.random.default_rng(11)
     base = pctr_robot()
     robots = [base.replace(mass=float(m), friction_coefficient=float(mu)) for m, mu in rng.uniform(5, 15, (n, 2))]
     poses = rng.uniform(-2, 2, (n, 3))
     u, c = _commands(rng, n, 25, base.frame.c_max)
-    batch = CFRSimulator(n)
+    batch = CFRSimulator(n, config=SimConfig(threads=0))
     assert batch.num_robots >= SimConfig().parallel_threshold
     batch.set_robot_params(robots)
     batch.reset(poses=poses)
     batched = _run(batch, u, c)
     for i in range(0, n, 9):
-        single = CFRSimulator(1, robot=robots[i])
+        single = CFRSimulator(1, robot=robots[i])  # the serial kernel
         single.reset(poses=poses[i : i + 1])
         np.testing.assert_array_equal(_run(single, u[:, i : i + 1], c[:, i : i + 1])[0], batched[i])
 

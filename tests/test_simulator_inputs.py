@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import CFRSimulator, SimConfig
+from cfr_gym.sim import CFRSimulator, SimConfig, kernels
 
 C_MAX = pctr_robot().frame.c_max
 
@@ -77,6 +77,16 @@ def test_bad_sim_config_is_refused():
         SimConfig(dt=0.0)
     with pytest.raises(ValueError, match=r"bend_feedback_gain must lie in \[0, 50\]"):
         SimConfig(bend_feedback_gain=-1.0)
+    for threads in (-1, 1.5, True, 10_000):
+        with pytest.raises(ValueError, match=r"SimConfig.threads must be an integer in \[0, \d+\]"):
+            SimConfig(threads=threads)
+
+
+def test_the_kernel_runs_serially_by_default_and_threaded_only_when_asked():
+    # beside a learner numba's threads fight the learner's for the cores: one thread is the default
+    assert CFRSimulator(1024)._advance is kernels.advance_serial
+    assert CFRSimulator(1024, config=SimConfig(threads=0))._advance is kernels.advance_parallel
+    assert CFRSimulator(8, config=SimConfig(threads=0))._advance is kernels.advance_serial  # below the threshold
 
 
 def test_a_refused_command_leaves_the_previous_one_in_force():
@@ -91,7 +101,7 @@ def test_a_refused_command_leaves_the_previous_one_in_force():
 
 def test_random_commands_at_and_inside_the_bounds_never_produce_nan():
     rng = np.random.default_rng(3)
-    sim = CFRSimulator(64, config=SimConfig(parallel_threshold=1))
+    sim = CFRSimulator(64, config=SimConfig(threads=0, parallel_threshold=1))
     sim.reset(poses=rng.uniform(-3, 3, (64, 3)))
     robot = pctr_robot()
     for k in range(400):

@@ -48,7 +48,14 @@ class SimConfig:
             odometry estimates (``0`` is the thesis's open-loop (21): any error the wheel loops
             leave in the bend then persists and the S-shape ``delta_f + delta_r`` drifts).
             Assumed 2.0 1/s, slower than the wheel loops (settling about 0.5 s).
-        parallel_threshold: batches of at least this many robots run on all cores.
+        threads: CPU threads the kernel's loop over robots may use. ``1`` (the default) always
+            runs the serial kernel: wherever a learner runs beside the env, numba's threads fight
+            the learner's for the cores (measured on 2 cores: SB3 PPO on 64 envs 822-1,342
+            env-steps/s with all threads against 9,460-9,993 with one; ``cfr-gym speed`` measures
+            both on your machine). ``0``: numba's thread count (all cores); ``k > 1``: ``k``
+            threads. Results do not depend on it (each robot's arithmetic is the same).
+        parallel_threshold: with ``threads != 1``, batches of at least this many robots run on the
+            threaded kernel (smaller ones serially).
         contact: ``"friction"`` (the default, physics v2): each wheel transmits at most mu N,
             combined along and across the wheel, and slides beyond it; ``"rolling"``: the v1
             model, wheels always roll and traction is only reported (kept as an ablation).
@@ -67,6 +74,7 @@ class SimConfig:
     encoder_quantisation: bool = True
     deflection_rate_limit: float = 1.5
     bend_feedback_gain: float = 2.0
+    threads: int = 1
     parallel_threshold: int = 64
     contact: str = "friction"
     chord_feedforward: bool = True
@@ -79,6 +87,12 @@ class SimConfig:
             raise ValueError(f"SimConfig.deflection_rate_limit must be > 0 rad/s, got {self.deflection_rate_limit!r}")
         if not (isinstance(self.bend_feedback_gain, float | int) and 0.0 <= self.bend_feedback_gain <= 50.0):
             raise ValueError(f"SimConfig.bend_feedback_gain must lie in [0, 50] 1/s, got {self.bend_feedback_gain!r}")
+        available = _numba_threads()
+        if isinstance(self.threads, bool) or not (isinstance(self.threads, int) and 0 <= self.threads <= available):
+            raise ValueError(
+                f"SimConfig.threads must be an integer in [0, {available}] (0: all of numba's {available}), "
+                f"got {self.threads!r}"
+            )
         if not (isinstance(self.parallel_threshold, int) and self.parallel_threshold >= 1):
             raise ValueError(f"SimConfig.parallel_threshold must be an integer >= 1, got {self.parallel_threshold!r}")
         if not isinstance(self.chord_feedforward, bool):
@@ -94,6 +108,13 @@ class SimConfig:
             )
         if self.engine not in ENGINES:
             raise ValueError(f"SimConfig.engine must be one of {ENGINES}, got {self.engine!r}")
+
+
+def _numba_threads() -> int:
+    """The most threads numba may use here (``NUMBA_NUM_THREADS``, default the CPU count)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
 
 
 def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:

@@ -17,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import config as numba_config
+from numba import set_num_threads
 from numpy.typing import ArrayLike, NDArray
 
 from cfr_gym.model.parameters import WHEEL_NAMES, RobotParams
@@ -53,9 +55,10 @@ class CFRSimulator:
         self._state = np.zeros((self.num_robots, L.STATE_SIZE))
         self._commands = np.zeros((self.num_robots, 4))
         self._mode = L.MODE_MOTION
-        self._advance = (
-            kernels.advance_parallel if self.num_robots >= self.config.parallel_threshold else kernels.advance_serial
-        )
+        threaded = self.config.threads != 1 and self.num_robots >= self.config.parallel_threshold
+        self._advance = kernels.advance_parallel if threaded else kernels.advance_serial
+        # threads=0 means all of numba's; numba's own setting is per calling thread, so set at each call
+        self._threads = (self.config.threads or numba_config.NUMBA_NUM_THREADS) if threaded else 1
 
     # ----------------------------------------------------------------- set-up
     @property
@@ -193,6 +196,8 @@ class CFRSimulator:
         """Run every robot ``ticks`` physics ticks (``ticks * dt`` seconds) under the last command."""
         if isinstance(ticks, bool) or not isinstance(ticks, int | np.integer) or ticks < 0:
             raise ValueError(f"ticks must be an integer >= 0, got {ticks!r}")
+        if self._threads > 1:
+            set_num_threads(self._threads)
         bad = self._advance(
             self._state, self._params, self._mode, self._commands, int(ticks),
             self.config.wheel_dynamics, self.config.encoder_quantisation,
