@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from functools import cache
 from types import ModuleType
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -76,6 +77,33 @@ _WHEEL_MASS = 0.01  # [kg] of each wheel's own body (part of m/2 per axle, not e
 
 MUJOCO_EXTRA_HINT = 'pip install "cfr-gym[mujoco]"'
 """How a user gets MuJoCo (the ``mujoco`` extra)."""
+
+
+@nb.njit(cache=True)
+def _add_wheel_contact_forces(
+    geom: NDArray[np.int32], efc_address: NDArray[np.int32], frame: FloatArray, efc_force: FloatArray,
+    xmat: FloatArray, wheel_of_geom: NDArray[np.int64], axle_of_wheel: NDArray[np.int64], out: FloatArray,
+) -> None:  # fmt: skip
+    """Add each wheel's ground force (normal, along, across the wheel) [N] over MuJoCo's contacts to ``out``.
+
+    With the elliptic cone a contact's constraint forces are its (normal, tangent 1, tangent 2)
+    components in the contact frame (as ``mj_contactForce`` returns them); the frame's rows are the
+    normal and the two tangents in world axes, and the axle body's ``xmat`` columns its forward and
+    left axes. Contacts of no wheel (the floor's entry is -1) or without forces are skipped.
+    """
+    for k in range(geom.shape[0]):
+        wheel = max(wheel_of_geom[geom[k, 0]], wheel_of_geom[geom[k, 1]])
+        address = efc_address[k]
+        if wheel < 0 or address < 0:
+            continue
+        f1, f2 = efc_force[address + 1], efc_force[address + 2]
+        tx = f1 * frame[k, 3] + f2 * frame[k, 6]
+        ty = f1 * frame[k, 4] + f2 * frame[k, 7]
+        tz = f1 * frame[k, 5] + f2 * frame[k, 8]
+        b = axle_of_wheel[wheel]
+        out[wheel, 0] += efc_force[address]
+        out[wheel, 1] += tx * xmat[b, 0] + ty * xmat[b, 3] + tz * xmat[b, 6]
+        out[wheel, 2] += tx * xmat[b, 1] + ty * xmat[b, 4] + tz * xmat[b, 7]
 
 
 @cache
@@ -597,7 +625,7 @@ class MujocoRobot:
         angle = self.data.qpos[self._wheel_qpos_index]
         for _ in range(self.settings.substeps):
             mj.mj_step(self.model, self.data)
-            forces += self.contact_forces()
+            self._add_contact_forces(forces)
             # the energy books of the fast model: the motor torques' work K V dTheta, the loss C omega^2 dt
             new_angle = self.data.qpos[self._wheel_qpos_index]
             speed = self.data.qvel[self._wheel_dof_index]
@@ -660,27 +688,19 @@ class MujocoRobot:
         static load with 1 ms contacts): :attr:`tick_forces` is the mean over a tick's substeps.
         """
         out = np.zeros((4, 3))
-        data = self.data
-        n = data.ncon
-        if n == 0:
-            return out
-        contacts = data.contact
-        wheel = self._wheel_of_geom[contacts.geom[:n]].max(axis=1)  # the floor's entry is -1
-        address = contacts.efc_address[:n]
-        keep = (wheel >= 0) & (address >= 0)
-        if not np.any(keep):
-            return out
-        wheel, address = wheel[keep], address[keep]
-        # with the elliptic cone a contact's constraint forces are its (normal, tangent 1, tangent 2)
-        # components in the contact frame, as mj_contactForce returns them
-        force = data.efc_force[address[:, None] + np.arange(3)]
-        frame = contacts.frame[:n][keep].reshape(-1, 3, 3)  # rows: normal, two tangents (world)
-        tangential = force[:, 1, None] * frame[:, 1] + force[:, 2, None] * frame[:, 2]
-        axle = data.xmat[self._axle_of_wheel[wheel]].reshape(-1, 3, 3)
-        along = np.einsum("ij,ij->i", tangential, axle[:, :, 0])
-        across = np.einsum("ij,ij->i", tangential, axle[:, :, 1])
-        np.add.at(out, wheel, np.column_stack([force[:, 0], along, across]))
+        self._add_contact_forces(out)
         return out
+
+    def _add_contact_forces(self, out: FloatArray) -> None:
+        """Add the per-wheel ground forces now (see :meth:`contact_forces`) to ``out`` ``(4, 3)`` [N]."""
+        data = self.data
+        if data.ncon == 0:
+            return
+        contacts = data.contact
+        _add_wheel_contact_forces(
+            contacts.geom, contacts.efc_address, contacts.frame, data.efc_force, data.xmat,
+            self._wheel_of_geom, self._axle_of_wheel, out,
+        )  # fmt: skip
 
     def slip_velocities(self) -> FloatArray:
         """Per wheel, the floor-plane (world) velocity of the wheel's point at its contact [m/s], ``(4, 2)``."""
