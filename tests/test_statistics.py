@@ -1,12 +1,11 @@
-"""The rliable aggregation on synthetic scores with known answers."""
+"""The aggregates on synthetic scores with known answers, and the IQM equal to rliable's to the last bit."""
 
 import math
 
 import numpy as np
 import pytest
 
-pytest.importorskip("rliable")
-
+from cfr_gym.evaluation.statistics import _seeded as seeded_global_generator
 from cfr_gym.evaluation.statistics import (
     incomplete_scores,
     iqm,
@@ -48,7 +47,31 @@ def test_iqm_interval_contains_the_value_and_shrinks_with_more_seeds():
     assert (b.high - b.low) < (a.high - a.low)
 
 
+def test_the_iqm_and_its_intervals_equal_rliables_to_the_last_bit():
+    rliable = pytest.importorskip("rliable.library")
+    from rliable import metrics
+
+    rng = np.random.default_rng(1)
+    for shape in ((1, 50), (3, 50), (5, 7)):  # one run: the tasks are resampled too
+        scores = rng.uniform(0, 1, shape) * (rng.uniform(0, 1, shape) > 0.3)
+        with seeded_global_generator(0):  # rliable draws from NumPy's global generator
+            point, ci = rliable.get_interval_estimates(
+                {"x": scores}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=400, confidence_interval_size=0.95,
+                task_bootstrap=shape[0] == 1, random_state=np.random.RandomState(0),
+            )  # fmt: skip
+        ours = iqm_intervals({"x": scores}, reps=400, seed=0)["x"]
+        assert (ours.value, ours.low, ours.high) == (point["x"][0], ci["x"][0, 0], ci["x"][1, 0])
+
+
+def test_bad_bootstrap_settings_are_refused():
+    with pytest.raises(ValueError, match="reps must be an integer >= 1"):
+        iqm_intervals({"x": np.ones((1, 4))}, reps=0)
+    with pytest.raises(ValueError, match=r"level must lie in \(0, 1\)"):
+        iqm_intervals({"x": np.ones((1, 4))}, level=1.0)
+
+
 def test_probability_of_improvement_known_cases():
+    pytest.importorskip("rliable")
     a = np.full((5, 10), 0.8)
     b = np.full((5, 10), 0.4)
     assert probability_of_improvement(a, b, reps=200).value == pytest.approx(1.0)
@@ -61,6 +84,7 @@ def test_probability_of_improvement_known_cases():
 
 
 def test_performance_profile_is_the_fraction_above_tau():
+    pytest.importorskip("rliable")
     scores = np.array([[0.1, 0.3, 0.5, 0.7, 0.9]])
     profiles, _ = performance_profiles({"p": scores}, [0.0, 0.4, 0.8, 1.0], reps=50)
     assert profiles["p"] == pytest.approx([1.0, 0.6, 0.2, 0.0])

@@ -1,4 +1,4 @@
-"""Aggregates across scenarios and training seeds with ``rliable`` (Agarwal et al., NeurIPS 2021).
+"""Aggregates across scenarios and training seeds, as ``rliable`` computes them (Agarwal et al., NeurIPS 2021).
 
 The normalised score of a parking episode is
 
@@ -18,6 +18,12 @@ scenario. Aggregates: the interquartile mean (IQM), stratified-bootstrap confide
 (with one run per task the bootstrap also resamples the tasks, ``task_bootstrap=True``, else the
 interval would be empty), the probability that policy A beats policy B on a scenario, and score
 distributions (performance profiles).
+
+The IQM and its intervals, which the benchmark's table prints, are computed here with NumPy alone,
+draw for draw as rliable 1.2 does (its stratified bootstrap on NumPy's global generator, the
+percentile interval): the same numbers, equal to the last bit (``tests/test_statistics.py``),
+without rliable's dependencies (arch, statsmodels, seaborn, pandas < 3). The probability of
+improvement and the performance profiles call rliable itself (the ``plan`` extra).
 """
 
 from __future__ import annotations
@@ -94,30 +100,48 @@ class Interval:
     high: float
 
 
+def _trimmed_mean(values: FloatArray) -> float:
+    """The 25 % trimmed mean of all entries (``scipy.stats.trim_mean(x, 0.25, axis=None)``, step for step)."""
+    flat = values.ravel()
+    low = int(0.25 * flat.size)
+    high = flat.size - low
+    return float(np.mean(np.partition(flat, (low, high - 1))[low:high]))
+
+
 def iqm(scores: Any) -> float:
     """Interquartile mean of a ``(runs, tasks)`` score matrix (the mean of the middle 50 %)."""
-    _, metrics = _rliable()
-    return float(metrics.aggregate_iqm(_matrix("scores", scores)))
+    return _trimmed_mean(_matrix("scores", scores))
+
+
+def _bootstrap_iqm(m: FloatArray, reps: int, level: float, resample_tasks: bool) -> tuple[float, float]:
+    """rliable's stratified bootstrap of the IQM: each task's runs resampled with replacement (and,
+    with ``resample_tasks``, the tasks too), drawn from NumPy's global generator; the percentile interval."""
+    runs, tasks = m.shape
+    every_task = np.arange(tasks)[None, :]
+    draws = np.empty(reps)
+    for k in range(reps):
+        rows = np.random.choice(runs, (runs, tasks), replace=True)  # noqa: NPY002 (rliable's generator)
+        columns = np.random.choice(tasks, (1, tasks), replace=True) if resample_tasks else every_task  # noqa: NPY002
+        draws[k] = _trimmed_mean(m[rows, columns])
+    tail = 100.0 * (1.0 - level) / 2.0
+    low, high = np.percentile(draws, [tail, 100.0 - tail])
+    return float(low), float(high)
 
 
 def iqm_intervals(
     score_dict: Mapping[str, Any], reps: int = 2000, level: float = 0.95, seed: int = 0
 ) -> dict[str, Interval]:
-    """IQM with stratified-bootstrap confidence intervals, per policy."""
-    library, metrics = _rliable()
+    """IQM with stratified-bootstrap confidence intervals, per policy (rliable's, without rliable)."""
+    if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
+        raise ValueError(f"reps must be an integer >= 1, got {reps!r}")
+    if not (isinstance(level, float | int) and 0.0 < level < 1.0):
+        raise ValueError(f"level must lie in (0, 1), got {level!r}")
     out = {}
     for name, scores in score_dict.items():
         m = _matrix(name, scores)
         with _seeded(seed):
-            point, ci = library.get_interval_estimates(
-                {name: m},
-                lambda x: np.array([metrics.aggregate_iqm(x)]),
-                reps=reps,
-                confidence_interval_size=level,
-                task_bootstrap=m.shape[0] == 1,
-                random_state=np.random.RandomState(seed),
-            )
-        out[name] = Interval(float(point[name][0]), float(ci[name][0, 0]), float(ci[name][1, 0]))
+            low, high = _bootstrap_iqm(m, reps, float(level), resample_tasks=m.shape[0] == 1)
+        out[name] = Interval(_trimmed_mean(m), low, high)
     return out
 
 
