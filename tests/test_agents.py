@@ -18,6 +18,7 @@ from cfr_gym.agents.safe_io import export_policy, load_policy
 from cfr_gym.agents.train import load_config, train
 from cfr_gym.evaluation import run_episode
 from cfr_gym.evaluation.array_policy import policy_digest, shipped_families, shipped_policies
+from cfr_gym.tasks import current_env_id
 
 
 @pytest.mark.parametrize(
@@ -180,13 +181,14 @@ def test_every_seed_of_each_shipped_agent_loads_and_runs_an_episode(name):
     assert (family.folder / "MODEL_CARD.md").is_file()
     for folder in family.seeds.values():
         manifest = json.loads((folder / "manifest.json").read_text())
-        env = gym.make(manifest["env"], **manifest.get("env_kwargs", {}))
+        # the manifest keeps the id it was trained on; the env is this release's id of that family
+        env = gym.make(current_env_id(manifest["env"]), **manifest.get("env_kwargs", {}))
         record = run_episode(env, load_policy(folder, env), seed=0, max_steps=400)
         assert record.steps > 0 and np.all(np.isfinite(record.actions))
 
 
 def test_there_is_a_shipped_policy_for_each_env():
-    envs = {json.loads((f / "manifest.json").read_text())["env"] for f in shipped_policies().values()}
+    envs = {current_env_id(json.loads((f / "manifest.json").read_text())["env"]) for f in shipped_policies().values()}
     assert {"CFRParking-v1", "CFRPathFollow-v1"} <= envs
 
 

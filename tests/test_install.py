@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from cfr_gym.tasks import current_env_id
+
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p.name for p in (ROOT / "agents" / "shipped").iterdir() if p.is_dir())
 
@@ -63,7 +65,7 @@ def test_the_wheel_holds_the_package_data_and_only_namespaced_packages(wheel):
         assert f"cfr_gym/agents/shipped/{name}/MODEL_CARD.md" in names, name
         for folder in policy_folders(name):
             manifest = json.loads((ROOT / "agents" / "shipped" / folder / "manifest.json").read_text())
-            env_id = manifest["env"]
+            env_id = current_env_id(manifest["env"])  # the zoo folders carry this release's id
             sb3 = f"sb3/ppo/{env_id}_1"
             for file in ("manifest.json", "policy.npz", "policy.onnx", f"{sb3}/{env_id}.zip",
                          f"{sb3}/{env_id}/vecnormalize.pkl"):  # fmt: skip
