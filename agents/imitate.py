@@ -13,7 +13,7 @@ by least squares on observations normalised with the data's statistics, and writ
 policy folder (``policy.npz`` and manifest) that ``--init-from`` reads::
 
     python -m cfr_gym.agents.imitate --teacher dubins_track --env CFRParking-v1 \\
-        --config agents/hyperparams/ppo_forward_only.yml --steps 200000 --out runs/bc_forward
+        --config ppo_forward_only.yml --steps 200000 --out runs/bc_forward
 """
 
 from __future__ import annotations
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--teacher", required=True, help="a reference policy name, e.g. dubins_track")
     parser.add_argument("--env", required=True, help="e.g. CFRParking-v1")
-    parser.add_argument("--config", default=None, help="PPO hyperparameter file (default agents/hyperparams/ppo.yml)")
+    parser.add_argument("--config", default=None, help="PPO hyperparameters: a file or a packaged name")
     parser.add_argument("--steps", type=int, default=200_000, help="observation-action pairs to collect")
     parser.add_argument("--noise", type=float, default=0.1, help="std of the executed-action noise")
     parser.add_argument("--epochs", type=int, default=30)

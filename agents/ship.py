@@ -180,7 +180,7 @@ def ship(
 A {manifest["algo"].upper()} agent for `{env_id}` trained with Stable-Baselines3 on the native batched simulator
 (physics v2: friction-limited wheels), {len(by_seed)} training seeds, each shipped as arrays
 (`seed_<n>/policy.npz`, read without unpickling) with a manifest.{motion} The default seed, which
-`load_policy("agents/shipped/{name}")` and `cfr-gym render` use, is {default}; the benchmark runs
+`load_policy(shipped_path("{name}"))` and `cfr-gym render` use, is {default}; the benchmark runs
 `--policies {name}` over **every** seed and pools their episodes (`{name}@<seed>` runs one).
 
 | | |
@@ -221,10 +221,12 @@ Measured by `cfr-gym benchmark --suite standard --policies {",".join(per_seed)},
 
 ```python
 import gymnasium as gym
+from cfr_gym.agents import shipped_path
 from cfr_gym.evaluation.array_policy import load_policy
 
 env = gym.make("{env_id}")
-policy = load_policy("agents/shipped/{name}", env)  # the default seed; "agents/shipped/{name}/seed_<n>" for another
+# the default seed; shipped_path("{name}@<n>") for another
+policy = load_policy(shipped_path("{name}"), env)
 obs, info = env.reset(seed=0)
 action, _ = policy.predict(obs, deterministic=True)
 ```

@@ -24,10 +24,11 @@ from typing import Any
 
 import yaml
 
+from cfr_gym.agents.locate import config_file_path, hyperparams_dir
 from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
 
-HYPERPARAMS = Path(__file__).parent / "hyperparams"
+HYPERPARAMS = hyperparams_dir()
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
@@ -198,12 +199,11 @@ def _schedules(file: Path, env_id: str, kwargs: dict[str, Any]) -> None:
 
 
 def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -> TrainConfig:
-    """The section ``env_id`` of ``config_file`` (default ``agents/hyperparams/<algo>.yml``)."""
+    """The section ``env_id`` of ``config_file``: a path, or the name of a packaged file (``ppo_finetune.yml``,
+    see :func:`cfr_gym.agents.locate.config_file_path`); default the packaged ``<algo>.yml``."""
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    file = Path(config_file) if config_file else HYPERPARAMS / f"{algo}.yml"
-    if not file.is_file():
-        raise ValueError(f"hyperparameter file {str(file)!r} does not exist")
+    file = config_file_path(config_file, "hyperparameter file") if config_file else HYPERPARAMS / f"{algo}.yml"
     sections = read_yaml(file.read_text(), f"hyperparameter file {str(file)!r}") or {}  # no aliases, bounded
     if not isinstance(sections, dict):
         raise ValueError(f"hyperparameter file {str(file)!r} must map env ids to sections")
@@ -329,8 +329,9 @@ def train(
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
 
-    ``init_from``: a shipped PPO policy folder to start from (its actor and observation statistics;
-    the actor stays frozen for the first ``critic_warmup_steps`` while the critic learns, see
+    ``init_from``: a shipped PPO policy to start from, a folder or a shipped agent's name (``ppo_parking``,
+    ``ppo_parking@1``; see :func:`cfr_gym.agents.locate.policy_folder_path`): its actor and observation
+    statistics, the actor frozen for the first ``critic_warmup_steps`` while the critic learns (see
     :mod:`cfr_gym.agents.warm_start`).
     """
     import torch

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from cfr_gym.agents.locate import policy_folder_path
 from cfr_gym.evaluation.array_policy import load_policy
 from cfr_gym.tasks import task_of
 
@@ -44,11 +45,13 @@ def actor_layers(model: Any) -> list[Any]:
 def warm_start(model: Any, normalizer: Any, folder: str | Path, env_id: str) -> dict[str, Any]:
     """Copy the actor and observation statistics of the shipped policy ``folder`` into a new PPO ``model``.
 
-    Refuses (``ValueError``) a policy of another task, algorithm or layer shapes, naming both sides.
-    Returns what was copied, for the run's config.
+    ``folder``: a policy folder, or a shipped agent's name (``ppo_parking``, ``ppo_parking@1``). Refuses
+    (``ValueError``) a policy of another task, algorithm or layer shapes, naming both sides. Returns what
+    was copied, for the run's config.
     """
     import torch
 
+    folder = policy_folder_path(folder, "--init-from")
     policy = load_policy(folder)
     manifest = policy.manifest
     if manifest["algo"] != "ppo" or type(model).__name__ != "PPO":

@@ -280,6 +280,32 @@ def _soak(args: argparse.Namespace) -> int:
     return 1 if any(r.anomalies for r in results) else 0
 
 
+def _columns(rows: list[tuple[str, ...]]) -> str:
+    """``rows`` (the first the header) as left-aligned columns."""
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in rows)
+
+
+def _agents(args: argparse.Namespace) -> int:
+    from cfr_gym.agents.locate import hyperparams_files, package_data_path
+    from cfr_gym.evaluation.array_policy import shipped_families
+    from cfr_gym.tasks import task_of
+
+    if args.path is not None:
+        print(package_data_path(args.path))
+        return 0
+    rows = [("agent", "task", "algo", "seeds (default)", "folder")]
+    for name, family in shipped_families().items():
+        manifest = json.loads((family.default_folder / "manifest.json").read_text())
+        seeds = ",".join(str(seed) for seed in family.seeds) + f" ({family.default_seed})"
+        task = task_of(manifest["env"], older_versions=True).name
+        rows.append((name, task, manifest["algo"], seeds, str(family.folder)))
+    print("Shipped agents (--policies NAME or NAME@SEED; train --init-from NAME):\n" + _columns(rows))
+    files = [("file", "path"), *((name, str(path)) for name, path in hyperparams_files().items())]
+    print("\nHyperparameter files (train --config NAME):\n" + _columns(files))
+    return 0
+
+
 def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--allow-pickle",
@@ -359,10 +385,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--backend", choices=["local", "ray"], default="local",
                        help="with --seeds: one run after another (default) or each a Ray task")  # fmt: skip
     train.add_argument("--address", default=None, help="with --backend ray: the cluster to join (default: Ray here)")
-    train.add_argument("--config", default=None, help="rl-zoo-style YAML (default agents/hyperparams/ALGO.yml)")
+    train.add_argument("--config", default=None,
+                       help="rl-zoo-style YAML: a file or a packaged one's name (default ALGO.yml)")  # fmt: skip
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
-    train.add_argument("--init-from", default=None, help="a shipped PPO policy folder to start from")
+    train.add_argument("--init-from", default=None,
+                       help="a PPO policy to start from: a shipped agent (ppo_parking) or a folder")  # fmt: skip
     train.set_defaults(func=_train)
 
     sweep = sub.add_parser("sweep", help="an Optuna hyperparameter sweep in a database (rl-zoo3's search space)")
@@ -374,7 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     where = sweep.add_mutually_exclusive_group()
     where.add_argument("--storage", default=None, help="database URL (default sqlite:///OUT/STUDY.db)")
     where.add_argument("--journal", default=None, help="an Optuna journal file (a file system the machines share)")
-    sweep.add_argument("--config", default=None, help="base hyperparameters (default agents/hyperparams/ALGO.yml)")
+    sweep.add_argument("--config", default=None,
+                       help="base hyperparameters: a file, or a packaged one by name (default ALGO.yml)")  # fmt: skip
     sweep.add_argument("--seed", type=_at_least(0), default=0, help="training seed of every trial and the sampler's")
     sweep.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                        help="hold a parameter of rl-zoo3's search space, e.g. net_arch=small (repeatable)")  # fmt: skip
@@ -390,6 +419,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
                           help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     evaluate.set_defaults(func=_evaluate)
+
+    agents = sub.add_parser("agents", help="the shipped agents and hyperparameter files, with where they are installed")
+    agents.add_argument("--path", default=None, metavar="NAME",
+                        help="print one's path: an agent (ppo_parking, ppo_parking@1) or a file (ppo.yml)")  # fmt: skip
+    agents.set_defaults(func=_agents)
 
     soak = sub.add_parser("soak", help="long random and baseline runs watching for NaN, out-of-space or exceptions")
     soak.add_argument("--steps", type=_at_least(1), default=1_000_000, help="env-steps per run (default 1,000,000)")

@@ -87,6 +87,8 @@ def test_the_installed_wheel_benchmarks_evaluates_and_trains_from_another_direct
     assert list((work / "bench").rglob("*.png"))
     table = run([cli, "evaluate", "--policy", "ppo_parking", "--env", "CFRParking-v1", "--suite", "quick"], cwd=work)
     assert "| ppo_parking | " in table
+    for name in ("ppo_parking", "ppo_parking@1", "ppo_finetune.yml"):  # the package data by name, not by checkout path
+        assert run([cli, "agents", "--path", name], cwd=work).startswith(str(tmp_path / "venv")), name
     out = run([cli, "train", "--env", "CFRParking-v1", "--algo", "ppo", "--timesteps", "2000", "--no-progress"],
               cwd=work)  # fmt: skip
     assert list((work / "runs").rglob("model.zip")) and list((work / "runs").rglob("policy/policy.npz")), out
