@@ -15,6 +15,7 @@ nav:
   - Architecture: architecture.md
   - Installing: installing.md
   - Training: training.md
+  - RL clients: clients.md
   - Beyond one machine: scaling.md
   - Bad inputs: bad_inputs.md
   - What is trusted: security.md
