@@ -10,6 +10,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from cfr_gym import __version__
+
 
 class UsageError(ValueError):
     """A user's mistake on the command line: printed as one line, exit code 2 (no traceback)."""
@@ -291,6 +293,7 @@ def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     speed = sub.add_parser("speed", help="measure simulator and environment throughput")

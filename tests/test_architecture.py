@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import os
+import runpy
 import shutil
 import subprocess
 import sys
@@ -106,12 +107,20 @@ def test_the_bare_names_baselines_and_agents_are_not_ours(tmp_path):
     assert Path(ours).parent.name == "baselines"
 
 
-def test_the_wheel_lists_every_package_of_the_tree():
-    import tomllib
-
-    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    packages = {m.removesuffix(".__init__") for m in _modules() if m.endswith("__init__")}
-    assert packages == listed
+def test_the_wheel_lists_every_package_of_the_tree_and_every_importable_data_folder():
+    # setup.py computes the list; run as a file (not as __main__) it defines package_list() without building
+    listed = set(runpy.run_path(str(ROOT / "setup.py"))["package_list"]())
+    code = {m.removesuffix(".__init__") for m in _modules() if m.endswith("__init__")}
+    data = {
+        ".".join(("cfr_gym.agents", *folder.relative_to(ROOT / "agents").parts))
+        for top in ("hyperparams", "shipped")
+        for folder in (ROOT / "agents" / top, *(ROOT / "agents" / top).rglob("*"))
+        if folder.is_dir()
+        and all(part.isidentifier() for part in folder.relative_to(ROOT / "agents").parts)
+        and "__pycache__" not in folder.parts
+    }
+    assert "cfr_gym.agents.shipped.ppo_parking.seed_0" in data  # a shipped policy folder is a data package
+    assert listed == code | data
 
 
 PROBE = textwrap.dedent(

@@ -16,6 +16,9 @@ from pathlib import Path
 
 import pytest
 
+import cfr_gym
+from cfr_gym.tasks import current_env_id
+
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p.name for p in (ROOT / "agents" / "shipped").iterdir() if p.is_dir())
 
@@ -56,6 +59,7 @@ def installed_venv(wheel, folder):
 
 def test_the_wheel_holds_the_package_data_and_only_namespaced_packages(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
+    assert wheel.name.startswith(f"cfr_gym-{cfr_gym.__version__}-")  # pyproject reads the package's version
     assert "cfr_gym/py.typed" in names
     for algo in ("ppo", "sac", "td3", "tqc"):
         assert f"cfr_gym/agents/hyperparams/{algo}.yml" in names
@@ -63,7 +67,8 @@ def test_the_wheel_holds_the_package_data_and_only_namespaced_packages(wheel):
         assert f"cfr_gym/agents/shipped/{name}/MODEL_CARD.md" in names, name
         for folder in policy_folders(name):
             manifest = json.loads((ROOT / "agents" / "shipped" / folder / "manifest.json").read_text())
-            env_id = manifest["env"]
+            # the manifest keeps the id the policy was trained on; the zoo folder is named by this release's id
+            env_id = current_env_id(manifest["env"])
             sb3 = f"sb3/ppo/{env_id}_1"
             for file in ("manifest.json", "policy.npz", "policy.onnx", f"{sb3}/{env_id}.zip",
                          f"{sb3}/{env_id}/vecnormalize.pkl"):  # fmt: skip
