@@ -32,7 +32,9 @@ class TaskSpec:
         goal_env_class, goal_vector_class: the same for the goal-conditioned form.
         max_episode_steps: the registered time limit [steps at the default 20 Hz].
         metrics: ``module:function`` computing an episode's metrics from its record.
-        columns: the benchmark summary's columns.
+        columns: the benchmark summary's columns (every metric: the results folder's ``summary.md``).
+        compact_columns: the metric keys, among ``columns``, of the table ``cfr-gym benchmark`` prints,
+            in its order: those policies are compared on first.
         thesis_policies: the thesis's laws for this task (benchmark defaults, baseline names).
         render_policy: the policy ``cfr-gym render`` shows by default.
         soak_runs: what ``cfr-gym soak`` runs on it: (policy, env keyword arguments) pairs.
@@ -50,6 +52,7 @@ class TaskSpec:
     max_episode_steps: int
     metrics: str
     columns: tuple[Column, ...]
+    compact_columns: tuple[str, ...]
     thesis_policies: tuple[str, ...]
     render_policy: str
     soak_runs: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
@@ -94,6 +97,7 @@ PARKING = TaskSpec(
         ("longest_above_friction", "longest [s]", 1.0, "{:.1f}"),
         ("solve_ms", "solve [ms]", 1.0, "{:.1f}"),
     ),
+    compact_columns=("success", "final_position_error", "time_ratio", "time_above_friction", "score"),
     thesis_policies=("indiveri", "signed_polar_parking"),
     render_policy="indiveri",
     soak_runs=(("random", ()), ("indiveri", ())),
@@ -122,6 +126,7 @@ PATH_FOLLOWING = TaskSpec(
         ("slip_distance", "contact slide [mm]", 1000.0, "{:.1f}"),
         ("solve_ms", "solve [ms]", 1.0, "{:.1f}"),
     ),
+    compact_columns=("success", "rms_cross_track", "max_cross_track", "slip_distance"),
     thesis_policies=("signed_polar",),
     render_policy="signed_polar",
     soak_runs=(("random", (("path", "random"),)), ("signed_polar", (("path", "circle"),))),

@@ -11,6 +11,7 @@ from cfr_gym.evaluation import aggregate, load_scenarios, scenario_from_dict, su
 from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, run_benchmark, write_outputs
 from cfr_gym.evaluation.metrics import bootstrap_interval
 from cfr_gym.evaluation.policies import parse_policies
+from cfr_gym.tasks import TASKS
 
 GOOD = {"name": "s", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 30,
         "seed": 0}  # fmt: skip
@@ -132,12 +133,29 @@ def test_aggregates_and_bootstrap_know_simple_answers():
     assert low < 0.0 < high and high - low < 0.3
 
 
-def test_cli_benchmark_prints_the_table(tmp_path, capsys):
+def test_cli_benchmark_prints_the_compact_table_and_keeps_every_metric_in_summary_md(tmp_path, capsys):
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
                  "--no-plots", "--no-progress"]) == 0  # fmt: skip
     out = capsys.readouterr().out
-    assert "| policy | class | episodes | success rate" in out and "| zero | forward | 2 |" in out
+    parking = "| policy | class | success rate | final error [cm] | time / bound | above mu N [s] | score |"
+    path = "| policy | completed | RMS cross-track [mm] | max [mm] | contact slide [mm] |"
+    assert parking in out.splitlines() and path in out.splitlines()
+    # the do-nothing policy never parks: no time to compare with the bound, a score of 0
+    zero = "| zero | forward | 0.00 (0.00-0.00) | 300.00 (300.00-300.00) | - | 0.0 (0.0-0.0) | 0.00 (0.00-0.00) |"
+    assert zero in out.splitlines()
+    assert "`summary.md` in the results folder" in out
+    full = (tmp_path / "summary.md").read_text()
+    for task in TASKS.values():  # summary.md: every column of every task, with the episode counts
+        assert "| episodes | " + " | ".join(c[1] for c in task.columns) + " |" in full, task.name
+    assert "| zero | forward | 2 | 0.00 (0.00-0.00) |" in full
+    assert "solve [ms]" in full and "solve [ms]" not in out
     assert (tmp_path / "results.json").is_file()
+
+
+def test_the_printed_columns_are_columns_of_the_full_table():
+    for task in TASKS.values():
+        assert set(task.compact_columns) <= {c[0] for c in task.columns}, task.name
+        assert "success" in task.compact_columns, task.name
 
 
 def test_cli_render_writes_a_gif(tmp_path):

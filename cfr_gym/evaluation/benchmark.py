@@ -487,43 +487,48 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def summary_markdown(summary: dict[str, dict[str, Any]], title: str, classes: dict[str, str] | None = None) -> str:
-    """The aggregates as markdown tables: mean (95 % CI) per metric; ``classes``: policy -> motion class."""
+def summary_markdown(
+    summary: dict[str, dict[str, Any]], title: str, classes: dict[str, str] | None = None, compact: bool = False
+) -> str:
+    """The aggregates as markdown tables: mean (95 % CI) per metric; ``classes``: policy -> motion class.
+
+    ``compact``: only each task's :attr:`~cfr_gym.tasks.TaskSpec.compact_columns`, in that order (the
+    table the benchmark prints), without the episode counts; otherwise every column (``summary.md``).
+    """
     classes = classes or {}
     lines = [f"# {title}", ""]
     for task, spec in TASKS.items():
         if task not in summary:
             continue
-        columns = spec.columns
+        by_key = {c[0]: c for c in spec.columns}
+        columns = [by_key[key] for key in spec.compact_columns] if compact else list(spec.columns)
         lines += [f"## {spec.title}", ""]
         with_class = task == "parking" and bool(classes)
-        lines.append(
-            "| policy | "
-            + ("class | " if with_class else "")
-            + "episodes | "
-            + " | ".join(c[1] for c in columns)
-            + " |"
-        )
-        lines.append("|---|" + ("---|" if with_class else "") + "---:|" + "---:|" * len(columns))
+        fixed = ["policy", *(["class"] if with_class else []), *([] if compact else ["episodes"])]
+        lines.append("| " + " | ".join([*fixed, *(c[1] for c in columns)]) + " |")
+        lines.append("|---|" + ("---|" if with_class else "") + ("" if compact else "---:|") + "---:|" * len(columns))
         for label, metrics in summary[task].items():
-            cells = []
-            for key, _, scale, fmt in columns:
-                m = metrics.get(key)
-                if m is None or not math.isfinite(m["mean"]):
-                    cells.append("-")
-                    continue
-                cell = fmt.format(m["mean"] * scale)
-                if m["n"] > 1 and math.isfinite(m["ci_low"]):
-                    cell += f" ({fmt.format(m['ci_low'] * scale)}-{fmt.format(m['ci_high'] * scale)})"
-                cells.append(cell)
-            n = max((m["n"] for m in metrics.values()), default=0)
-            cls = f"{classes.get(label, '-')} | " if with_class else ""
-            lines.append(f"| {label} | {cls}{n} | " + " | ".join(cells) + " |")
+            cells = [label, *([classes.get(label, "-")] if with_class else [])]
+            if not compact:
+                cells.append(str(max((m["n"] for m in metrics.values()), default=0)))
+            cells += [_summary_cell(metrics.get(key), scale, fmt) for key, _, scale, fmt in columns]
+            lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     lines.append(
         "Means over episodes, 95 % bootstrap confidence interval in brackets; errors measured on the true pose."
+        + (" Every metric, with the episode counts: `summary.md` in the results folder." if compact else "")
     )
     return "\n".join(lines)
+
+
+def _summary_cell(metric: dict[str, float] | None, scale: float, fmt: str) -> str:
+    """``mean (ci_low-ci_high)`` scaled and formatted; ``-`` for a metric no episode has."""
+    if metric is None or not math.isfinite(metric["mean"]):
+        return "-"
+    cell = fmt.format(metric["mean"] * scale)
+    if metric["n"] > 1 and math.isfinite(metric["ci_low"]):
+        cell += f" ({fmt.format(metric['ci_low'] * scale)}-{fmt.format(metric['ci_high'] * scale)})"
+    return cell
 
 
 class ResultsFolder:
@@ -779,7 +784,11 @@ def write_outputs(
     overwrite: bool = False,
     engine: str = "fast",
 ) -> str:
-    """results.json, summary.md and plots in ``out_dir``; returns the summary markdown.
+    """results.json, summary.md and plots in ``out_dir``; returns the compact summary the benchmark prints.
+
+    ``summary.md`` has every metric of every task (:attr:`~cfr_gym.tasks.TaskSpec.columns`); the markdown
+    returned, the columns compared first (:attr:`~cfr_gym.tasks.TaskSpec.compact_columns`); both end
+    with the normalised score.
 
     ``complete`` is False for an interrupted run (of ``planned`` episodes). An existing
     ``results.json`` raises ``ValueError`` unless ``overwrite`` (the CLI checks its folder first:
@@ -816,16 +825,15 @@ def write_outputs(
     if not complete:
         title += f" (interrupted: {len(episodes)} of {results['episodes_planned']} episodes)"
     classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
-    markdown = summary_markdown(summary, title, classes)
-    markdown += score_section(episodes)
-    write_no_follow(out_dir / "summary.md", markdown + "\n")
+    score = score_section(episodes)
+    write_no_follow(out_dir / "summary.md", summary_markdown(summary, title, classes) + score + "\n")
     if plots:
         from cfr_gym.evaluation.benchmark_plots import plot_metric_bars, plot_trajectories
 
         plot_trajectories(episodes, out_dir / "trajectories")
         plot_metric_bars(summary, out_dir)
         review_plots(episodes, out_dir)
-    return markdown
+    return summary_markdown(summary, title, classes, compact=True) + score
 
 
 def score_section(episodes: list[dict[str, Any]]) -> str:
