@@ -252,3 +252,19 @@ def test_an_action_outside_the_box_names_the_standard_fix():
     with pytest.raises(ValueError, match=r"got nan$"):  # clipping cannot mend a NaN: no advice
         env.step(np.array([np.nan, 0.0], dtype=np.float32))
     gym.wrappers.ClipAction(env).step(np.array([1.5, 0.0], dtype=np.float32))  # the fix works
+
+
+# ------------------------------------------------------------------------------ SB3's env checker
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3s_check_env_passes_on_each_env_as_docs_clients_says(env_id):
+    """The plain envs pass wrapped as ``gym.make`` returns them; the goal env is checked unwrapped,
+    since SB3's checker calls ``compute_reward`` on the wrapper, which Gymnasium 1.x does not forward."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(env_id)
+    if env_id == "CFRParkingGoal-v1":
+        with pytest.raises(AttributeError, match="compute_reward"):
+            check_env(env)
+        env = env.unwrapped
+    check_env(env)
