@@ -1,11 +1,13 @@
 """Chapter V: the wheel loops, their calibration, the filter and the encoder."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy import signal
 
+from cfr_gym.model import wheel_loop
 from cfr_gym.model.parameters import WheelLoopParams
 from cfr_gym.model.wheel_loop import (
     calibrate_wheel_loops,
@@ -15,6 +17,7 @@ from cfr_gym.model.wheel_loop import (
     wheel_transfer_functions,
 )
 from cfr_gym.sim import CFRSimulator, SimConfig
+from cfr_gym.sim.discretise import speed_sensor_zoh
 
 WHEELS = pctr_robot().wheels
 
@@ -97,3 +100,33 @@ def test_simulated_wheels_overshoot_5_percent_to_a_speed_step(quantise):
     np.testing.assert_allclose(final, 4.0, rtol=2e-3)
     assert np.all(np.abs(overshoot - 0.05) <= 0.02), overshoot
     assert np.all(np.abs(sim.wheel_voltages) < WHEELS.supply_voltage)
+
+
+def test_the_stored_pctr_calibration_is_what_calibration_returns():
+    # pctr_robot() skips the one-second calibration by using the stored result; it must be the same
+    # loops (to the root search's own tolerance, xtol 1e-10, should another LAPACK round differently)
+    calibrated = calibrate_wheel_loops(WheelLoopParams())
+    stored = wheel_loop.PCTR_CALIBRATED_WHEELS
+    assert stored.plant_gains == pytest.approx(calibrated.plant_gains, rel=1e-9)
+    assert stored.k_c_scale == pytest.approx(calibrated.k_c_scale, rel=1e-9)
+    assert dataclasses.replace(stored, plant_gains=None, k_c_scale=None) == WheelLoopParams()
+    assert pctr_robot().wheels is stored
+
+
+def test_pctr_robot_calibrates_afresh_when_the_stored_result_is_for_other_defaults(monkeypatch):
+    stale = dataclasses.replace(wheel_loop.PCTR_CALIBRATED_WHEELS, pi_zero=12.0)
+    monkeypatch.setattr(wheel_loop, "PCTR_CALIBRATED_WHEELS", stale)
+    fresh = wheel_loop.pctr_robot.__wrapped__()  # past the process-wide cache
+    assert fresh.wheels == calibrate_wheel_loops(WheelLoopParams())
+    assert fresh.wheels.pi_zero == WheelLoopParams().pi_zero
+
+
+@pytest.mark.parametrize(("omega_f", "dt"), [(20.5, 0.01), (20.5, 0.002), (7.3, 0.05)])
+def test_the_speed_sensor_discretisation_is_scipy_signal_cont2discrete_zoh(omega_f, dt):
+    a, b, c = speed_sensor_zoh(omega_f, dt)
+    system = signal.tf2ss([omega_f * omega_f, 0.0], [1.0, 2.0 * omega_f, omega_f * omega_f])
+    ad, bd, cd, dd, _ = signal.cont2discrete(system, dt, method="zoh")
+    np.testing.assert_array_equal(a, ad)
+    np.testing.assert_array_equal(b, bd[:, 0])
+    np.testing.assert_array_equal(c, cd[0, :])
+    assert dd[0, 0] == 0.0  # strictly proper: no direct term to drop

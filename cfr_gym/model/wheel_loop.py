@@ -23,6 +23,12 @@ thesis reports: with the PI zero at -11 and the filter at omega_f, each wheel's 
 overshoots 5 % to a speed step. That fixes ``G_i`` per wheel (given its pole ``p_i``). The one
 remaining unknown, the SI size of the thesis's K_C unit, is set so that the four wheels' mean
 no-load speed at the supply voltage (``b_i V / p_i``) equals the assumed no-load speed.
+
+The calibration takes about a second (a root search over step responses per wheel), so the
+PCTR's default loops (:func:`pctr_robot`) come from a stored result of it; a test checks that the
+stored figures are what :func:`calibrate_wheel_loops` returns, and any other loop set is
+calibrated when asked. SciPy's ``signal`` and ``optimize`` are imported by the functions that
+use them, so that making an environment does not load them.
 """
 
 from __future__ import annotations
@@ -33,7 +39,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import optimize, signal
 
 from cfr_gym.model.parameters import WHEEL_NAMES, FrameParams, RobotParams, WheelLoopParams
 
@@ -115,6 +120,8 @@ def step_response(num: Polynomial, den: Polynomial, t: FloatArray) -> FloatArray
     Uses the partial-fraction (modal) form ``y(t) = k + sum_i r_i exp(p_i t)`` of ``num / (s den)``,
     which is exact and vectorised; falls back to ``scipy.signal.step`` for repeated poles.
     """
+    from scipy import signal  # deferred: about a second of imports that making an env does not need
+
     poles = np.roots(den)
     gaps = np.abs(poles[:, None] - poles[None, :]) + np.eye(poles.size)
     if poles.size and np.min(gaps) < 1e-6 * max(1.0, float(np.max(np.abs(poles)))):
@@ -149,6 +156,8 @@ def loop_gain_for_overshoot(pole: float, zero: float, omega_f: float, overshoot:
 
     def excess(gain: float) -> float:
         return step_metrics(*_loop_polynomials(gain, pole, zero, omega_f)).overshoot - overshoot
+
+    from scipy import optimize  # deferred with scipy.signal (see step_response)
 
     low, high = 1e-3, 1.0
     while excess(high) < 0.0:
@@ -186,7 +195,23 @@ def closed_loop_step_metrics(wheels: WheelLoopParams) -> tuple[StepMetrics, ...]
     return tuple(step_metrics(*wheel_transfer_functions(wheels, i).closed_loop) for i in range(4))
 
 
+PCTR_CALIBRATED_WHEELS = WheelLoopParams(
+    plant_gains=(4.865321348657722, 5.784056916166753, 6.01768217470472, 6.3765536750334615),
+    k_c_scale=0.013187049355643344,
+)
+"""``calibrate_wheel_loops(WheelLoopParams())``, stored: the default loops with ``plant_gains``
+[rad/(V s^2)] and ``k_c_scale`` [V s/rad per thesis unit] filled in."""
+
+
 @lru_cache(maxsize=1)
 def pctr_robot() -> RobotParams:
-    """The PCTR as modelled here: thesis and assumed values of ``parameters.md``, wheel loops calibrated."""
-    return RobotParams(frame=FrameParams(), wheels=calibrate_wheel_loops(WheelLoopParams()))
+    """The PCTR as modelled here: thesis and assumed values of ``parameters.md``, wheel loops calibrated.
+
+    Uses :data:`PCTR_CALIBRATED_WHEELS` while the default loop parameters are the ones it was
+    calibrated from, and calibrates afresh when they have been changed.
+    """
+    defaults = WheelLoopParams()
+    stored = PCTR_CALIBRATED_WHEELS
+    if replace(stored, plant_gains=None, k_c_scale=None) == defaults:
+        return RobotParams(frame=FrameParams(), wheels=stored)
+    return RobotParams(frame=FrameParams(), wheels=calibrate_wheel_loops(defaults))

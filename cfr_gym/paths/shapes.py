@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
 from cfr_gym.paths.geometry import FloatArray, Path, sample_parametric, table_segments, uniform_arc_grid
 
@@ -232,6 +231,8 @@ def waypoints(points: ArrayLike, *, c_max: float | None = None, closed: bool = F
     arr = _waypoint_array(points, closed)
     knots_xy = np.vstack((arr, arr[:1])) if closed else arr
     chord = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(knots_xy, axis=0), axis=1))))
+    from scipy.interpolate import CubicSpline  # deferred: scipy.interpolate loads scipy.optimize (~0.2 s)
+
     spline = CubicSpline(chord, knots_xy, axis=0, bc_type="periodic" if closed else "not-a-knot")
 
     def curve(t: FloatArray, order: int) -> FloatArray:

@@ -2,7 +2,9 @@
 
 The DSP holds each motor voltage for one tick and reads the encoders once a tick, so the plant
 (driven by a held voltage) and the encoder filter (driven by a held, quantised angle) are
-discretised exactly with a zero-order hold (``scipy.signal.cont2discrete``), not by Euler.
+discretised exactly with a zero-order hold (the matrix exponential of ``scipy.signal.cont2discrete``'s
+``method="zoh"``, written out here so that making an environment does not import ``scipy.signal``),
+not by Euler.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from cfr_gym.model.motor import motor_model
 from cfr_gym.model.parameters import RobotParams
@@ -121,11 +122,16 @@ def speed_sensor_zoh(omega_f: float, dt: float) -> tuple[FloatArray, FloatArray,
     Returns ``(A, B, C)`` (2x2, 2, 2): ``x <- A x + B q`` with the quantised angle ``q``, and the
     sensed speed ``C x`` (the transfer function is strictly proper, so there is no direct term).
     """
-    a, b, c, d = signal.tf2ss([omega_f * omega_f, 0.0], [1.0, 2.0 * omega_f, omega_f * omega_f])
-    ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), dt, method="zoh")
-    if abs(float(dd[0, 0])) > 1e-12:
-        raise AssertionError("speed sensor discretisation has a direct term")
-    return ad, bd[:, 0], cd[0, :]
+    from scipy import linalg  # deferred: only making a simulator needs it
+
+    # controller canonical form of s wf^2 / (s^2 + 2 wf s + wf^2), as scipy.signal.tf2ss builds it
+    a = np.array([[-2.0 * omega_f, -omega_f * omega_f], [1.0, 0.0]])
+    b = np.array([[1.0], [0.0]])
+    c = np.array([omega_f * omega_f, 0.0])
+    # ZOH: expm of dt [[A, B], [0, 0]] holds A_d and B_d in its top rows (cont2discrete's zoh)
+    em = np.vstack((np.hstack((a, b)), np.zeros((1, 3))))
+    ms = linalg.expm(dt * em)[:2, :]
+    return ms[:, :2], ms[:, 2], c
 
 
 @lru_cache(maxsize=256)
