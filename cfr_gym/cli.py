@@ -288,6 +288,9 @@ def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+NO_PROGRESS_HELP = "no progress: neither the bar (on a terminal) nor a line every ~10 s (redirected)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -322,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
                        help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    bench.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     rerun = bench.add_mutually_exclusive_group()
     rerun.add_argument("--force", action="store_true", help="overwrite an earlier benchmark in --out")
     rerun.add_argument("--resume", action="store_true", help="continue an interrupted benchmark in --out")
@@ -345,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--conditions", default=None, help="comma-separated (default: every one)")
     robust.add_argument("--workers", type=_at_least(1), default=2)
     robust.add_argument("--out", default=None, help="also write the table to this Markdown file")
-    robust.add_argument("--no-progress", action="store_true", help="no progress bar")
+    robust.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     robust.set_defaults(func=_robustness)
 
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")

@@ -1,14 +1,17 @@
 """The benchmark: suites, scenario files, metrics, results.json, determinism, and telling policies apart."""
 
+import io
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from cfr_gym.cli import main
 from cfr_gym.evaluation import aggregate, load_scenarios, scenario_from_dict, suite
-from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, run_benchmark, write_outputs
+from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, Progress, format_elapsed, run_benchmark, write_outputs
 from cfr_gym.evaluation.metrics import bootstrap_interval
 from cfr_gym.evaluation.policies import parse_policies
 
@@ -135,8 +138,9 @@ def test_aggregates_and_bootstrap_know_simple_answers():
 def test_cli_benchmark_prints_the_table(tmp_path, capsys):
     assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--out", str(tmp_path), "--workers", "1",
                  "--no-plots", "--no-progress"]) == 0  # fmt: skip
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "| policy | class | episodes | success rate" in out and "| zero | forward | 2 |" in out
+    assert "episode " not in err and "benchmark: " not in err  # --no-progress: no lines either (stderr is no tty)
     assert (tmp_path / "results.json").is_file()
 
 
@@ -147,3 +151,84 @@ def test_cli_render_writes_a_gif(tmp_path):
 
     with Image.open(gif) as image:
         assert image.n_frames >= 5 and image.size == (600, 600)
+
+
+class FakeLog(io.StringIO):
+    """A log file: not a terminal."""
+
+    def isatty(self) -> bool:
+        return False
+
+
+class FakeTerminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_in_a_log_is_a_line_at_most_every_interval_and_for_the_last_episode():
+    now = [0.0]
+    log = FakeLog()
+    progress = Progress(6, interval=10.0, stream=log, clock=lambda: now[0])
+    for _ in range(6):
+        now[0] += 4.0  # an episode every 4 s: lines at 4 s, then 16 s (12 s later), then the last at 24 s
+        progress.update("zero", "park_0")
+    assert log.getvalue().splitlines() == [
+        "benchmark: 6 episodes to run",
+        "episode 1/6 done (policy zero, scenario park_0), elapsed 4s",
+        "episode 4/6 done (policy zero, scenario park_0), elapsed 16s",
+        "episode 6/6 done (policy zero, scenario park_0), elapsed 24s",
+    ]
+
+
+def test_progress_in_a_log_writes_a_line_per_episode_when_episodes_are_slower_than_the_interval():
+    now = [0.0]
+    log = FakeLog()
+    progress = Progress(3, interval=10.0, stream=log, clock=lambda: now[0])
+    for _ in range(3):
+        now[0] += 75.0
+        progress.update("indiveri", "park_1")
+    assert log.getvalue().splitlines()[1:] == [
+        f"episode {k}/3 done (policy indiveri, scenario park_1), elapsed {t}" for k, t in
+        [(1, "1m15s"), (2, "2m30s"), (3, "3m45s")]
+    ]  # fmt: skip
+
+
+def test_progress_on_a_terminal_is_the_bar_and_disabled_progress_is_silent():
+    terminal = FakeTerminal()
+    progress = Progress(2, stream=terminal, clock=lambda: 0.0)
+    progress.update("zero", "park_0")
+    progress.update("zero", "park_1")
+    assert terminal.getvalue().startswith("\r[###############---------------] 1/2")
+    assert terminal.getvalue().endswith("\n") and "episode" not in terminal.getvalue()
+    for stream in (FakeLog(), FakeTerminal()):
+        quiet = Progress(2, enabled=False, stream=stream)
+        quiet.update("zero", "park_0")
+        quiet.update("zero", "park_1")
+        assert stream.getvalue() == ""
+
+
+def test_progress_refuses_a_negative_interval():
+    with pytest.raises(ValueError, match="Progress interval must be a finite number of seconds >= 0, got -1"):
+        Progress(1, interval=-1.0)
+
+
+@pytest.mark.parametrize(("seconds", "text"), [(0.4, "0s"), (59.9, "59s"), (90, "1m30s"), (3725, "1h02m05s")])
+def test_elapsed_times_read_as_hours_minutes_seconds(seconds, text):
+    assert format_elapsed(seconds) == text
+
+
+def test_cli_benchmark_into_a_log_file_writes_progress_lines(tmp_path):
+    log = tmp_path / "log"
+    code = "import sys; from cfr_gym.cli import main; sys.exit(main(sys.argv[1:]))"
+    command = [sys.executable, "-c", code, "benchmark", "--suite", "quick", "--policies", "zero", "--out",
+               str(tmp_path / "out"), "--workers", "1", "--no-plots"]  # fmt: skip
+    with log.open("w") as handle:  # cfr-gym benchmark > log 2>&1
+        done = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, timeout=900)
+    text = log.read_text()
+    assert done.returncode == 0, text[-3000:]
+    lines = text.splitlines()
+    total = int(lines[0].removeprefix("benchmark: ").removesuffix(" episodes to run"))
+    progress = [line for line in lines if line.startswith("episode ")]
+    assert progress[0].startswith(f"episode 1/{total} done (policy zero, scenario ")
+    assert progress[-1].startswith(f"episode {total}/{total} done (policy zero, scenario ")
+    assert all(", elapsed " in line for line in progress) and "\r" not in text

@@ -49,7 +49,7 @@ from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -334,25 +334,77 @@ def solve_time_of(policy: Any) -> dict[str, float]:
     return {"solve_ms": 1000.0 * float(np.mean(seconds)), "solve_ms_max": 1000.0 * float(np.max(seconds))}
 
 
+def format_elapsed(seconds: float) -> str:
+    """``seconds`` [s] as ``"42s"``, ``"1m30s"`` or ``"2h05m00s"`` (whole seconds)."""
+    total = int(seconds)
+    hours, rest = divmod(total, 3600)
+    minutes, secs = divmod(rest, 60)
+    if hours:
+        return f"{hours}h{minutes:02d}m{secs:02d}s"
+    return f"{minutes}m{secs:02d}s" if minutes else f"{secs}s"
+
+
 class Progress:
-    """A one-line progress bar on stderr (no dependency); silent when stderr is not a terminal."""
+    """Benchmark progress on stderr (no dependency).
 
-    def __init__(self, total: int, enabled: bool = True) -> None:
-        self.total, self.done, self.start = total, 0, time.perf_counter()
-        self.enabled = enabled and sys.stderr.isatty()
+    On a terminal, a one-line bar redrawn after each episode. Elsewhere (``> log 2>&1``, CI), plain
+    lines: one when the run starts, then ``episode 12/58 done (policy x, scenario y), elapsed 1m30s``
+    at most every ``interval`` seconds, and always for the last episode. ``enabled=False``
+    (``--no-progress``) prints neither.
 
-    def update(self, label: str) -> None:
+    Args:
+        total: episodes to run.
+        enabled: print anything at all.
+        interval: [s] least time between two plain lines (after the first episode line).
+        stream: where to write; ``sys.stderr`` by default.
+        clock: a monotonic clock [s]; ``time.monotonic`` by default.
+    """
+
+    def __init__(
+        self,
+        total: int,
+        enabled: bool = True,
+        interval: float = 10.0,
+        stream: TextIO | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not (math.isfinite(interval) and interval >= 0.0):
+            raise ValueError(f"Progress interval must be a finite number of seconds >= 0, got {interval!r}")
+        self.total, self.done, self.interval, self.clock = total, 0, interval, clock
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.bar = enabled and self.stream.isatty()
+        self.start = clock()
+        self.last_line: float | None = None  # when the last plain episode line was written
+        if enabled and not self.bar and total:
+            self._write(f"benchmark: {total} episodes to run\n")
+
+    def _write(self, text: str) -> None:
+        self.stream.write(text)
+        self.stream.flush()
+
+    def update(self, policy: str, scenario: str) -> None:
+        """Count one finished episode (of ``policy`` on ``scenario``) and report it as due."""
         self.done += 1
         if not self.enabled:
             return
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        elapsed = time.perf_counter() - self.start
-        bar = "#" * filled + "-" * (width - filled)
-        sys.stderr.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.0f} s  {label[:40]:<40}")
-        if self.done == self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        now = self.clock()
+        elapsed = now - self.start
+        if self.bar:
+            width = 30
+            filled = int(width * self.done / max(self.total, 1))
+            bar = "#" * filled + "-" * (width - filled)
+            label = f"{scenario} {policy}"
+            end = "\n" if self.done == self.total else ""
+            self._write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.0f} s  {label[:40]:<40}{end}")
+            return
+        due = self.last_line is None or now - self.last_line >= self.interval
+        if due or self.done == self.total:
+            self.last_line = now
+            self._write(
+                f"episode {self.done}/{self.total} done (policy {policy}, scenario {scenario}), "
+                f"elapsed {format_elapsed(elapsed)}\n"
+            )
 
 
 def run_benchmark(
@@ -372,7 +424,7 @@ def run_benchmark(
     Args:
         scenarios, policies: what to run; checked first (:func:`plan_jobs`).
         workers: processes (1: in this process).
-        progress: a progress bar on a terminal.
+        progress: a progress bar on a terminal, plain progress lines elsewhere (:class:`Progress`).
         on_episode: called with each finished job and its episode as it completes (in completion
             order), e.g. to append it to ``episodes.jsonl``.
         finished: episodes already run, by ``dumps(job.key(), sort_keys=True)`` (``--resume``): not run again
@@ -414,7 +466,7 @@ def run_benchmark(
             except OSError as exc:  # e.g. a full disk: stop, keeping what was kept (not this one)
                 results[i] = None
                 raise BenchmarkInterrupted(kept(), len(jobs), exc) from exc
-        bar.update(f"{jobs[i].scenario.name} {jobs[i].policy.label}")
+        bar.update(jobs[i].policy.label, jobs[i].scenario.name)
 
     def kept() -> list[dict[str, Any]]:
         return [r for r in results if r is not None]
