@@ -96,7 +96,10 @@ def rebuild_ppo(folder: str | Path) -> tuple[Any, Any]:
 
 
 def _training_log_std_init(manifest: dict[str, Any]) -> float:
-    text = str(manifest.get("training", {}).get("algo_kwargs", {}).get("policy_kwargs", ""))
+    policy_kwargs = manifest.get("training", {}).get("algo_kwargs", {}).get("policy_kwargs", "")
+    if isinstance(policy_kwargs, dict):  # recorded as a mapping
+        return float(policy_kwargs.get("log_std_init", 0.0))
+    text = str(policy_kwargs)  # recorded as its repr (the shipped agents' manifests)
     marker = "'log_std_init': "
     if marker in text:
         return float(text.split(marker, 1)[1].split("}", 1)[0].split(",", 1)[0])

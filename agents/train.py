@@ -313,6 +313,53 @@ def _claim_run_folder(out_dir: str | Path, env_id: str, algo: str) -> Path:
             continue
 
 
+def steps_per_collection(model: Any) -> int | None:
+    """Environment steps [steps, summed over the envs] between two of ``model``'s checks of the total.
+
+    SB3 stops learning only between collections: PPO collects whole rollouts of ``n_steps`` per env;
+    SAC, TD3 and TQC collect ``train_freq`` steps per env. None when ``train_freq`` counts episodes
+    (their length is not known in advance).
+    """
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    if isinstance(model, OnPolicyAlgorithm):
+        return int(model.n_steps) * int(model.n_envs)
+    if model.train_freq.unit != TrainFrequencyUnit.STEP:
+        return None
+    return int(model.train_freq.frequency) * int(model.n_envs)
+
+
+def collection_text(model: Any) -> str:
+    """``steps_per_collection`` spelt out, e.g. ``n_steps x n_envs = 512 x 32 = 16,384 steps``."""
+    per = steps_per_collection(model)
+    if hasattr(model, "n_steps"):
+        return f"n_steps x n_envs = {model.n_steps} x {model.n_envs} = {per:,} steps"
+    return f"train_freq x n_envs = {model.train_freq.frequency} x {model.n_envs} = {per:,} steps"
+
+
+def planned_timesteps(model: Any, requested: int) -> int:
+    """``requested`` environment steps rounded up to whole collections (what ``model.learn`` runs)."""
+    per = steps_per_collection(model)
+    if per is None:
+        return requested
+    return -(-requested // per) * per
+
+
+def plain_value(value: Any) -> Any:
+    """``value`` as YAML and JSON hold it: numbers, text, booleans, None, lists and mappings of them
+    as they are; anything else (a schedule, a class, a non-finite number, which JSON lacks) as its ``repr``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, list | tuple):
+        return [plain_value(v) for v in value]
+    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+        return {k: plain_value(v) for k, v in value.items()}
+    return repr(value)
+
+
 def train(
     env_id: str,
     algo: str,
@@ -328,6 +375,12 @@ def train(
     critic_warmup_steps: int = 100_000,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
+
+    ``timesteps`` (default: the config's ``n_timesteps``) is rounded up to whole collections
+    (:func:`planned_timesteps`: PPO's ``n_steps x n_envs``, the off-policy ``train_freq x n_envs``),
+    said once on stderr when that changes it; ``config.yml`` records ``n_timesteps`` (requested),
+    ``timesteps_planned`` and ``timesteps_done``, ``summary.json`` ``timesteps_requested`` and
+    ``timesteps`` (done).
 
     ``init_from``: a shipped PPO policy folder to start from (its actor and observation statistics;
     the actor stays frozen for the first ``critic_warmup_steps`` while the critic learns, see
@@ -384,10 +437,16 @@ def train(
         deterministic=True,
         verbose=0,
     )
+    requested = config.n_timesteps
+    planned = planned_timesteps(model, requested)
+    if planned != requested:
+        print(f"training runs whole collections of {collection_text(model)}: {requested:,} steps requested, "
+              f"{planned:,} will run", file=sys.stderr)  # fmt: skip
     started = time.perf_counter()
     interrupted = False
     try:
-        model.learn(config.n_timesteps, callback=[*callbacks, callback], progress_bar=progress_bar)
+        # the rounded total keeps the progress bar and the learning-rate schedules in step with what runs
+        model.learn(planned, callback=[*callbacks, callback], progress_bar=progress_bar)
     except KeyboardInterrupt:  # Ctrl-C: the model so far is saved like a finished one, and marked
         interrupted = True
     wall = time.perf_counter() - started
@@ -400,11 +459,12 @@ def train(
         "algo": algo,
         "seed": seed,
         "n_envs": config.n_envs,
-        "n_timesteps": config.n_timesteps,
+        "n_timesteps": requested,
+        "timesteps_planned": planned,
         "policy": config.policy,
         "normalize": config.normalize,
         "env_kwargs": config.env_kwargs,
-        "algo_kwargs": {k: repr(v) for k, v in config.algo_kwargs.items()},
+        "algo_kwargs": {k: plain_value(v) for k, v in config.algo_kwargs.items()},
         "wall_seconds": round(wall, 1),
         "interrupted": interrupted,
         "timesteps_done": int(model.num_timesteps),
@@ -415,9 +475,10 @@ def train(
     from cfr_gym.agents.safe_io import export_policy
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
-    (run / "summary.json").write_text(json.dumps({"wall_seconds": wall, "timesteps": config.n_timesteps}))
+    summary = {"wall_seconds": wall, "timesteps_requested": requested, "timesteps": int(model.num_timesteps)}
+    (run / "summary.json").write_text(json.dumps(summary))
     if interrupted:
-        raise TrainingInterrupted(run, int(model.num_timesteps), config.n_timesteps)
+        raise TrainingInterrupted(run, int(model.num_timesteps), planned)
     return run
 
 

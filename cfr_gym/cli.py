@@ -355,7 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--env", required=True, help="CFRParking-v1 or CFRPathFollow-v1")
     train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "tqc"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
-    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
+    train.add_argument("--timesteps", type=_at_least(1), default=None,
+                       help="override the config's n_timesteps; rounded up to whole collections (PPO: n_steps x "
+                            "n_envs, SAC/TD3/TQC: train_freq x n_envs), said once when it changes; summary.json "
+                            "records timesteps_requested and timesteps (run)")  # fmt: skip
     seeding = train.add_mutually_exclusive_group()
     seeding.add_argument("--seed", type=_at_least(0), default=0)
     seeding.add_argument("--seeds", default=None, help="one run per seed: a range 0-4 or a list 0,2,5")

@@ -211,3 +211,60 @@ def test_the_shipped_parking_policy_parks_from_thesis_starts():
         record = run_episode(env, policy, options={"start_pose": polar_start(3.0, theta0, phi0)})
         assert record.success, (theta0, phi0)
         assert record.info["position_error"][-1] <= 0.02
+
+
+def tiny_config(tmp_path, algo, section):
+    file = tmp_path / f"{algo}.yml"
+    file.write_text(yaml.safe_dump({"CFRParking-v1": {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy",
+                                                       "normalize": False, **section}}))  # fmt: skip
+    return file
+
+
+def test_ppo_rounds_the_timesteps_up_to_whole_rollouts_says_so_once_and_records_both(tmp_path, capsys):
+    file = tiny_config(tmp_path, "ppo", {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "learning_rate": 0.001})
+    run = train("CFRParking-v1", "ppo", timesteps=40, config_file=file, out_dir=tmp_path / "runs",
+                progress_bar=False)  # fmt: skip
+    err = capsys.readouterr().err
+    message = "training runs whole collections of n_steps x n_envs = 16 x 2 = 32 steps: 40 steps requested, 64 will run"
+    assert err.count("whole collections") == 1 and message in err
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["timesteps_requested"] == 40 and summary["timesteps"] == 64
+    resolved = yaml.safe_load((run / "config.yml").read_text())
+    assert (resolved["n_timesteps"], resolved["timesteps_planned"], resolved["timesteps_done"]) == (40, 64, 64)
+    manifest = json.loads((run / "policy" / "manifest.json").read_text())
+    assert manifest["training"]["timesteps_planned"] == 64
+
+
+def test_timesteps_that_are_whole_collections_run_as_asked_without_a_word(tmp_path, capsys):
+    file = tiny_config(tmp_path, "td3", {"learning_starts": 4, "train_freq": 1, "buffer_size": 1000})
+    run = train("CFRParking-v1", "td3", timesteps=8, config_file=file, out_dir=tmp_path / "runs", progress_bar=False)
+    assert "whole collections" not in capsys.readouterr().err  # 8 steps are 4 collections of 1 step x 2 envs
+    assert json.loads((run / "summary.json").read_text()) | {"wall_seconds": 0} == {
+        "wall_seconds": 0, "timesteps_requested": 8, "timesteps": 8,
+    }  # fmt: skip
+
+
+def test_the_run_config_stores_numbers_as_numbers_and_other_objects_as_their_repr(tmp_path):
+    policy_kwargs = "dict(net_arch=[8, 8], log_std_init=-1.5, activation_fn=nn.Tanh)"
+    file = tiny_config(tmp_path, "ppo", {"n_steps": 32, "batch_size": 64, "n_epochs": 1, "learning_rate": "lin_0.001",
+                                         "gamma": 0.99, "policy_kwargs": policy_kwargs})  # fmt: skip
+    run = train("CFRParking-v1", "ppo", config_file=file, out_dir=tmp_path / "runs", progress_bar=False)
+    for algo_kwargs in (
+        yaml.safe_load((run / "config.yml").read_text())["algo_kwargs"],
+        json.loads((run / "policy" / "manifest.json").read_text())["training"]["algo_kwargs"],
+    ):
+        assert algo_kwargs["n_steps"] == 32 and algo_kwargs["gamma"] == 0.99
+        assert algo_kwargs["learning_rate"] == "LinearSchedule(initial=0.001)"
+        assert algo_kwargs["policy_kwargs"]["net_arch"] == [8, 8]
+        assert algo_kwargs["policy_kwargs"]["log_std_init"] == -1.5
+        assert "Tanh" in algo_kwargs["policy_kwargs"]["activation_fn"]
+
+
+def test_the_published_log_std_init_is_read_from_either_record_of_policy_kwargs():
+    from cfr_gym.agents.publish import _training_log_std_init
+
+    as_mapping = {"training": {"algo_kwargs": {"policy_kwargs": {"net_arch": [256, 256], "log_std_init": -1.0}}}}
+    as_repr = {"training": {"algo_kwargs": {"policy_kwargs": "{'net_arch': [256, 256], 'log_std_init': -2.3}"}}}
+    assert _training_log_std_init(as_mapping) == -1.0
+    assert _training_log_std_init(as_repr) == -2.3
+    assert _training_log_std_init({"training": {}}) == 0.0

@@ -219,7 +219,8 @@ def test_a_train_stopped_with_ctrl_c_saves_the_model_so_far(tmp_path, monkeypatc
         raise KeyboardInterrupt  # what Python raises in the main process on Ctrl-C
 
     monkeypatch.setattr(PPO, "learn", ctrl_c)
-    argv = ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--config", str(config_file(tmp_path, {})),
+    config = config_file(tmp_path, {"n_steps": 32})  # its 64 steps are one rollout of 2 envs x 32 steps
+    argv = ["train", "--env", "CFRParking-v1", "--algo", "ppo", "--config", str(config),
             "--out", str(tmp_path / "runs"), "--no-progress"]  # fmt: skip
     assert main(argv) == 130
     err = capsys.readouterr().err.strip()
