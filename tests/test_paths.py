@@ -16,6 +16,7 @@ from cfr_gym.paths import (
     line,
     make_path,
     random_path,
+    shapes,
     sine,
     waypoints,
     wrap_angle,
@@ -364,6 +365,47 @@ def test_random_path_respects_length_start_and_curvature_bound(seed: int) -> Non
     np.testing.assert_array_equal(path.pose_at(0.0), [0.0, 0.0, 0.0])
     bound = fraction * c_max
     assert 0.3 * bound - 1e-12 <= path.max_abs_curvature <= bound + 1e-12
+
+
+def _plain_random_path(rng: np.random.Generator, length: float = 6.0) -> dict[str, np.ndarray]:
+    """The random path's definition written out with (n, 3) arrays and np.sum, as first implemented."""
+    c_max, fraction = shapes.DEFAULT_C_MAX, 0.6
+    amplitudes, wavelengths = rng.uniform(-1.0, 1.0, 3), rng.uniform(1.0, 4.0, 3)
+    phases, scale = rng.uniform(0.0, 2.0 * math.pi, 3), float(rng.uniform(0.3, 1.0))
+    omega = 2.0 * math.pi / wavelengths
+    dense = np.linspace(0.0, length, 20 * shapes.table_segments(length) + 1)
+    peak = float(np.max(np.abs(np.sum(amplitudes * np.sin(np.outer(dense, omega) + phases), axis=1))))
+    amplitudes = amplitudes * (scale * fraction * c_max / peak)
+    heading = np.sum(amplitudes / omega * (np.cos(phases) - np.cos(np.outer(dense, omega) + phases)), axis=1)
+    step = np.diff(dense)
+    x = np.concatenate(([0.0], np.cumsum(0.5 * (np.cos(heading[1:]) + np.cos(heading[:-1])) * step)))
+    y = np.concatenate(([0.0], np.cumsum(0.5 * (np.sin(heading[1:]) + np.sin(heading[:-1])) * step)))
+    table = dense[::20]
+    curvature = np.sum(amplitudes * np.sin(np.outer(table, omega) + phases), axis=1)
+    return {"s": table, "x": x[::20], "y": y[::20], "heading": heading[::20], "curvature": curvature}
+
+
+@pytest.mark.parametrize(("seed", "length"), [(0, 6.0), (20, 6.0), (1, 0.004), (2, 2.0), (3, 9.7), (4, 6.0)])
+def test_random_paths_are_bit_for_bit_the_plain_definition(seed: int, length: float) -> None:
+    # the fast evaluation (1-D columns, the peak searched where it can be) keeps every seed's path;
+    # bytes, not values, are compared, so that a -0.0 for 0.0 (seed 20's first heading) counts
+    path = random_path(np.random.default_rng(seed), length=length)
+    plain = _plain_random_path(np.random.default_rng(seed), length)
+    for column, expected in plain.items():
+        assert getattr(path, column).tobytes() == expected.tobytes(), column
+
+
+def test_the_peak_search_finds_the_full_grid_maximum_between_table_samples() -> None:
+    rng = np.random.default_rng(11)
+    between = 0
+    for _ in range(300):
+        amplitudes, wavelengths = rng.uniform(-1.0, 1.0, 3), rng.uniform(1.0, 4.0, 3)
+        phases = rng.uniform(0.0, 2.0 * math.pi, 3)
+        dense = shapes._dense_grid(float(rng.choice([0.004, 0.5, 6.0, 12.0])))
+        values = np.abs(shapes._curvature_profile(dense, amplitudes, wavelengths, phases))
+        assert shapes._peak_curvature(dense, amplitudes, wavelengths, phases) == np.max(values)
+        between += int(np.argmax(values)) % 20 != 0
+    assert between > 100  # many maxima lie between table samples (most others at an end): the search is exercised
 
 
 def test_random_path_needs_a_generator() -> None:

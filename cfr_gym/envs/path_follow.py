@@ -285,11 +285,9 @@ class PathTask(Task):
             self.fixed_path = probe
         n, act = batch.num_envs, batch.scaling.action_dim
         self.paths: list[Path] = [probe] * n
-        rows = probe.table().shape[0]
-        self.tables = np.zeros((n, rows, 5))
+        self.tables = np.zeros((n, 0, 5))
         self.sizes = np.zeros(n, dtype=np.int64)
-        for i in range(n):
-            self._load(i, probe)
+        self._load(np.arange(n), probe)  # every row at once: the same path
         self.preview = np.asarray(PREVIEW_DISTANCES)
         self.layout = path_layout(act)
         self.obs_dim = self.layout.size
@@ -310,7 +308,8 @@ class PathTask(Task):
         self.out_of_time = np.zeros(n, dtype=bool)
         self.errors = np.zeros((n, 6))
 
-    def _load(self, index: int, path: Path) -> None:
+    def _load(self, index: int | NDArray[np.intp], path: Path) -> None:
+        """Put ``path`` in row(s) ``index`` of the tables the kernel reads (grown if it is the longest yet)."""
         if path.length > MAX_PATH_LENGTH:
             raise ValueError(f"path must be at most {MAX_PATH_LENGTH:g} m long, got {path.length:.4g} m")
         table = path.table()
@@ -320,7 +319,8 @@ class PathTask(Task):
             self.tables = grown
         self.tables[index, : table.shape[0]] = table
         self.sizes[index] = table.shape[0]
-        self.paths[index] = path
+        for i in np.atleast_1d(index):
+            self.paths[int(i)] = path
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self) -> spaces.Space:

@@ -255,12 +255,56 @@ def waypoints(points: ArrayLike, *, c_max: float | None = None, closed: bool = F
     return path if c_max is None else check_curvature(path, c_max)
 
 
+def _phase_columns(s: FloatArray, wavelengths: FloatArray, phases: FloatArray) -> list[FloatArray]:
+    """``2 pi s / w_i + p_i`` [rad] at arc lengths ``s`` [m], one contiguous array per sinusoid.
+
+    One 1-D array per term rather than an ``(n, 3)`` array: the same products and sums, with numpy's
+    fast contiguous loops (an ``(n, 3)`` array's 3-long rows make each operation several times slower).
+    """
+    omega = 2.0 * math.pi / wavelengths
+    return [s * omega[i] + phases[i] for i in range(omega.size)]
+
+
+def _sum_terms(terms: list[FloatArray]) -> FloatArray:
+    """``((0 + t_0) + t_1) + t_2 ...``: ``np.sum(axis=1)`` of the ``(n, 3)`` stack, bit for bit.
+
+    NumPy adds a 3-column array's columns left to right onto +0.0 (so three -0.0 sum to +0.0);
+    the same order here keeps every seed's random path the one earlier releases drew.
+    """
+    total = 0.0 + terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
+
+
 def _curvature_profile(
     s: FloatArray, amplitudes: FloatArray, wavelengths: FloatArray, phases: FloatArray
 ) -> FloatArray:
     """``k(s) = sum_i a_i sin(2 pi s / w_i + p_i)`` [1/m] at arc lengths ``s`` [m]."""
-    omega = 2.0 * math.pi / wavelengths
-    return np.sum(amplitudes * np.sin(np.outer(s, omega) + phases), axis=1)
+    columns = _phase_columns(s, wavelengths, phases)
+    return _sum_terms([amplitudes[i] * np.sin(column) for i, column in enumerate(columns)])
+
+
+def _peak_curvature(dense: FloatArray, amplitudes: FloatArray, wavelengths: FloatArray, phases: FloatArray) -> float:
+    """``max |k|`` [1/m] over the fine grid ``dense`` [m], the very value a full evaluation gives.
+
+    The profile is evaluated on the table's samples (every ``_RANDOM_DENSE_FACTOR``-th) first. Its
+    slope is at most ``L = sum_i |a_i| 2 pi / w_i`` [1/m^2], so a fine sample lies within ``L h / 2``
+    of the nearer table sample's value (``h`` [m] the table spacing): only the table intervals whose
+    bound reaches the largest table value can hold a larger one, and only their fine samples are
+    evaluated (typically a few percent of the grid). Each value is computed as the full grid's.
+    """
+    stride = _RANDOM_DENSE_FACTOR
+    table = np.abs(_curvature_profile(dense[::stride], amplitudes, wavelengths, phases))
+    best = float(np.max(table))
+    if table.size < 2:
+        return best
+    slope = float(np.sum(np.abs(amplitudes) * (2.0 * math.pi / wavelengths)))
+    # slack far above rounding (1e-16 of the amplitudes), far below the curvature scale
+    reach = 0.5 * slope * float(np.max(np.diff(dense[::stride]))) + 1e-9 * (1.0 + float(np.sum(np.abs(amplitudes))))
+    intervals = np.flatnonzero(np.maximum(table[:-1], table[1:]) + reach >= best)
+    inside = (intervals[:, None] * stride + np.arange(1, stride)).ravel()
+    return max(best, float(np.max(np.abs(_curvature_profile(dense[inside], amplitudes, wavelengths, phases)))))
 
 
 def _dense_grid(length: float) -> FloatArray:
@@ -277,10 +321,15 @@ def _profile_path(
     """
     dense = _dense_grid(length)
     omega = 2.0 * math.pi / wavelengths
-    heading = np.sum(amplitudes / omega * (np.cos(phases) - np.cos(np.outer(dense, omega) + phases)), axis=1)
+    columns = _phase_columns(dense, wavelengths, phases)
+    gain = amplitudes / omega
+    start = np.cos(phases)
+    heading = _sum_terms([gain[i] * (start[i] - np.cos(column)) for i, column in enumerate(columns)])
     step = np.diff(dense)
-    x = np.concatenate(([0.0], np.cumsum(0.5 * (np.cos(heading[1:]) + np.cos(heading[:-1])) * step)))
-    y = np.concatenate(([0.0], np.cumsum(0.5 * (np.sin(heading[1:]) + np.sin(heading[:-1])) * step)))
+    # cos and sin of each dense heading once; the trapezoid averages neighbours
+    cos_heading, sin_heading = np.cos(heading), np.sin(heading)
+    x = np.concatenate(([0.0], np.cumsum(0.5 * (cos_heading[1:] + cos_heading[:-1]) * step)))
+    y = np.concatenate(([0.0], np.cumsum(0.5 * (sin_heading[1:] + sin_heading[:-1]) * step)))
     every = slice(None, None, _RANDOM_DENSE_FACTOR)
     return Path(
         s=dense[every],
@@ -320,7 +369,7 @@ def random_path(
     phases = rng.uniform(0.0, 2.0 * math.pi, _RANDOM_TERMS)
     scale = float(rng.uniform(*_RANDOM_SCALE))
     # Normalise on the fine grid, whose samples include the table's, so the table cannot exceed it.
-    peak = float(np.max(np.abs(_curvature_profile(_dense_grid(length), amplitudes, wavelengths, phases))))
+    peak = _peak_curvature(_dense_grid(length), amplitudes, wavelengths, phases)
     if peak > 0.0:
         amplitudes = amplitudes * (scale * curvature_fraction * c_max / peak)
     spec = {
