@@ -1,9 +1,14 @@
-"""A fresh process: what importing cfr-gym and making an environment loads."""
+"""A fresh process: what importing cfr-gym and making an environment loads, and the compile notice."""
 
+import io
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from numba.core import event
+
+from cfr_gym.sim.compile_notice import COMPILE_NOTICE, CompileNotice, is_cached_cfr_gym_kernel
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -21,13 +26,20 @@ HEAVY_MODULES = (
 """Modules that only rendering, training, plotting, the planners or the MuJoCo engine need."""
 
 
+def run_python(code: str, cwd: Path, **env: str) -> subprocess.CompletedProcess[str]:
+    """``python -c code`` in ``cwd`` with this checkout first on the path (and ``env`` added)."""
+    path = os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))
+    environment = {**os.environ, **env, "PYTHONPATH": path}
+    done = subprocess.run([sys.executable, "-c", code], cwd=cwd, env=environment, capture_output=True, text=True,
+                          timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
 def loaded_after(code: str, cwd: Path) -> set[str]:
     """The names of HEAVY_MODULES in ``sys.modules`` after ``code`` runs in a fresh interpreter."""
     probe = f"{code}\nimport sys\nprint(' '.join(n for n in {HEAVY_MODULES!r} if n in sys.modules))"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))}
-    done = subprocess.run([sys.executable, "-c", probe], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return set(done.stdout.split())
+    return set(run_python(probe, cwd).stdout.split())
 
 
 def test_making_each_env_loads_none_of_the_heavy_modules(tmp_path):
@@ -44,3 +56,42 @@ def test_making_each_env_loads_none_of_the_heavy_modules(tmp_path):
 def test_the_probe_sees_a_heavy_module_once_it_is_imported(tmp_path):
     # the check above could pass by never seeing anything; scipy.signal is a dependency, so it is there
     assert loaded_after("import cfr_gym, scipy.signal", tmp_path) == {"scipy.signal"}
+
+
+def test_a_cold_kernel_cache_is_announced_once_and_a_warm_one_not(tmp_path):
+    # importing the kernels compiles only their small source probe: a cheap cold start to watch
+    cache = tmp_path / "numba_cache"
+    cache.mkdir()
+    cold = run_python("import cfr_gym.sim.kernels", tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert cold.stderr.splitlines().count(COMPILE_NOTICE) == 1
+    assert any(cache.rglob("*.nbi"))  # the probe is cached now
+    warm = run_python("import cfr_gym.sim.kernels", tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert COMPILE_NOTICE not in warm.stderr
+
+
+def compile_event(dispatcher):
+    return event.Event("numba:compile", event.EventStatus.START, data={"dispatcher": dispatcher})
+
+
+def test_the_notice_is_one_line_for_many_compiles_and_none_for_other_code():
+    import numba as nb
+
+    from cfr_gym.sim import kernels
+
+    log = io.StringIO()
+    notice = CompileNotice(log)
+    notice.on_start(compile_event(nb.njit(cache=False)(lambda x: x + 1)))  # not cfr-gym's
+    assert log.getvalue() == ""
+    notice.on_start(compile_event(kernels.advance_serial))
+    notice.on_start(compile_event(kernels.advance_parallel))
+    assert log.getvalue() == COMPILE_NOTICE + "\n"
+
+
+def test_only_cached_cfr_gym_functions_count_as_kernels():
+    import numba as nb
+
+    from cfr_gym.sim import kernels
+
+    assert is_cached_cfr_gym_kernel(kernels.advance_serial)
+    assert not is_cached_cfr_gym_kernel(nb.njit(cache=True)(lambda x: x))  # defined here, not in cfr_gym
+    assert not is_cached_cfr_gym_kernel(None)

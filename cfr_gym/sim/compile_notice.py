@@ -1,0 +1,57 @@
+"""One line on stderr before cfr-gym's kernels are first compiled (a cold numba cache).
+
+The simulator and task kernels are compiled with ``cache=True``: the first process on a machine
+(or after cfr-gym or numba changed, or with a new ``NUMBA_CACHE_DIR``) spends about 40 s on two
+cores compiling them, later ones load the machine code from the cache in well under a second.
+So that the first wait is not a silent one, :func:`install` registers a listener on numba's
+``"numba:compile"`` event, which numba raises only when a function is really compiled (after a
+cache miss, never on a cache hit); on the first compile of a cached cfr-gym function it writes
+:data:`COMPILE_NOTICE` to stderr, once per process. A warm cache prints nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, TextIO
+
+from numba.core import event
+from numba.core.caching import NullCache
+
+COMPILE_NOTICE = "cfr-gym: compiling the simulator kernels once (about 40 s on 2 cores; cached afterwards)"
+"""The line written before the first compile of a cfr-gym kernel in a process."""
+
+
+def is_cached_cfr_gym_kernel(dispatcher: Any) -> bool:
+    """True for a numba dispatcher of a cfr-gym function compiled with ``cache=True``."""
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    cache = getattr(dispatcher, "_cache", None)
+    return module.split(".")[0] == "cfr_gym" and cache is not None and not isinstance(cache, NullCache)
+
+
+class CompileNotice(event.Listener):
+    """Writes :data:`COMPILE_NOTICE` to ``stream`` (stderr by default) at the first cfr-gym compile."""
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = stream
+        self.announced = False
+
+    def on_start(self, ev: event.Event) -> None:
+        if self.announced or not is_cached_cfr_gym_kernel((ev.data or {}).get("dispatcher")):
+            return
+        self.announced = True
+        stream = self.stream if self.stream is not None else sys.stderr
+        stream.write(COMPILE_NOTICE + "\n")
+        stream.flush()
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
+_LISTENER = CompileNotice()
+
+
+def install() -> None:
+    """Register the process's :class:`CompileNotice` (idempotent; the kernel modules' import does it)."""
+    if not getattr(install, "done", False):
+        event.register("numba:compile", _LISTENER)
+        install.done = True  # type: ignore[attr-defined]
