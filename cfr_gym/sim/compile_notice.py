@@ -1,7 +1,7 @@
 """One line on stderr before cfr-gym's kernels are first compiled (a cold numba cache).
 
 The simulator and task kernels are compiled with ``cache=True``: the first process on a machine
-(or after cfr-gym or numba changed, or with a new ``NUMBA_CACHE_DIR``) spends about 40 s on two
+(or after cfr-gym or numba changed, or with a new ``NUMBA_CACHE_DIR``) spends 10 to 40 s on two
 cores compiling them, later ones load the machine code from the cache in well under a second.
 So that the first wait is not a silent one, :func:`install` registers a listener on numba's
 ``"numba:compile"`` event, which numba raises only when a function is really compiled (after a
@@ -17,7 +17,7 @@ from typing import Any, TextIO
 from numba.core import event
 from numba.core.caching import NullCache
 
-COMPILE_NOTICE = "cfr-gym: compiling the simulator kernels once (about 40 s on 2 cores; cached afterwards)"
+COMPILE_NOTICE = "cfr-gym: compiling the simulator kernels once (10 to 40 s; cached afterwards)"
 """The line written before the first compile of a cfr-gym kernel in a process."""
 
 
