@@ -316,6 +316,9 @@ def _allow_pickle_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+NO_PROGRESS_HELP = "no progress: neither the bar (on a terminal) nor a line every ~10 s (redirected)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cfr-gym``."""
     parser = _Parser(prog="cfr-gym", description="Compliant-framed robot environments and tools.")
@@ -351,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
                        help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    bench.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     rerun = bench.add_mutually_exclusive_group()
     rerun.add_argument("--force", action="store_true", help="overwrite an earlier benchmark in --out")
     rerun.add_argument("--resume", action="store_true", help="continue an interrupted benchmark in --out")
@@ -374,14 +377,17 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--conditions", default=None, help="comma-separated (default: every one)")
     robust.add_argument("--workers", type=_at_least(1), default=2)
     robust.add_argument("--out", default=None, help="also write the table to this Markdown file")
-    robust.add_argument("--no-progress", action="store_true", help="no progress bar")
+    robust.add_argument("--no-progress", action="store_true", help=NO_PROGRESS_HELP)
     robust.set_defaults(func=_robustness)
 
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
     train.add_argument("--env", required=True, help="CFRParking-v1 or CFRPathFollow-v1")
     train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "tqc"])
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
-    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override the config's n_timesteps")
+    train.add_argument("--timesteps", type=_at_least(1), default=None,
+                       help="override the config's n_timesteps; rounded up to whole collections (PPO: n_steps x "
+                            "n_envs, SAC/TD3/TQC: train_freq x n_envs), said once when it changes; summary.json "
+                            "records timesteps_requested and timesteps (run)")  # fmt: skip
     seeding = train.add_mutually_exclusive_group()
     seeding.add_argument("--seed", type=_at_least(0), default=0)
     seeding.add_argument("--seeds", default=None, help="one run per seed: a range 0-4 or a list 0,2,5")
