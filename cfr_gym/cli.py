@@ -288,6 +288,17 @@ def _columns(rows: list[tuple[str, ...]]) -> str:
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in rows)
 
 
+def _engine_gap(args: argparse.Namespace) -> int:
+    from cfr_gym.evaluation.engine_gap import engine_gap, format_gap, read_results
+
+    a, b = read_results(args.fast), read_results(args.mujoco)
+    names = (str(a.get("engine", "fast")), str(b.get("engine", "mujoco")))
+    if names[0] == names[1]:
+        raise ValueError(f"both folders ran the {names[0]!r} engine: compare a run with another engine's")
+    print(format_gap(engine_gap(a, b), *names))
+    return 0
+
+
 def _agents(args: argparse.Namespace) -> int:
     from cfr_gym.agents.locate import hyperparams_files, package_data_path
     from cfr_gym.evaluation.array_policy import shipped_families
@@ -428,6 +439,13 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--engine", choices=["fast", "mujoco"], default="fast",
                           help="physics: the compiled kernel (default) or MuJoCo (the mujoco extra)")  # fmt: skip
     evaluate.set_defaults(func=_evaluate)
+
+    gap = sub.add_parser(
+        "engine-gap", help="the same benchmark on two engines, episode by episode (the sim-to-sim gap)"
+    )
+    gap.add_argument("--fast", required=True, metavar="DIR", help="results folder of the run on the fast engine")
+    gap.add_argument("--mujoco", required=True, metavar="DIR", help="results folder of the run with --engine mujoco")
+    gap.set_defaults(func=_engine_gap)
 
     agents = sub.add_parser("agents", help="the shipped agents and hyperparameter files, with where they are installed")
     agents.add_argument("--path", default=None, metavar="NAME",
