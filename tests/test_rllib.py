@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import pytest
 
-rllib = pytest.importorskip("ray.rllib", reason='RLlib is not installed (pip install "cfr-gym[rllib]")')
+# ImportError too: an RLlib without its tune dependencies (pyarrow) fails inside its own import
+rllib = pytest.importorskip(
+    "ray.rllib", reason='RLlib is not installed (pip install "cfr-gym[rllib]")', exc_type=ImportError
+)
 ray = pytest.importorskip("ray")
 from cfr_gym.agents.rllib import ppo_config, sampling_rate  # noqa: E402
 from cfr_gym.envs.parking import CFRParkingVectorEnv  # noqa: E402
