@@ -27,6 +27,10 @@ INFO_DESCRIPTIONS: dict[str, str] = {
     "measured_speed": "speed of O measured from the sensed wheel speeds [m/s]",
     "measured_curvature": "curvature measured from the sensed wheel speeds [1/m]",
     "traction_usage": "peak traction demand of the step per wheel (LF, RF, LR, RR) / (mu N); 1 = friction limit",
+    "cost": (
+        "the step's safety cost: 1.0 when any wheel asked more than mu N during the step (traction_usage > 1), "
+        "else 0.0; summed over an episode times step_seconds, the benchmark's above mu N [s] (see Cost)"
+    ),
     "slip_distance": "contact sliding since the reset, the mean over the four wheels [m]",
     "chord_mismatch_distance": (
         "the kinematic frame's along-chord mismatch and stop losses since the reset: no force, not sliding [m]"

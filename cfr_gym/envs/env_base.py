@@ -31,6 +31,8 @@ RESET_OPTIONS = ("start_pose",)
 TRAIL_LENGTH = 2000
 REWARD_KEY_PREFIX = "reward/"
 """Each weighted reward term ``name`` is reported as ``info["reward/" + name]``."""
+COST_KEY = "cost"
+"""The step's safety cost, ``info["cost"]`` (Safety-Gymnasium's key): see :func:`traction_cost`."""
 #: [rad] the largest |heading| a start or goal pose may give: beyond it a float64 angle keeps too
 #: few digits below the turn (at 1e13 rad a whole step of turning rounds away)
 MAX_HEADING = 1e6
@@ -176,15 +178,47 @@ class EpisodeFacts:
             self.arrays[key][index] = value
 
 
+def traction_cost(traction_usage: Any) -> FloatArray:
+    """The safety cost of each robot's step: 1.0 where any wheel asked more than mu N, else 0.0.
+
+    ``traction_usage`` is the step's peak traction demand per wheel over mu N, ``(..., 4)``; the
+    cost is its step-resolution time above grip: a step counts whole when the demand exceeded
+    mu N in any of its physics ticks (the simulator keeps the step's peak, not a tick count).
+    Summed over an episode and multiplied by the step length [s] it is the benchmark's
+    ``time_above_friction`` (its "above mu N [s]" column). Safety-Gymnasium's convention (a 0/1
+    indicator of the constraint's violation), never NaN (a non-finite state raises in the
+    simulator first). Returns float64 of shape ``(...)``.
+    """
+    usage = np.asarray(traction_usage, dtype=np.float64)
+    return (usage.max(axis=-1) > 1.0).astype(np.float64)
+
+
+COST_SECTION = """## Cost
+``info["cost"]`` (float64, Safety-Gymnasium's key and convention) is the step's time above grip:
+1.0 when any wheel asked more than mu N in any physics tick of the step (``traction_usage`` > 1),
+else 0.0; 0 at a reset, never NaN. It is not part of the reward. The summed cost of an episode
+times ``step_seconds`` is the benchmark's "above mu N [s]" (``time_above_friction``); the vector
+envs report it as an ``(N,)`` array. ``cfr_gym.agents.constrained`` trains against a budget on it."""
+
+
+def document_cost(docstring: str | None) -> str:
+    """``docstring`` with its ``{cost_section}`` placeholder replaced by :data:`COST_SECTION`."""
+    if docstring is None or "{cost_section}" not in docstring:
+        raise ValueError("the env docstring needs a {cost_section} placeholder")
+    return docstring.replace("{cost_section}", COST_SECTION.replace("\n", "\n    "))
+
+
 def info_arrays(task: Task, episode: EpisodeFacts) -> dict[str, np.ndarray]:
     """The info of every robot as fresh ``(N, ...)`` numpy arrays; reset and step share this key set.
 
-    ``is_success`` (bool), the simulator's readings, the task's errors, the episode's facts and
-    each weighted reward term as ``reward/<term>`` (0 at a reset).
+    ``is_success`` (bool), the simulator's readings, the step's safety ``cost``
+    (:func:`traction_cost`, 0 at a reset), the task's errors, the episode's facts and each weighted
+    reward term as ``reward/<term>`` (0 at a reset).
     """
     facts: dict[str, np.ndarray] = {"is_success": task.success.copy()}
     for key, values in task.batch.common_info().items():
         facts[key] = np.array(values)
+    facts[COST_KEY] = traction_cost(facts["traction_usage"])
     facts.update(task.step_info())
     for key, values in episode.arrays.items():
         facts[key] = values.copy()

@@ -21,6 +21,7 @@ from cfr_gym.envs.env_base import (
     Task,
     check_heading,
     check_num_envs,
+    document_cost,
     env_arguments,
     requested_start,
 )
@@ -442,6 +443,8 @@ class CFRParkingEnv(CFRBaseEnv):
     parking reward. Goal-conditioned: the sparse ``compute_reward`` (0 when all three tolerances hold on the
     achieved goal, else -1) replaces the sum.
 
+    {cost_section}
+
     ## Starting State
     At rest, frame straight, O at 1-3 m (``start_distance``) from the goal at a uniform bearing,
     with a uniform heading; ``reset(options={"start_pose": [x, y, phi]})`` sets it instead.
@@ -502,7 +505,7 @@ class CFRParkingEnv(CFRBaseEnv):
     goal_conditioned = False
 
 
-CFRParkingEnv.__doc__ = document_observation(CFRParkingEnv.__doc__, parking_layout())
+CFRParkingEnv.__doc__ = document_cost(document_observation(CFRParkingEnv.__doc__, parking_layout()))
 
 
 class GoalConditionedReward:

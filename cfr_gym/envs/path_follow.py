@@ -14,7 +14,15 @@ from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
 from cfr_gym.envs.config import PathRewardWeights, from_mapping, is_real, real_number, real_numbers
-from cfr_gym.envs.env_base import CFRBaseEnv, CFRBaseVectorEnv, Task, check_num_envs, env_arguments, requested_start
+from cfr_gym.envs.env_base import (
+    CFRBaseEnv,
+    CFRBaseVectorEnv,
+    Task,
+    check_num_envs,
+    document_cost,
+    env_arguments,
+    requested_start,
+)
 from cfr_gym.envs.kernel_tools import action_change, weigh_terms
 from cfr_gym.envs.observations import document_observation, path_layout
 from cfr_gym.envs.robot_batch import RobotBatch
@@ -507,6 +515,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
     | success | 1 at the path's end | 10 |
     | failure | -1 when the distance from the path passes lateral_limit | 10 |
 
+    {cost_section}
+
     ## Starting State
     At rest at the path's start, offset sideways by up to ``start_lateral`` (0.2 m) and turned by
     up to ``start_heading`` (0.4 rad), uniformly; or ``options={"start_pose": [x, y, phi]}``
@@ -578,7 +588,7 @@ def _current_path(env: Any, index: int) -> Path:
     return paths[int(index)]
 
 
-CFRPathFollowEnv.__doc__ = document_observation(CFRPathFollowEnv.__doc__, path_layout())
+CFRPathFollowEnv.__doc__ = document_cost(document_observation(CFRPathFollowEnv.__doc__, path_layout()))
 
 
 class CFRPathFollowVectorEnv(CFRBaseVectorEnv):

@@ -9,7 +9,10 @@
   ``score = minimum time / time to goal`` (0 on failure, see :mod:`cfr_gym.evaluation.statistics`).
 * The episode runs to the fair time limit of the scenario for its class, not a fixed 60 s.
 * Friction: ``time_above_friction`` [s] is the time any wheel asked more than mu N (traction
-  usage > 1), ``longest_above_friction`` [s] its longest unbroken stretch.
+  usage > 1), ``longest_above_friction`` [s] its longest unbroken stretch. The envs report the
+  same per step as ``info["cost"]`` (:func:`cfr_gym.envs.env_base.traction_cost`): the episode's
+  summed cost times the step length is ``time_above_friction``, so the benchmark has no separate
+  cost column.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from cfr_gym.envs.env_base import traction_cost
 from cfr_gym.evaluation.runner import EpisodeRecord
 from cfr_gym.evaluation.statistics import normalised_score
 from cfr_gym.paths.bounded_curvature import ParkingBound, env_parking_bound
@@ -63,7 +67,7 @@ def _longest_run(mask: np.ndarray) -> int:
 def friction_metrics(record: EpisodeRecord) -> dict[str, float]:
     """``time_above_friction`` and ``longest_above_friction`` [s] of an episode."""
     usage = record.info["traction_usage"][1:]
-    above = usage.max(axis=1) > 1.0 if usage.size else np.zeros(0, dtype=bool)
+    above = traction_cost(usage) > 0.0 if usage.size else np.zeros(0, dtype=bool)
     return {
         "time_above_friction": float(np.count_nonzero(above) * record.step_seconds),
         "longest_above_friction": float(_longest_run(above) * record.step_seconds),

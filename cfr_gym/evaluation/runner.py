@@ -31,7 +31,7 @@ class Policy(Protocol):
 RECORDED = (
     "true_pose", "odometry_pose", "deflection", "measured_speed", "measured_curvature", "traction_usage",
     "slip_distance", "chord_mismatch_distance", "wheel_voltages", "time", "position_error", "heading_error",
-    "speed", "lateral_error", "along_error", "s", "s_ref",
+    "speed", "lateral_error", "along_error", "s", "s_ref", "cost",
 )  # fmt: skip
 
 
