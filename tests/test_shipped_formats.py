@@ -9,6 +9,7 @@ import pytest
 
 import cfr_gym  # noqa: F401
 from cfr_gym.evaluation.array_policy import ACTION_FIELDS, MAX_LAYERS, load_policy, policy_digest, shipped_policies
+from cfr_gym.tasks import current_env_id
 
 SHIPPED = sorted(shipped_policies())
 
@@ -43,7 +44,7 @@ def test_the_sb3_zip_and_vecnormalize_give_the_npz_policys_actions(name):
 
     folder = shipped_policies()[name]
     manifest = json.loads((folder / "manifest.json").read_text())
-    env_id = manifest["env"]
+    env_id = current_env_id(manifest["env"])  # trained on -v0: the zoo folder carries this release's id
     zoo = folder / "sb3" / "ppo" / f"{env_id}_1"
     model = PPO.load(zoo / f"{env_id}.zip", device="cpu")
     venv = make_sb3_vec_env(env_id, 1, seed=0, **manifest["env_kwargs"])
