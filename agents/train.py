@@ -18,7 +18,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +26,15 @@ import yaml
 
 from cfr_gym.agents.locate import config_file_path, hyperparams_dir
 from cfr_gym.evaluation.yaml_files import read_yaml
+from cfr_gym.sim import SimConfig
 from cfr_gym.tasks import task_of
 
 HYPERPARAMS = hyperparams_dir()
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
+#: section keys of cfr-gym's own (rl-zoo3 would pass them to the algorithm: a file using them trains with cfr-gym)
+CFR_KEYS = ("sim_config",)
 #: the statistics best_model.zip was evaluated with (vecnormalize.pkl holds those at the end of the run)
 BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
@@ -124,6 +127,21 @@ class TrainConfig:
     #: rl-zoo's ``normalize: {norm_obs: ..., norm_reward: ...}`` form: VecNormalize's arguments
     normalize_kwargs: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def sim_config(self) -> SimConfig:
+        """The simulator settings of ``env_kwargs["sim_config"]`` (a mapping of its fields; defaults without)."""
+        return SimConfig(**(self.env_kwargs.get("sim_config") or {}))
+
+    def env_arguments(self) -> dict[str, Any]:
+        """``env_kwargs`` as the envs are built with: ``sim_config`` as a :class:`~cfr_gym.sim.SimConfig`.
+
+        ``env_kwargs`` itself keeps the mapping, which the run's records (``config.yml``, the
+        policy manifest, a sweep's trial files) hold as plain YAML and JSON.
+        """
+        if "sim_config" not in self.env_kwargs:
+            return dict(self.env_kwargs)
+        return {**self.env_kwargs, "sim_config": self.sim_config}
+
 
 #: algorithm arguments cfr-gym sets itself: a config may not set them
 RESERVED_KEYS = {
@@ -198,6 +216,37 @@ def _schedules(file: Path, env_id: str, kwargs: dict[str, Any]) -> None:
         kwargs[key] = LinearSchedule(initial)
 
 
+def _sim_config(file: Path, env_id: str, section: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
+    """``sim_config`` of a section, as a section key or in ``env_kwargs``, checked and put into ``env_kwargs``.
+
+    A mapping of :class:`~cfr_gym.sim.SimConfig` fields (``{threads: 1}``, ``{contact: rolling}``):
+    an unknown field, or a value SimConfig refuses, raises ``ValueError`` naming the file, the
+    section and SimConfig's own message (which names the field and its allowed values).
+    """
+    if "sim_config" in section:
+        if "sim_config" in env_kwargs:
+            raise ValueError(f"{file}: {env_id}: 'sim_config' is given twice, as a section key and in env_kwargs: "
+                             "keep one")  # fmt: skip
+        env_kwargs["sim_config"] = section["sim_config"]
+    if env_kwargs.get("sim_config") is None:
+        env_kwargs.pop("sim_config", None)
+        return
+    value = env_kwargs["sim_config"]
+    where = f"{file}: {env_id}: 'sim_config'"
+    allowed = [f.name for f in fields(SimConfig)]
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping of SimConfig fields {allowed}, e.g. {{threads: 1}}, "
+                         f"got {value!r} ({type(value).__name__})")  # fmt: skip
+    unknown = sorted(str(k) for k in set(value) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown SimConfig field(s) {unknown}; allowed: {allowed}")
+    try:
+        SimConfig(**value)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    env_kwargs["sim_config"] = dict(value)
+
+
 def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -> TrainConfig:
     """The section ``env_id`` of ``config_file``: a path, or the name of a packaged file (``ppo_finetune.yml``,
     see :func:`cfr_gym.agents.locate.config_file_path`); default the packaged ``<algo>.yml``."""
@@ -212,7 +261,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     if not isinstance(sections[env_id], dict):
         raise ValueError(f"{file}: the section {env_id!r} must be a mapping of hyperparameters")
     section = dict(sections[env_id])
-    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
+    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS and k not in CFR_KEYS}
     reserved = sorted(set(kwargs) & set(RESERVED_KEYS))
     if reserved:
         raise ValueError(f"{file}: {env_id}: {reserved[0]!r} may not be set in a config: {RESERVED_KEYS[reserved[0]]}")
@@ -223,6 +272,8 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     if "replay_buffer_kwargs" in kwargs:
         kwargs["replay_buffer_kwargs"] = _expression(kwargs["replay_buffer_kwargs"])
     noise = section.get("noise_std") if section.get("noise_type") == "normal" else None
+    env_kwargs = _typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping")
+    _sim_config(file, env_id, section, env_kwargs)
     return TrainConfig(
         env_id=env_id,
         algo=algo,
@@ -230,7 +281,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         n_timesteps=_typed(file, env_id, "n_timesteps", section.get("n_timesteps", 100_000), "count"),
         policy=_typed(file, env_id, "policy", section.get("policy", "MlpPolicy"), "text"),
         normalize=normalize,
-        env_kwargs=_typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping"),
+        env_kwargs=env_kwargs,
         algo_kwargs=kwargs,
         noise_std=noise,
         normalize_kwargs=normalize_kwargs,
@@ -408,8 +459,8 @@ def train(
             config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
         )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
-    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
-    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_kwargs)
+    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_arguments())
+    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_arguments())
     if config.normalize:
         options = {"norm_obs": True, "norm_reward": True, "gamma": config.algo_kwargs.get("gamma", 0.99),
                    **config.normalize_kwargs}  # fmt: skip
