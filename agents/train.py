@@ -20,21 +20,24 @@ import sys
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from cfr_gym.agents.locate import config_file_path, hyperparams_dir
+from cfr_gym.envs.robot_batch import SimConfig  # the env layer publishes it: agents stay off the simulator
 from cfr_gym.evaluation.yaml_files import read_yaml
-from cfr_gym.sim import SimConfig
 from cfr_gym.tasks import task_of
+
+if TYPE_CHECKING:
+    from cfr_gym.agents.curriculum import CurriculumSpec
 
 HYPERPARAMS = hyperparams_dir()
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
 #: section keys of cfr-gym's own (rl-zoo3 would pass them to the algorithm: a file using them trains with cfr-gym)
-CFR_KEYS = ("sim_config",)
+CFR_KEYS = ("sim_config", "curriculum")
 #: the statistics best_model.zip was evaluated with (vecnormalize.pkl holds those at the end of the run)
 BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
@@ -126,6 +129,8 @@ class TrainConfig:
     noise_std: float | None = None
     #: rl-zoo's ``normalize: {norm_obs: ..., norm_reward: ...}`` form: VecNormalize's arguments
     normalize_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: the section's ``curriculum:`` (a success curriculum, :mod:`cfr_gym.agents.curriculum`); None without
+    curriculum: CurriculumSpec | None = None
 
     @property
     def sim_config(self) -> SimConfig:
@@ -274,6 +279,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     noise = section.get("noise_std") if section.get("noise_type") == "normal" else None
     env_kwargs = _typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping")
     _sim_config(file, env_id, section, env_kwargs)
+    curriculum = _curriculum(file, env_id, section.get("curriculum"))
     return TrainConfig(
         env_id=env_id,
         algo=algo,
@@ -285,7 +291,44 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         algo_kwargs=kwargs,
         noise_std=noise,
         normalize_kwargs=normalize_kwargs,
+        curriculum=curriculum,
     )
+
+
+def _curriculum(file: Path, env_id: str, value: Any) -> CurriculumSpec | None:
+    """A section's ``curriculum:`` (``true``, ``false`` / absent, or a mapping), refused for a task without one."""
+    if value is None or value is False:
+        return None
+    from cfr_gym.agents.curriculum import CurriculumSpec
+
+    try:
+        spec = CurriculumSpec.from_config(value)
+    except ValueError as err:
+        raise ValueError(f"{file}: {env_id}: {err}") from None
+    _check_curriculum_task(env_id)
+    return spec
+
+
+def _check_curriculum_task(env_id: str) -> None:
+    if task_of(env_id).name != "parking":
+        raise ValueError(f"a success curriculum tightens the parking success test: {env_id} has none "
+                         "(CFRParking-v1 and CFRParkingGoal-v1 have)")  # fmt: skip
+
+
+def resolve_curriculum(config: TrainConfig, curriculum: bool | CurriculumSpec | None) -> CurriculumSpec | None:
+    """The curriculum a run trains with: ``None`` the config's; ``True`` the config's or the defaults;
+    ``False`` none; a :class:`~cfr_gym.agents.curriculum.CurriculumSpec` that one."""
+    if curriculum is None:
+        return config.curriculum
+    if curriculum is False:
+        return None
+    from cfr_gym.agents.curriculum import CurriculumSpec
+
+    spec = (config.curriculum or CurriculumSpec()) if curriculum is True else curriculum
+    if not isinstance(spec, CurriculumSpec):
+        raise ValueError(f"curriculum must be None, True, False or a CurriculumSpec, got {curriculum!r}")
+    _check_curriculum_task(config.env_id)
+    return spec
 
 
 def her_learning_starts(config: TrainConfig, episode_steps: int) -> int:
@@ -424,6 +467,7 @@ def train(
     progress_bar: bool = True,
     init_from: str | Path | None = None,
     critic_warmup_steps: int = 100_000,
+    curriculum: bool | CurriculumSpec | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
 
@@ -437,6 +481,12 @@ def train(
     ``ppo_parking@1``; see :func:`cfr_gym.agents.locate.policy_folder_path`): its actor and observation
     statistics, the actor frozen for the first ``critic_warmup_steps`` while the critic learns (see
     :mod:`cfr_gym.agents.warm_start`).
+
+    ``curriculum`` (parking only; see :func:`resolve_curriculum`): a success curriculum
+    (:class:`cfr_gym.agents.curriculum.SuccessCurriculum`) tightens the training envs' success test
+    to the env's own as the agent succeeds; the evaluation keeps the env's own test throughout.
+    ``config.yml`` records the spec and the stages entered (``curriculum``), ``summary.json`` the
+    stages entered (``curriculum_history``).
     """
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
@@ -452,6 +502,7 @@ def train(
             raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v1 has)")
         env_id = goal_id
     config = load_config(env_id, algo, config_file)
+    spec = resolve_curriculum(config, curriculum)
     if timesteps is not None:
         config.n_timesteps = int(timesteps)
     if config.algo_kwargs.get("replay_buffer_class") == "HerReplayBuffer":
@@ -474,6 +525,12 @@ def train(
 
         started_from = warm_start(model, venv if config.normalize else None, init_from, env_id)
         callbacks.append(critic_warmup(critic_warmup_steps))
+    schedule = None
+    if spec is not None:
+        from cfr_gym.agents.curriculum import SuccessCurriculum
+
+        schedule = SuccessCurriculum(spec, verbose=1)  # on the training env only: the EvalCallback's keeps its test
+        callbacks.append(schedule)
     run = _claim_run_folder(out_dir, env_id, algo)  # a failed setup leaves no empty run folder behind
     model.tensorboard_log = str(run / "tb")
     if importlib.util.find_spec("tensorboard") is None:
@@ -521,13 +578,18 @@ def train(
         "interrupted": interrupted,
         "timesteps_done": int(model.num_timesteps),
     }
+    if schedule is not None:
+        resolved["curriculum"] = {**schedule.spec.record(), "history": schedule.history}
     if started_from is not None:
         resolved["init_from"] = {**started_from, "critic_warmup_steps": critic_warmup_steps}
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
     from cfr_gym.agents.safe_io import export_policy
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
-    summary = {"wall_seconds": wall, "timesteps_requested": requested, "timesteps": int(model.num_timesteps)}
+    summary: dict[str, Any] = {"wall_seconds": wall, "timesteps_requested": requested,
+                               "timesteps": int(model.num_timesteps)}  # fmt: skip
+    if schedule is not None:
+        summary["curriculum_history"] = schedule.history
     (run / "summary.json").write_text(json.dumps(summary))
     if interrupted:
         raise TrainingInterrupted(run, int(model.num_timesteps), planned)

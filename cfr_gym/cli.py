@@ -187,13 +187,18 @@ def _train(args: argparse.Namespace) -> int:
     try:
         run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config,
                     her=args.her, out_dir=args.out, progress_bar=not args.no_progress,
-                    init_from=args.init_from)  # fmt: skip
+                    init_from=args.init_from, **_train_options(args))  # fmt: skip
     except TrainingInterrupted as stop:
         print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
               "(config.yml says interrupted: true)", file=sys.stderr)  # fmt: skip
         return 130
     print(f"run folder: {run}")
     return 0
+
+
+def _train_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``train``'s optional arguments the command line set (only those: a plain run's call stays the same)."""
+    return {"curriculum": True} if args.curriculum else {}
 
 
 def _train_seeds(args: argparse.Namespace) -> int:
@@ -206,7 +211,8 @@ def _train_seeds(args: argparse.Namespace) -> int:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     runs = train_seeds(args.env, args.algo, seeds, backend=args.backend, address=args.address,
                        timesteps=args.timesteps, config_file=args.config, her=args.her, out_dir=args.out,
-                       progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
+                       progress_bar=not args.no_progress, init_from=args.init_from,
+                       **_train_options(args))  # fmt: skip
     for seed, run in runs.items():
         print(f"seed {seed}: run folder {run}")
     return 0
@@ -411,6 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument("--init-from", default=None,
                        help="a PPO policy to start from: a shipped agent (ppo_parking) or a folder")  # fmt: skip
+    train.add_argument("--curriculum", action="store_true",
+                       help="parking: train against a loose success test that tightens to the env's own "
+                            "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "
+                            "0.02/10; docs/training.md)")  # fmt: skip
     train.set_defaults(func=_train)
 
     sweep = sub.add_parser("sweep", help="an Optuna hyperparameter sweep in a database (rl-zoo3's search space)")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numba as nb
@@ -165,6 +165,16 @@ class ParkingSettings:
                 f"arena_half_size must exceed |goal| + the largest start distance = {reach:g} m, "
                 f"got {self.arena_half_size!r}"
             )
+
+
+@dataclass(frozen=True)
+class SuccessTolerance:
+    """The parking success test: the true pose within ``position`` [m] of the goal, the heading within
+    ``heading`` [rad] and the speed within ``speed`` [m/s]. The env's own: 0.02 m, radians(10), 0.01 m/s."""
+
+    position: float
+    heading: float
+    speed: float
 
 
 class ParkingTask(Task):
@@ -329,8 +339,30 @@ class ParkingTask(Task):
     def observations(self) -> FloatArray | dict[str, NDArray[np.float32]]:
         return self.observation_dict() if self.settings.goal_conditioned else self.obs.copy()
 
+    @property
+    def success_tolerance(self) -> SuccessTolerance:
+        """The success test in force (see :meth:`set_success_tolerance`)."""
+        s = self.settings
+        return SuccessTolerance(s.success_position, s.success_heading, s.success_speed)
+
+    def set_success_tolerance(self, position: float, heading: float, speed: float) -> None:
+        """Judge success from now on within ``position`` [m], ``heading`` [rad] and ``speed`` [m/s].
+
+        Checked as the constructor's ``success_position``, ``success_heading`` and
+        ``success_speed`` are (positive and finite, the heading at most pi); the step's success,
+        its termination and ``compute_reward`` all use it.
+        """
+        settings = replace(self.settings, success_position=position, success_heading=heading, success_speed=speed)
+        self.settings = settings
+        self._settings_vec[_TOL_POS] = settings.success_position
+        self._settings_vec[_TOL_HEADING] = settings.success_heading
+        self._settings_vec[_TOL_SPEED] = settings.success_speed
+
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: object) -> np.ndarray:
         """Sparse goal-conditioned reward: 0 where the achieved goal meets all three tolerances, else -1.
+
+        The tolerances are the ones in force when it is called (:meth:`set_success_tolerance`), so
+        HER relabels stored transitions against the current test.
 
         Vectorised over leading axes, as HER's relabelling needs. The achieved goal is what the
         agent sees (odometry pose and measured speed).
@@ -393,7 +425,34 @@ def _build(num_envs: int, goal_conditioned: bool, **arguments: Any) -> tuple[Rob
     return batch, ParkingTask(batch, settings, weights)
 
 
-class CFRParkingEnv(CFRBaseEnv):
+class AdjustableSuccess:
+    """The success test of a parking env (single and vector alike), readable and settable while it runs.
+
+    A success curriculum (:class:`cfr_gym.agents.curriculum.SuccessCurriculum`) tightens it
+    during training; through SB3's ``VecEnv`` use ``venv.env_method("set_success_tolerance", ...)``
+    and ``venv.get_attr("success_tolerance")``.
+    """
+
+    _task: ParkingTask
+
+    @property
+    def success_tolerance(self) -> SuccessTolerance:
+        """The success test in force: position [m], heading [rad], speed [m/s]."""
+        return self._task.success_tolerance
+
+    def set_success_tolerance(self, position: float, heading: float, speed: float | None = None) -> None:
+        """Judge success from the next step on within ``position`` [m], ``heading`` [rad] and
+        ``speed`` [m/s] (default: the speed tolerance in force).
+
+        Success (``info["is_success"]``, the termination and the success reward) and, for
+        ``CFRParkingGoal-v1``, ``compute_reward`` use it; a value the constructor would refuse
+        raises ``ValueError`` naming it. Episodes under way keep running: only the test changes.
+        """
+        current = self._task.success_tolerance
+        self._task.set_success_tolerance(position, heading, current.speed if speed is None else speed)
+
+
+class CFRParkingEnv(AdjustableSuccess, CFRBaseEnv):
     """Park the compliant-framed robot at a goal pose, knowing only its encoders.
 
     ## Description
@@ -451,7 +510,9 @@ class CFRParkingEnv(CFRBaseEnv):
 
     ## Episode End
     Terminated on success: true position error <= 2 cm, true speed <= 1 cm/s and true heading
-    error <= 10 degrees (``success_position``, ``success_speed``, ``success_heading``); or on
+    error <= 10 degrees (``success_position``, ``success_speed``, ``success_heading``; while the
+    env runs, ``env.unwrapped.set_success_tolerance(position, heading, speed)`` changes them and
+    ``success_tolerance`` reads them, for a curriculum); or on
     leaving the arena ``|x|, |y| > arena_half_size`` (5 m). Truncated by the registered time limit,
     1200 steps (60 s at 20 Hz): the thesis controller parks from 3 m in 22-38 s. With another
     ``control_hz`` pass ``max_episode_steps`` to ``gym.make``.
@@ -528,7 +589,7 @@ class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
     goal_conditioned = True
 
 
-class CFRParkingVectorEnv(CFRBaseVectorEnv):
+class CFRParkingVectorEnv(AdjustableSuccess, CFRBaseVectorEnv):
     """``num_envs`` CFRParking-v1 robots on one batched simulator (``gym.make_vec(..., "vector_entry_point")``).
 
     Takes the keyword arguments of :class:`CFRParkingEnv` plus ``num_envs``,

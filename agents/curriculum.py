@@ -1,0 +1,251 @@
+"""A success curriculum for parking: the success test tightens from a loose one to the env's own.
+
+The env's own test (2 cm, 10 deg, 1 cm/s on the true pose) is met by chance almost never, so an
+agent learning from scratch rarely sees the success reward. :class:`SuccessCurriculum` trains
+first against a loose test and tightens it, stage by stage, once the agent passes it often enough:
+
+    stage 0: 0.20 m, 30 deg   ->   0.10 m, 20 deg   ->   0.05 m, 15 deg   ->   the env's own test
+
+Each stage's speed tolerance is the env's own (1 cm/s: the robot must still stop) unless a stage
+gives one. The curriculum moves to the next stage when, of the last ``window`` training episodes
+finished under the current stage, a fraction of at least ``threshold`` succeeded; it never goes
+back. It has no randomness of its own: given the training seed the stages follow from the
+episodes, and the stage history is recorded in the run folder.
+
+    curriculum = SuccessCurriculum(CurriculumSpec(window=100, threshold=0.7))
+    model.learn(1_000_000, callback=curriculum)
+    curriculum.history  # [{"stage": 0, "position_m": 0.2, ..., "timestep": 0}, ...]
+
+Only the training env's test changes (``env_method("set_success_tolerance", ...)`` on every
+sub-env); an evaluation env built apart, such as ``cfr-gym train``'s ``EvalCallback`` env, keeps
+the env's own test. For ``CFRParkingGoal-v1`` the env's ``compute_reward`` reads the test in
+force, so HER relabels against the current stage.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from cfr_gym.envs.config import is_real
+from cfr_gym.envs.parking import SuccessTolerance
+
+#: the loose stages before the env's own test: (position [m], heading [deg])
+DEFAULT_STAGES: tuple[tuple[float, ...], ...] = ((0.20, 30.0), (0.10, 20.0), (0.05, 15.0))
+DEFAULT_WINDOW = 100  # episodes
+DEFAULT_THRESHOLD = 0.7
+#: the keys of a config's ``curriculum:`` mapping
+SPEC_KEYS = ("stages", "window", "threshold")
+
+
+def _positive(value: Any, what: str) -> float:
+    if not is_real(value) or not math.isfinite(float(value)) or float(value) <= 0:
+        raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class CurriculumSpec:
+    """What a success curriculum does.
+
+    Attributes:
+        stages: the loose tests before the env's own, loosest first, each ``(position [m],
+            heading [deg])`` or ``(position [m], heading [deg], speed [m/s])`` (speed omitted:
+            the env's own). The env's own test is always the last stage (added unless the last
+            given one equals it).
+        window: [episodes] how many of the latest episodes of a stage the success rate is taken over
+            (the stage advances only once that many have finished under it).
+        threshold: the success rate in (0, 1] over ``window`` episodes that moves to the next stage.
+    """
+
+    stages: tuple[tuple[float, ...], ...] = DEFAULT_STAGES
+    window: int = DEFAULT_WINDOW
+    threshold: float = DEFAULT_THRESHOLD
+
+    def __post_init__(self) -> None:
+        if isinstance(self.stages, str) or not isinstance(self.stages, Sequence) or len(self.stages) == 0:
+            raise ValueError(f"curriculum stages must be a non-empty list of (position m, heading deg[, speed m/s]), "
+                             f"got {self.stages!r}")  # fmt: skip
+        stages = []
+        for k, stage in enumerate(self.stages):
+            if isinstance(stage, str) or not isinstance(stage, Sequence) or len(stage) not in (2, 3):
+                raise ValueError(f"curriculum stage {k} must be (position m, heading deg) or (position m, heading "
+                                 f"deg, speed m/s), got {stage!r}")  # fmt: skip
+            values = tuple(_positive(v, f"curriculum stage {k} {name}") for v, name in
+                           zip(stage, ("position [m]", "heading [deg]", "speed [m/s]"), strict=False))  # fmt: skip
+            if values[1] > 180.0:
+                raise ValueError(f"curriculum stage {k} heading [deg] must lie in (0, 180], got {stage[1]!r}")
+            stages.append(values)
+        object.__setattr__(self, "stages", tuple(stages))
+        window = self.window
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+            raise ValueError(f"curriculum window must be an integer >= 1 (episodes), got {window!r}")
+        if not is_real(self.threshold) or not 0.0 < float(self.threshold) <= 1.0:
+            raise ValueError(f"curriculum threshold must be a success rate in (0, 1], got {self.threshold!r}")
+        object.__setattr__(self, "threshold", float(self.threshold))
+
+    @classmethod
+    def from_config(cls, value: Any) -> CurriculumSpec:
+        """A config's ``curriculum:`` value: ``true`` (the defaults) or a mapping of :data:`SPEC_KEYS`."""
+        if value is True:
+            return cls()
+        if not isinstance(value, dict):
+            raise ValueError(f"'curriculum' must be true or a mapping of {list(SPEC_KEYS)}, "
+                             f"got {value!r} ({type(value).__name__})")  # fmt: skip
+        unknown = sorted(str(k) for k in set(value) - set(SPEC_KEYS))
+        if unknown:
+            raise ValueError(f"'curriculum' key(s) {unknown} unknown; allowed: {list(SPEC_KEYS)}")
+        stages = value.get("stages", DEFAULT_STAGES)
+        if isinstance(stages, list):
+            stages = tuple(tuple(s) if isinstance(s, list) else s for s in stages)
+        return cls(stages, value.get("window", DEFAULT_WINDOW), value.get("threshold", DEFAULT_THRESHOLD))
+
+    def record(self) -> dict[str, Any]:
+        """The spec as plain YAML/JSON (stages as lists)."""
+        return {"stages": [list(s) for s in self.stages], "window": self.window, "threshold": self.threshold}
+
+    def tolerances(self, own: SuccessTolerance) -> list[SuccessTolerance]:
+        """The stages as success tests [m, rad, m/s], ending with the env's own test ``own``.
+
+        ``ValueError`` if a stage is stricter than ``own`` in any of the three, or stricter than
+        the stage after it (a curriculum only tightens).
+        """
+        resolved = [SuccessTolerance(s[0], math.radians(s[1]), s[2] if len(s) == 3 else own.speed) for s in self.stages]
+        if resolved[-1] != own:
+            resolved.append(own)
+        own_deg = math.degrees(own.heading)
+        for k, tol in enumerate(resolved):
+            if tol.position < own.position or tol.heading < own.heading or tol.speed < own.speed:
+                raise ValueError(
+                    f"curriculum stage {k} ({_text(tol)}) is stricter than the env's own test ({_text(own)}): "
+                    f"the stages must run from loose to that test (no tolerance below {own.position:g} m, "
+                    f"{own_deg:g} deg, {own.speed:g} m/s)"
+                )
+            if k and (tol.position > resolved[k - 1].position or tol.heading > resolved[k - 1].heading
+                      or tol.speed > resolved[k - 1].speed):  # fmt: skip
+                raise ValueError(f"curriculum stage {k} ({_text(tol)}) is looser than stage {k - 1} "
+                                 f"({_text(resolved[k - 1])}): a curriculum only tightens")  # fmt: skip
+        return resolved
+
+
+def _text(tol: SuccessTolerance) -> str:
+    return f"{tol.position:g} m, {math.degrees(tol.heading):g} deg, {tol.speed:g} m/s"
+
+
+def stage_record(stage: int, tol: SuccessTolerance, timestep: int, episodes: int, rate: float | None) -> dict[str, Any]:
+    """One entry of the stage history: the stage, its test [m, deg, m/s], when it began
+    (environment steps, episodes finished) and the success rate that moved training to it."""
+    return {
+        "stage": stage,
+        "position_m": tol.position,
+        "heading_deg": round(math.degrees(tol.heading), 6),
+        "speed_m_s": tol.speed,
+        "timestep": int(timestep),
+        "episodes": int(episodes),
+        "success_rate_before": rate,
+    }
+
+
+class CurriculumSchedule:
+    """The stage logic, apart from SB3: fed the successes of finished episodes, it says when to tighten.
+
+    Args:
+        tolerances: the stages' success tests, loosest first (:meth:`CurriculumSpec.tolerances`).
+        window, threshold: see :class:`CurriculumSpec`.
+    """
+
+    def __init__(self, tolerances: Sequence[SuccessTolerance], window: int, threshold: float) -> None:
+        self.tolerances = list(tolerances)
+        self.window = window
+        self.threshold = threshold
+        self.stage = 0
+        self.episodes = 0
+        self._recent: deque[bool] = deque(maxlen=window)
+        self.history: list[dict[str, Any]] = [stage_record(0, self.tolerances[0], 0, 0, None)]
+
+    @property
+    def tolerance(self) -> SuccessTolerance:
+        """The success test of the current stage."""
+        return self.tolerances[self.stage]
+
+    @property
+    def final(self) -> bool:
+        """Whether the current stage is the env's own test."""
+        return self.stage == len(self.tolerances) - 1
+
+    @property
+    def success_rate(self) -> float | None:
+        """The success rate of the latest episodes (at most ``window``) of the current stage; None before one."""
+        return sum(self._recent) / len(self._recent) if self._recent else None
+
+    def record(self, successes: Iterable[bool], timestep: int) -> bool:
+        """Count finished episodes (``True``: succeeded) at ``timestep`` [environment steps]; True if that
+        moved the curriculum to its next stage (the window then starts empty: the new test's episodes only)."""
+        for success in successes:
+            self._recent.append(bool(success))
+            self.episodes += 1
+        if self.final or len(self._recent) < self.window or self.success_rate < self.threshold:  # type: ignore[operator]
+            return False
+        rate = self.success_rate
+        self.stage += 1
+        self._recent.clear()
+        self.history.append(stage_record(self.stage, self.tolerance, timestep, self.episodes, rate))
+        return True
+
+
+class SuccessCurriculum(BaseCallback):
+    """SB3 callback: the training env's success test follows the curriculum's stages (see the module's doc).
+
+    At the start of training it reads the env's own test (``get_attr("success_tolerance")``),
+    sets stage 0 on every sub-env, then after each step counts the episodes that ended
+    (``info["is_success"]``) and tightens when :class:`CurriculumSchedule` says so. It logs
+    ``curriculum/stage`` and ``curriculum/position_tolerance`` [m]. ``history`` holds the stages
+    entered (:func:`stage_record`); ``schedule`` the logic, once training has begun.
+    """
+
+    def __init__(self, spec: CurriculumSpec | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.spec = spec if spec is not None else CurriculumSpec()
+        self.schedule: CurriculumSchedule | None = None
+
+    @property
+    def history(self) -> list[dict[str, Any]]:
+        return [] if self.schedule is None else self.schedule.history
+
+    def _init_callback(self) -> None:
+        env = self.training_env
+        try:
+            own = env.get_attr("success_tolerance", indices=[0])[0]
+        except AttributeError:
+            raise ValueError(
+                "a success curriculum needs a parking env (CFRParking-v1, CFRParkingGoal-v1): this env has no "
+                "success tolerance"
+            ) from None
+        self.schedule = CurriculumSchedule(self.spec.tolerances(own), self.spec.window, self.spec.threshold)
+        self.schedule.history[0]["timestep"] = int(self.num_timesteps)
+        self._apply()
+
+    def _apply(self) -> None:
+        assert self.schedule is not None
+        tol = self.schedule.tolerance
+        self.training_env.env_method("set_success_tolerance", tol.position, tol.heading, tol.speed)
+        self.logger.record("curriculum/stage", self.schedule.stage)
+        self.logger.record("curriculum/position_tolerance", tol.position)
+
+    def _on_step(self) -> bool:
+        assert self.schedule is not None
+        ended = [bool(info.get("is_success", False)) for info, done in
+                 zip(self.locals["infos"], self.locals["dones"], strict=True) if done]  # fmt: skip
+        if ended and self.schedule.record(ended, self.num_timesteps):
+            self._apply()
+            if self.verbose:
+                entry = self.schedule.history[-1]
+                print(f"curriculum: stage {entry['stage']} of {len(self.schedule.tolerances) - 1} from step "
+                      f"{entry['timestep']:,} ({_text(self.schedule.tolerance)})", file=sys.stderr)  # fmt: skip
+        return True
