@@ -180,6 +180,11 @@ class CurriculumSchedule:
         return self.stage == len(self.tolerances) - 1
 
     @property
+    def window_episodes(self) -> int:
+        """How many episodes of the current stage the success rate is over (at most ``window``)."""
+        return len(self._recent)
+
+    @property
     def success_rate(self) -> float | None:
         """The success rate of the latest episodes (at most ``window``) of the current stage; None before one."""
         return sum(self._recent) / len(self._recent) if self._recent else None

@@ -20,7 +20,7 @@ import sys
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import yaml
 
@@ -468,6 +468,8 @@ def train(
     init_from: str | Path | None = None,
     critic_warmup_steps: int = 100_000,
     curriculum: bool | CurriculumSpec | None = None,
+    progress_every: float = 30.0,
+    progress_stream: TextIO | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
 
@@ -487,6 +489,13 @@ def train(
     to the env's own as the agent succeeds; the evaluation keeps the env's own test throughout.
     ``config.yml`` records the spec and the stages entered (``curriculum``), ``summary.json`` the
     stages entered (``curriculum_history``).
+
+    ``progress_bar``: show progress on ``progress_stream`` (default stderr;
+    :class:`cfr_gym.agents.progress.TrainingProgress`): a bar with the rolling success rate and
+    env-steps/s on a terminal, else a plain line every ``progress_every`` [s] and one at the end.
+    At the end ``learning_curve.png`` (:func:`cfr_gym.agents.curves.plot_run`) plots the
+    evaluations against environment steps, with the CPU-seconds (``time.process_time()``) that
+    ``summary.json`` records (``cpu_seconds``, ``evaluation_cpu_seconds``).
     """
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
@@ -501,6 +510,9 @@ def train(
         if goal_id is None:
             raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v1 has)")
         env_id = goal_id
+    from cfr_gym.agents.progress import EvaluationClock, TrainingProgress, check_every
+
+    check_every(progress_every)
     config = load_config(env_id, algo, config_file)
     spec = resolve_curriculum(config, curriculum)
     if timesteps is not None:
@@ -536,6 +548,7 @@ def train(
     if importlib.util.find_spec("tensorboard") is None:
         print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
         model.tensorboard_log = None
+    clock = EvaluationClock()
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=eval_episodes,
@@ -543,6 +556,7 @@ def train(
         best_model_save_path=str(run),
         log_path=str(run),
         callback_on_new_best=_export_on_new_best(env_id, config.env_kwargs, run / "best_policy"),
+        callback_after_eval=clock,
         deterministic=True,
         verbose=0,
     )
@@ -551,14 +565,18 @@ def train(
     if planned != requested:
         print(f"training runs whole collections of {collection_text(model)}: {requested:,} steps requested, "
               f"{planned:,} will run", file=sys.stderr)  # fmt: skip
-    started = time.perf_counter()
+    progress = []
+    if progress_bar:  # the rounded total keeps the progress and the learning-rate schedules in step with what runs
+        progress.append(TrainingProgress(planned, progress_every, progress_stream, curriculum=schedule))
+    started, cpu_started = time.perf_counter(), time.process_time()
     interrupted = False
     try:
-        # the rounded total keeps the progress bar and the learning-rate schedules in step with what runs
-        model.learn(planned, callback=[*callbacks, callback], progress_bar=progress_bar)
+        model.learn(planned, callback=[*callbacks, callback, *progress])
     except KeyboardInterrupt:  # Ctrl-C: the model so far is saved like a finished one, and marked
         interrupted = True
-    wall = time.perf_counter() - started
+        for shown in progress:
+            shown.close("interrupted")
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     model.save(run / "model.zip")
     normalizer = venv if config.normalize else None
     if normalizer is not None:
@@ -575,6 +593,7 @@ def train(
         "env_kwargs": config.env_kwargs,
         "algo_kwargs": {k: plain_value(v) for k, v in config.algo_kwargs.items()},
         "wall_seconds": round(wall, 1),
+        "cpu_seconds": round(cpu, 1),
         "interrupted": interrupted,
         "timesteps_done": int(model.num_timesteps),
     }
@@ -586,14 +605,43 @@ def train(
     from cfr_gym.agents.safe_io import export_policy
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
-    summary: dict[str, Any] = {"wall_seconds": wall, "timesteps_requested": requested,
-                               "timesteps": int(model.num_timesteps)}  # fmt: skip
+    summary: dict[str, Any] = {
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "timesteps_requested": requested,
+        "timesteps": int(model.num_timesteps),
+        "evaluation_cpu_seconds": clock.cpu_seconds,  # one per evaluation of evaluations.npz
+    }
     if schedule is not None:
         summary["curriculum_history"] = schedule.history
     (run / "summary.json").write_text(json.dumps(summary))
+    _write_learning_curve(run, env_id, algo, seed, clock.cpu_seconds, schedule, quiet=interrupted)
     if interrupted:
         raise TrainingInterrupted(run, int(model.num_timesteps), planned)
     return run
+
+
+def _write_learning_curve(
+    run: Path, env_id: str, algo: str, seed: int, cpu_seconds: list[float], schedule: Any, quiet: bool
+) -> None:
+    """``learning_curve.png`` of the run's evaluations; where it cannot be drawn, a line on stderr saying why
+    (none with ``quiet``: after Ctrl-C the one line is the interruption's)."""
+    from cfr_gym.agents.curves import RUN_CURVE_FILE, evaluation_curve, plot_run
+
+    if importlib.util.find_spec("matplotlib") is None:
+        if not quiet:
+            print(f'{RUN_CURVE_FILE} skipped: matplotlib is not installed (pip install "cfr-gym[train]")',
+                  file=sys.stderr)  # fmt: skip
+        return
+    try:
+        curve = evaluation_curve(run)
+    except ValueError as why:
+        if not quiet:
+            print(f"{RUN_CURVE_FILE} skipped: {why}", file=sys.stderr)
+        return
+    marks = [entry["timestep"] for entry in schedule.history[1:]] if schedule is not None else []
+    title = f"{env_id} {algo} seed {seed}: evaluation on held-back starts"
+    plot_run(curve, run / RUN_CURVE_FILE, title, cpu_seconds, marks)
 
 
 class TrainingInterrupted(KeyboardInterrupt):

@@ -198,7 +198,10 @@ def _train(args: argparse.Namespace) -> int:
 
 def _train_options(args: argparse.Namespace) -> dict[str, Any]:
     """``train``'s optional arguments the command line set (only those: a plain run's call stays the same)."""
-    return {"curriculum": True} if args.curriculum else {}
+    options: dict[str, Any] = {"curriculum": True} if args.curriculum else {}
+    if args.progress_every is not None:
+        options["progress_every"] = args.progress_every
+    return options
 
 
 def _train_seeds(args: argparse.Namespace) -> int:
@@ -414,7 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", default=None,
                        help="rl-zoo-style YAML: a file or a packaged one's name (default ALGO.yml)")  # fmt: skip
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
-    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar and no progress lines")
+    train.add_argument("--progress-every", type=_at_least(0, float), default=None, metavar="SECONDS",
+                       help="where stderr is not a terminal: a progress line (success rate, env-steps/s) every "
+                            "SECONDS (default 30; on a terminal a bar shows them)")  # fmt: skip
     train.add_argument("--init-from", default=None,
                        help="a PPO policy to start from: a shipped agent (ppo_parking) or a folder")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",

@@ -241,8 +241,9 @@ def test_timesteps_that_are_whole_collections_run_as_asked_without_a_word(tmp_pa
     file = tiny_config(tmp_path, "td3", {"learning_starts": 4, "train_freq": 1, "buffer_size": 1000})
     run = train("CFRParking-v1", "td3", timesteps=8, config_file=file, out_dir=tmp_path / "runs", progress_bar=False)
     assert "whole collections" not in capsys.readouterr().err  # 8 steps are 4 collections of 1 step x 2 envs
-    assert json.loads((run / "summary.json").read_text()) | {"wall_seconds": 0} == {
-        "wall_seconds": 0, "timesteps_requested": 8, "timesteps": 8,
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary | {"wall_seconds": 0, "cpu_seconds": 0, "evaluation_cpu_seconds": []} == {
+        "wall_seconds": 0, "cpu_seconds": 0, "timesteps_requested": 8, "timesteps": 8, "evaluation_cpu_seconds": [],
     }  # fmt: skip
 
 
