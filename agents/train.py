@@ -6,8 +6,9 @@ One run folder ``runs/<env>_<algo>_<n>/`` holds everything (``n`` numbers the ru
 algorithm from 1, as rl-zoo3 does, so a new run never replaces an earlier one's model,
 statistics, config or TensorBoard logs): ``model.zip`` (SB3),
 ``vecnormalize.pkl``, ``config.yml`` (the resolved hyperparameters), TensorBoard logs, the
-EvalCallback's ``best_model.zip`` and ``evaluations.npz``, and ``policy/`` (the model exported
-as a safe shipped policy: arrays and a manifest).
+EvalCallback's ``best_model.zip`` and ``evaluations.npz``, ``policy/`` (the model exported
+as a safe shipped policy: arrays and a manifest), ``summary.json`` (steps, wall and CPU seconds)
+and ``learning_curve.png`` (the evaluations against environment steps).
 """
 
 from __future__ import annotations
