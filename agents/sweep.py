@@ -79,6 +79,8 @@ def trial_section(base: Any, sampled: dict[str, Any]) -> dict[str, Any]:
     }
     if base.noise_std is not None:
         section.update(noise_type="normal", noise_std=base.noise_std)
+    if base.curriculum is not None:  # each trial trains with the base's curriculum
+        section["curriculum"] = base.curriculum.record()
     for key, value in kwargs.items():
         if key in ("policy_kwargs", "replay_buffer_kwargs"):
             section[key] = config_expression(value)

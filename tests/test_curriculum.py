@@ -231,3 +231,13 @@ def test_the_curriculum_is_refused_for_path_following(tmp_path):
     with pytest.raises(ValueError, match="CFRPathFollow-v1 has none"):
         train("CFRPathFollow-v1", "ppo", config_file=file, out_dir=tmp_path / "runs", curriculum=True)
     assert not (tmp_path / "runs").exists()  # refused before the run folder
+
+
+def test_a_sweeps_trial_files_keep_the_base_configs_curriculum(tmp_path):
+    from cfr_gym.agents.sweep import trial_section
+
+    spec = {"stages": [[0.2, 30.0], [0.1, 20.0, 0.02]], "window": 50, "threshold": 0.6}
+    base = load_config("CFRParking-v1", "ppo", tiny_config(tmp_path, curriculum=spec))
+    trial = tmp_path / "trial.yml"
+    trial.write_text(yaml.safe_dump({"CFRParking-v1": trial_section(base, {"learning_rate": 0.001})}))
+    assert load_config("CFRParking-v1", "ppo", trial).curriculum == base.curriculum == CurriculumSpec.from_config(spec)
