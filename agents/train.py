@@ -6,8 +6,9 @@ One run folder ``runs/<env>_<algo>_<n>/`` holds everything (``n`` numbers the ru
 algorithm from 1, as rl-zoo3 does, so a new run never replaces an earlier one's model,
 statistics, config or TensorBoard logs): ``model.zip`` (SB3),
 ``vecnormalize.pkl``, ``config.yml`` (the resolved hyperparameters), TensorBoard logs, the
-EvalCallback's ``best_model.zip`` and ``evaluations.npz``, and ``policy/`` (the model exported
-as a safe shipped policy: arrays and a manifest).
+EvalCallback's ``best_model.zip`` and ``evaluations.npz``, ``policy/`` (the model exported
+as a safe shipped policy: arrays and a manifest), ``summary.json`` (steps, wall and CPU seconds)
+and ``learning_curve.png`` (the evaluations against environment steps).
 """
 
 from __future__ import annotations
@@ -18,20 +19,26 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import yaml
 
 from cfr_gym.agents.locate import config_file_path, hyperparams_dir
+from cfr_gym.envs.robot_batch import SimConfig  # the env layer publishes it: agents stay off the simulator
 from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
+
+if TYPE_CHECKING:
+    from cfr_gym.agents.curriculum import CurriculumSpec
 
 HYPERPARAMS = hyperparams_dir()
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
+#: section keys of cfr-gym's own (rl-zoo3 would pass them to the algorithm: a file using them trains with cfr-gym)
+CFR_KEYS = ("sim_config", "curriculum")
 #: the statistics best_model.zip was evaluated with (vecnormalize.pkl holds those at the end of the run)
 BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
@@ -123,6 +130,23 @@ class TrainConfig:
     noise_std: float | None = None
     #: rl-zoo's ``normalize: {norm_obs: ..., norm_reward: ...}`` form: VecNormalize's arguments
     normalize_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: the section's ``curriculum:`` (a success curriculum, :mod:`cfr_gym.agents.curriculum`); None without
+    curriculum: CurriculumSpec | None = None
+
+    @property
+    def sim_config(self) -> SimConfig:
+        """The simulator settings of ``env_kwargs["sim_config"]`` (a mapping of its fields; defaults without)."""
+        return SimConfig(**(self.env_kwargs.get("sim_config") or {}))
+
+    def env_arguments(self) -> dict[str, Any]:
+        """``env_kwargs`` as the envs are built with: ``sim_config`` as a :class:`~cfr_gym.sim.SimConfig`.
+
+        ``env_kwargs`` itself keeps the mapping, which the run's records (``config.yml``, the
+        policy manifest, a sweep's trial files) hold as plain YAML and JSON.
+        """
+        if "sim_config" not in self.env_kwargs:
+            return dict(self.env_kwargs)
+        return {**self.env_kwargs, "sim_config": self.sim_config}
 
 
 #: algorithm arguments cfr-gym sets itself: a config may not set them
@@ -198,6 +222,37 @@ def _schedules(file: Path, env_id: str, kwargs: dict[str, Any]) -> None:
         kwargs[key] = LinearSchedule(initial)
 
 
+def _sim_config(file: Path, env_id: str, section: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
+    """``sim_config`` of a section, as a section key or in ``env_kwargs``, checked and put into ``env_kwargs``.
+
+    A mapping of :class:`~cfr_gym.sim.SimConfig` fields (``{threads: 1}``, ``{contact: rolling}``):
+    an unknown field, or a value SimConfig refuses, raises ``ValueError`` naming the file, the
+    section and SimConfig's own message (which names the field and its allowed values).
+    """
+    if "sim_config" in section:
+        if "sim_config" in env_kwargs:
+            raise ValueError(f"{file}: {env_id}: 'sim_config' is given twice, as a section key and in env_kwargs: "
+                             "keep one")  # fmt: skip
+        env_kwargs["sim_config"] = section["sim_config"]
+    if env_kwargs.get("sim_config") is None:
+        env_kwargs.pop("sim_config", None)
+        return
+    value = env_kwargs["sim_config"]
+    where = f"{file}: {env_id}: 'sim_config'"
+    allowed = [f.name for f in fields(SimConfig)]
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping of SimConfig fields {allowed}, e.g. {{threads: 1}}, "
+                         f"got {value!r} ({type(value).__name__})")  # fmt: skip
+    unknown = sorted(str(k) for k in set(value) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown SimConfig field(s) {unknown}; allowed: {allowed}")
+    try:
+        SimConfig(**value)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    env_kwargs["sim_config"] = dict(value)
+
+
 def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -> TrainConfig:
     """The section ``env_id`` of ``config_file``: a path, or the name of a packaged file (``ppo_finetune.yml``,
     see :func:`cfr_gym.agents.locate.config_file_path`); default the packaged ``<algo>.yml``."""
@@ -212,7 +267,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     if not isinstance(sections[env_id], dict):
         raise ValueError(f"{file}: the section {env_id!r} must be a mapping of hyperparameters")
     section = dict(sections[env_id])
-    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
+    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS and k not in CFR_KEYS}
     reserved = sorted(set(kwargs) & set(RESERVED_KEYS))
     if reserved:
         raise ValueError(f"{file}: {env_id}: {reserved[0]!r} may not be set in a config: {RESERVED_KEYS[reserved[0]]}")
@@ -223,6 +278,9 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     if "replay_buffer_kwargs" in kwargs:
         kwargs["replay_buffer_kwargs"] = _expression(kwargs["replay_buffer_kwargs"])
     noise = section.get("noise_std") if section.get("noise_type") == "normal" else None
+    env_kwargs = _typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping")
+    _sim_config(file, env_id, section, env_kwargs)
+    curriculum = _curriculum(file, env_id, section.get("curriculum"))
     return TrainConfig(
         env_id=env_id,
         algo=algo,
@@ -230,11 +288,48 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         n_timesteps=_typed(file, env_id, "n_timesteps", section.get("n_timesteps", 100_000), "count"),
         policy=_typed(file, env_id, "policy", section.get("policy", "MlpPolicy"), "text"),
         normalize=normalize,
-        env_kwargs=_typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping"),
+        env_kwargs=env_kwargs,
         algo_kwargs=kwargs,
         noise_std=noise,
         normalize_kwargs=normalize_kwargs,
+        curriculum=curriculum,
     )
+
+
+def _curriculum(file: Path, env_id: str, value: Any) -> CurriculumSpec | None:
+    """A section's ``curriculum:`` (``true``, ``false`` / absent, or a mapping), refused for a task without one."""
+    if value is None or value is False:
+        return None
+    from cfr_gym.agents.curriculum import CurriculumSpec
+
+    try:
+        spec = CurriculumSpec.from_config(value)
+    except ValueError as err:
+        raise ValueError(f"{file}: {env_id}: {err}") from None
+    _check_curriculum_task(env_id)
+    return spec
+
+
+def _check_curriculum_task(env_id: str) -> None:
+    if task_of(env_id).name != "parking":
+        raise ValueError(f"a success curriculum tightens the parking success test: {env_id} has none "
+                         "(CFRParking-v1 and CFRParkingGoal-v1 have)")  # fmt: skip
+
+
+def resolve_curriculum(config: TrainConfig, curriculum: bool | CurriculumSpec | None) -> CurriculumSpec | None:
+    """The curriculum a run trains with: ``None`` the config's; ``True`` the config's or the defaults;
+    ``False`` none; a :class:`~cfr_gym.agents.curriculum.CurriculumSpec` that one."""
+    if curriculum is None:
+        return config.curriculum
+    if curriculum is False:
+        return None
+    from cfr_gym.agents.curriculum import CurriculumSpec
+
+    spec = (config.curriculum or CurriculumSpec()) if curriculum is True else curriculum
+    if not isinstance(spec, CurriculumSpec):
+        raise ValueError(f"curriculum must be None, True, False or a CurriculumSpec, got {curriculum!r}")
+    _check_curriculum_task(config.env_id)
+    return spec
 
 
 def her_learning_starts(config: TrainConfig, episode_steps: int) -> int:
@@ -373,6 +468,9 @@ def train(
     progress_bar: bool = True,
     init_from: str | Path | None = None,
     critic_warmup_steps: int = 100_000,
+    curriculum: bool | CurriculumSpec | None = None,
+    progress_every: float = 30.0,
+    progress_stream: TextIO | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
 
@@ -386,6 +484,19 @@ def train(
     ``ppo_parking@1``; see :func:`cfr_gym.agents.locate.policy_folder_path`): its actor and observation
     statistics, the actor frozen for the first ``critic_warmup_steps`` while the critic learns (see
     :mod:`cfr_gym.agents.warm_start`).
+
+    ``curriculum`` (parking only; see :func:`resolve_curriculum`): a success curriculum
+    (:class:`cfr_gym.agents.curriculum.SuccessCurriculum`) tightens the training envs' success test
+    to the env's own as the agent succeeds; the evaluation keeps the env's own test throughout.
+    ``config.yml`` records the spec and the stages entered (``curriculum``), ``summary.json`` the
+    stages entered (``curriculum_history``).
+
+    ``progress_bar``: show progress on ``progress_stream`` (default stderr;
+    :class:`cfr_gym.agents.progress.TrainingProgress`): a bar with the rolling success rate and
+    env-steps/s on a terminal, else a plain line every ``progress_every`` [s] and one at the end.
+    At the end ``learning_curve.png`` (:func:`cfr_gym.agents.curves.plot_run`) plots the
+    evaluations against environment steps, with the CPU-seconds (``time.process_time()``) that
+    ``summary.json`` records (``cpu_seconds``, ``evaluation_cpu_seconds``).
     """
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
@@ -400,7 +511,11 @@ def train(
         if goal_id is None:
             raise ValueError(f"--her needs a goal-conditioned env; {env_id} has none (CFRParking-v1 has)")
         env_id = goal_id
+    from cfr_gym.agents.progress import EvaluationClock, TrainingProgress, check_every
+
+    check_every(progress_every)
     config = load_config(env_id, algo, config_file)
+    spec = resolve_curriculum(config, curriculum)
     if timesteps is not None:
         config.n_timesteps = int(timesteps)
     if config.algo_kwargs.get("replay_buffer_class") == "HerReplayBuffer":
@@ -408,8 +523,8 @@ def train(
             config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
         )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
-    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_kwargs)
-    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_kwargs)
+    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_arguments())
+    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_arguments())
     if config.normalize:
         options = {"norm_obs": True, "norm_reward": True, "gamma": config.algo_kwargs.get("gamma", 0.99),
                    **config.normalize_kwargs}  # fmt: skip
@@ -423,11 +538,18 @@ def train(
 
         started_from = warm_start(model, venv if config.normalize else None, init_from, env_id)
         callbacks.append(critic_warmup(critic_warmup_steps))
+    schedule = None
+    if spec is not None:
+        from cfr_gym.agents.curriculum import SuccessCurriculum
+
+        schedule = SuccessCurriculum(spec, verbose=1)  # on the training env only: the EvalCallback's keeps its test
+        callbacks.append(schedule)
     run = _claim_run_folder(out_dir, env_id, algo)  # a failed setup leaves no empty run folder behind
     model.tensorboard_log = str(run / "tb")
     if importlib.util.find_spec("tensorboard") is None:
         print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
         model.tensorboard_log = None
+    clock = EvaluationClock()
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=eval_episodes,
@@ -435,6 +557,7 @@ def train(
         best_model_save_path=str(run),
         log_path=str(run),
         callback_on_new_best=_export_on_new_best(env_id, config.env_kwargs, run / "best_policy"),
+        callback_after_eval=clock,
         deterministic=True,
         verbose=0,
     )
@@ -443,14 +566,18 @@ def train(
     if planned != requested:
         print(f"training runs whole collections of {collection_text(model)}: {requested:,} steps requested, "
               f"{planned:,} will run", file=sys.stderr)  # fmt: skip
-    started = time.perf_counter()
+    progress = []
+    if progress_bar:  # the rounded total keeps the progress and the learning-rate schedules in step with what runs
+        progress.append(TrainingProgress(planned, progress_every, progress_stream, curriculum=schedule))
+    started, cpu_started = time.perf_counter(), time.process_time()
     interrupted = False
     try:
-        # the rounded total keeps the progress bar and the learning-rate schedules in step with what runs
-        model.learn(planned, callback=[*callbacks, callback], progress_bar=progress_bar)
+        model.learn(planned, callback=[*callbacks, callback, *progress])
     except KeyboardInterrupt:  # Ctrl-C: the model so far is saved like a finished one, and marked
         interrupted = True
-    wall = time.perf_counter() - started
+        for shown in progress:
+            shown.close("interrupted")
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     model.save(run / "model.zip")
     normalizer = venv if config.normalize else None
     if normalizer is not None:
@@ -467,20 +594,55 @@ def train(
         "env_kwargs": config.env_kwargs,
         "algo_kwargs": {k: plain_value(v) for k, v in config.algo_kwargs.items()},
         "wall_seconds": round(wall, 1),
+        "cpu_seconds": round(cpu, 1),
         "interrupted": interrupted,
         "timesteps_done": int(model.num_timesteps),
     }
+    if schedule is not None:
+        resolved["curriculum"] = {**schedule.spec.record(), "history": schedule.history}
     if started_from is not None:
         resolved["init_from"] = {**started_from, "critic_warmup_steps": critic_warmup_steps}
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
     from cfr_gym.agents.safe_io import export_policy
 
     export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
-    summary = {"wall_seconds": wall, "timesteps_requested": requested, "timesteps": int(model.num_timesteps)}
+    summary: dict[str, Any] = {
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "timesteps_requested": requested,
+        "timesteps": int(model.num_timesteps),
+        "evaluation_cpu_seconds": clock.cpu_seconds,  # one per evaluation of evaluations.npz
+    }
+    if schedule is not None:
+        summary["curriculum_history"] = schedule.history
     (run / "summary.json").write_text(json.dumps(summary))
+    _write_learning_curve(run, env_id, algo, seed, clock.cpu_seconds, schedule, quiet=interrupted)
     if interrupted:
         raise TrainingInterrupted(run, int(model.num_timesteps), planned)
     return run
+
+
+def _write_learning_curve(
+    run: Path, env_id: str, algo: str, seed: int, cpu_seconds: list[float], schedule: Any, quiet: bool
+) -> None:
+    """``learning_curve.png`` of the run's evaluations; where it cannot be drawn, a line on stderr saying why
+    (none with ``quiet``: after Ctrl-C the one line is the interruption's)."""
+    from cfr_gym.agents.curves import RUN_CURVE_FILE, evaluation_curve, plot_run
+
+    if importlib.util.find_spec("matplotlib") is None:
+        if not quiet:
+            print(f'{RUN_CURVE_FILE} skipped: matplotlib is not installed (pip install "cfr-gym[train]")',
+                  file=sys.stderr)  # fmt: skip
+        return
+    try:
+        curve = evaluation_curve(run)
+    except ValueError as why:
+        if not quiet:
+            print(f"{RUN_CURVE_FILE} skipped: {why}", file=sys.stderr)
+        return
+    marks = [entry["timestep"] for entry in schedule.history[1:]] if schedule is not None else []
+    title = f"{env_id} {algo} seed {seed}: evaluation on held-back starts"
+    plot_run(curve, run / RUN_CURVE_FILE, title, cpu_seconds, marks)
 
 
 class TrainingInterrupted(KeyboardInterrupt):

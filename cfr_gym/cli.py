@@ -187,13 +187,21 @@ def _train(args: argparse.Namespace) -> int:
     try:
         run = train(args.env, args.algo, timesteps=args.timesteps, seed=args.seed, config_file=args.config,
                     her=args.her, out_dir=args.out, progress_bar=not args.no_progress,
-                    init_from=args.init_from)  # fmt: skip
+                    init_from=args.init_from, **_train_options(args))  # fmt: skip
     except TrainingInterrupted as stop:
         print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
               "(config.yml says interrupted: true)", file=sys.stderr)  # fmt: skip
         return 130
     print(f"run folder: {run}")
     return 0
+
+
+def _train_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``train``'s optional arguments the command line set (only those: a plain run's call stays the same)."""
+    options: dict[str, Any] = {"curriculum": True} if args.curriculum else {}
+    if args.progress_every is not None:
+        options["progress_every"] = args.progress_every
+    return options
 
 
 def _train_seeds(args: argparse.Namespace) -> int:
@@ -206,7 +214,8 @@ def _train_seeds(args: argparse.Namespace) -> int:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     runs = train_seeds(args.env, args.algo, seeds, backend=args.backend, address=args.address,
                        timesteps=args.timesteps, config_file=args.config, her=args.her, out_dir=args.out,
-                       progress_bar=not args.no_progress, init_from=args.init_from)  # fmt: skip
+                       progress_bar=not args.no_progress, init_from=args.init_from,
+                       **_train_options(args))  # fmt: skip
     for seed, run in runs.items():
         print(f"seed {seed}: run folder {run}")
     return 0
@@ -408,9 +417,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", default=None,
                        help="rl-zoo-style YAML: a file or a packaged one's name (default ALGO.yml)")  # fmt: skip
     train.add_argument("--out", default="runs", help="parent of the run folder (default runs)")
-    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar and no progress lines")
+    train.add_argument("--progress-every", type=_at_least(0, float), default=None, metavar="SECONDS",
+                       help="where stderr is not a terminal: a progress line (success rate, env-steps/s) every "
+                            "SECONDS (default 30; on a terminal a bar shows them)")  # fmt: skip
     train.add_argument("--init-from", default=None,
                        help="a PPO policy to start from: a shipped agent (ppo_parking) or a folder")  # fmt: skip
+    train.add_argument("--curriculum", action="store_true",
+                       help="parking: train against a loose success test that tightens to the env's own "
+                            "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "
+                            "0.02/10; docs/training.md)")  # fmt: skip
     train.set_defaults(func=_train)
 
     sweep = sub.add_parser("sweep", help="an Optuna hyperparameter sweep in a database (rl-zoo3's search space)")
