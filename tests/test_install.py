@@ -85,6 +85,11 @@ def test_the_installed_wheel_benchmarks_evaluates_and_trains_from_another_direct
     where = run([str(python), "-c", "import cfr_gym, cfr_gym.agents; print(cfr_gym.__file__, cfr_gym.agents.__file__)"],
                 cwd=work)  # fmt: skip
     assert all(path.startswith(str(tmp_path / "venv")) for path in where.split()), where
+    # making an env from the wheel loads none of SciPy's heavy modules (cold starts stay quick)
+    heavy = "('scipy.signal', 'scipy.optimize', 'matplotlib', 'torch')"
+    probe = ("import sys, cfr_gym, gymnasium as gym; gym.make('CFRParking-v1').reset(seed=0); "
+             f"print(sorted(m for m in {heavy} if m in sys.modules))")  # fmt: skip
+    assert run([str(python), "-c", probe], cwd=work).strip().splitlines()[-1] == "[]"
     cli = str(tmp_path / "venv" / "bin" / "cfr-gym")
     table = run([cli, "benchmark", "--suite", "quick", "--no-progress", "--out", "bench"], cwd=work)
     for name in [*SHIPPED, "indiveri", "signed_polar", "zero"]:
