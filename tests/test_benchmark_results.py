@@ -232,7 +232,8 @@ def test_ctrl_c_terminates_the_workers_and_keeps_what_finished(tmp_path):
     _, stderr = process.communicate(timeout=300)  # a liveness bound: waiting for the episodes would take an hour
     assert process.returncode == 130
     assert "Traceback" not in stderr
-    lines = [line for line in stderr.splitlines() if line.strip()]
+    # besides the documented one-line notice of a first compile (a cold numba cache), one line
+    lines = [line for line in stderr.splitlines() if line.strip() and not line.startswith("cfr-gym: compiling")]
     assert len(lines) == 1 and lines[0].startswith("interrupted: 2 of 6 episodes kept") and "--resume" in lines[0]
     assert sorted(json.loads(line)["scenario"] for line in episodes.read_text().splitlines()) == ["p0", "p1"]
     results = strict_load(out / "results.json")
