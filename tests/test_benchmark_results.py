@@ -220,7 +220,10 @@ def test_ctrl_c_terminates_the_workers_and_keeps_what_finished(tmp_path):
                "--workers", "2", "--out", str(out), "--no-progress", "--no-plots"]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
            "STALLED": str(stalled)}  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    # Ctrl-C's default action in the benchmark, even where this test runs as a background job (which
+    # starts with SIGINT ignored, and a child inherits that: Python would then never raise KeyboardInterrupt)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     episodes = out / "episodes.jsonl"
     deadline = time.monotonic() + 300
     while len(list(stalled.iterdir())) < 2 and time.monotonic() < deadline:  # both workers inside an endless episode
