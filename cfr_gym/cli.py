@@ -22,8 +22,9 @@ def require(command: str, modules: dict[str, str], hint: str = "") -> None:
     missing = {name: extra for name, extra in modules.items() if importlib.util.find_spec(name) is None}
     if missing:
         extras = ",".join(sorted(set(missing.values())))
+        verb = "is" if len(missing) == 1 else "are"
         raise UsageError(
-            f"{command} needs {', '.join(sorted(missing))}, which is not installed: "
+            f"{command} needs {', '.join(sorted(missing))}, which {verb} not installed: "
             f'pip install "cfr-gym[{extras}]"' + (f" {hint}" if hint else "")
         )
 

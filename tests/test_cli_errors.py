@@ -116,7 +116,7 @@ def test_the_scale_out_commands_name_their_extra_when_it_is_missing(capsys, monk
     import importlib.util
 
     real = importlib.util.find_spec
-    absent = {"ray", "optuna"}
+    absent = {"ray", "optuna", "rl_zoo3"}  # all three hidden, installed or not, so that the message is fixed
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in absent else real(name, *a))
     err = one_line_error(capsys, ["benchmark", "--suite", "quick", "--no-plots", "--backend", "ray", "--out",
                                   str(tmp_path / "b")])  # fmt: skip
@@ -126,7 +126,7 @@ def test_the_scale_out_commands_name_their_extra_when_it_is_missing(capsys, monk
     assert 'train --backend ray needs ray, which is not installed: pip install "cfr-gym[ray]"' in err
     err = one_line_error(capsys, ["sweep", "--env", "CFRParking-v1", "--algo", "ppo", "--trials", "1",
                                   "--timesteps", "10", "--out", str(tmp_path / "s")])  # fmt: skip
-    assert 'sweep needs optuna, which is not installed: pip install "cfr-gym[sweep]"' in err
+    assert 'sweep needs optuna, rl_zoo3, which are not installed: pip install "cfr-gym[sweep]"' in err
 
 
 def test_no_plots_does_not_promise_plots(capsys, tmp_path):
