@@ -98,7 +98,7 @@ def test_random_waypoint_paths_work_or_are_refused_clearly(points):
             break
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12, deadline=None, derandomize=True)  # reproducible: see docs/baselines.md
 @given(
     k1=st.floats(0.1, 0.5),
     k2=st.floats(1.2, 4.0),
