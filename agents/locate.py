@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cfr_gym.evaluation.array_policy import shipped_dir, shipped_families, split_seed
+from cfr_gym.evaluation.array_policy import shipped_dir, shipped_families, shipped_family_and_seed, split_seed
 
 HYPERPARAMS_SUFFIX = ".yml"
 
@@ -55,16 +55,8 @@ def shipped_path(name: str) -> Path:
 
     ``ValueError`` naming ``name`` and the shipped agents (or the agent's seeds) when there is none.
     """
-    family_name, seed = split_seed(name)
-    families = shipped_families()
-    if family_name not in families:
-        raise ValueError(f"no shipped agent {family_name!r}; shipped: {', '.join(sorted(families))}")
-    family = families[family_name]
-    if seed is None:
-        return family.folder
-    if seed not in family.seeds:
-        raise ValueError(f"shipped agent {family_name!r} has no training seed {seed}; seeds: {sorted(family.seeds)}")
-    return family.seeds[seed]
+    family, seed = shipped_family_and_seed(name, noun="agent")
+    return family.folder if seed is None else family.seeds[seed]
 
 
 def package_data_path(name: str) -> Path:

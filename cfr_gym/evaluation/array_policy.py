@@ -390,18 +390,26 @@ def split_seed(name: str) -> tuple[str, int | None]:
     return family, int(seed)
 
 
-def shipped_folder(name: str) -> Path:
-    """The policy folder of ``name`` (a shipped agent: its default seed) or ``name@seed`` (that seed)."""
+def shipped_family_and_seed(name: str, noun: str = "policy") -> tuple[Any, int | None]:
+    """The shipped family of ``name`` or ``name@seed`` and the seed (None without one).
+
+    ``ValueError`` naming ``name`` and the shipped ones (or the family's seeds), the thing called ``noun``.
+    """
     family_name, seed = split_seed(name)
     families = shipped_families()
     if family_name not in families:
-        raise ValueError(f"no shipped policy {family_name!r}; shipped: {sorted(families)}")
+        shipped = sorted(families) if noun == "policy" else ", ".join(sorted(families))
+        raise ValueError(f"no shipped {noun} {family_name!r}; shipped: {shipped}")
     family = families[family_name]
-    if seed is None:
-        return family.default_folder
-    if seed not in family.seeds:
-        raise ValueError(f"shipped policy {family_name!r} has no training seed {seed}; seeds: {sorted(family.seeds)}")
-    return family.seeds[seed]
+    if seed is not None and seed not in family.seeds:
+        raise ValueError(f"shipped {noun} {family_name!r} has no training seed {seed}; seeds: {sorted(family.seeds)}")
+    return family, seed
+
+
+def shipped_folder(name: str) -> Path:
+    """The policy folder of ``name`` (a shipped agent: its default seed) or ``name@seed`` (that seed)."""
+    family, seed = shipped_family_and_seed(name)
+    return family.default_folder if seed is None else family.seeds[seed]
 
 
 def shipped_loader(name: str) -> Callable[[Any], ArrayPolicy]:
