@@ -58,15 +58,38 @@ def test_the_probe_sees_a_heavy_module_once_it_is_imported(tmp_path):
     assert loaded_after("import cfr_gym, scipy.signal", tmp_path) == {"scipy.signal"}
 
 
-def test_a_cold_kernel_cache_is_announced_once_and_a_warm_one_not(tmp_path):
-    # importing the kernels compiles only their small source probe: a cheap cold start to watch
+def test_a_cold_kernel_cache_is_announced_at_the_first_kernel_compile_once_and_a_warm_one_not(tmp_path):
+    # deflection_for_curvature is a small cached kernel: a cheap cold compile to watch
     cache = tmp_path / "numba_cache"
     cache.mkdir()
-    cold = run_python("import cfr_gym.sim.kernels", tmp_path, NUMBA_CACHE_DIR=str(cache))
+    compile_one = "import cfr_gym.sim.kernels as k\nk.deflection_for_curvature(1.0, 0.5)"
+    cold = run_python(compile_one, tmp_path, NUMBA_CACHE_DIR=str(cache))
     assert cold.stderr.splitlines().count(COMPILE_NOTICE) == 1
-    assert any(cache.rglob("*.nbi"))  # the probe is cached now
-    warm = run_python("import cfr_gym.sim.kernels", tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert any(cache.rglob("*.deflection_for_curvature-*.nbi"))  # cached now
+    warm = run_python(compile_one, tmp_path, NUMBA_CACHE_DIR=str(cache))
     assert COMPILE_NOTICE not in warm.stderr
+
+
+def test_importing_the_kernels_on_a_cold_cache_says_nothing(tmp_path):
+    # the import compiles only each module's source probe, silenced: a command failing its argument
+    # checks right after the import keeps its one-line error
+    cache = tmp_path / "numba_cache"
+    cache.mkdir()
+    cold = run_python("import cfr_gym.sim.kernels, cfr_gym.envs", tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert any(cache.rglob("*._compiled_sources-*.nbi"))  # the probes did compile
+    assert COMPILE_NOTICE not in cold.stderr
+
+
+def test_a_usage_error_on_a_cold_cache_is_still_one_line(tmp_path):
+    cache = tmp_path / "numba_cache"
+    cache.mkdir()
+    code = "from cfr_gym.cli import main\nraise SystemExit(main(['benchmark', '--suite', 'nope', '--no-plots']))"
+    path = os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path})  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == ["cfr-gym benchmark: error: unknown suite 'nope'; suites: "
+                                                "['quick', 'standard', 'thesis']"]  # fmt: skip
 
 
 def compile_event(dispatcher):

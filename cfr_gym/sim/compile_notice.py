@@ -7,11 +7,18 @@ So that the first wait is not a silent one, :func:`install` registers a listener
 ``"numba:compile"`` event, which numba raises only when a function is really compiled (after a
 cache miss, never on a cache hit); on the first compile of a cached cfr-gym function it writes
 :data:`COMPILE_NOTICE` to stderr, once per process. A warm cache prints nothing.
+
+The small source probes that each kernel module compiles at import (``_compiled_sources``, see
+:func:`cfr_gym.sim.readers.discard_stale_kernels`) are compiled :func:`silenced`: they take a
+fraction of a second, and announcing them would put a second line before the one-line error of
+a command that fails its argument checks before any kernel runs.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, TextIO
 
 from numba.core import event
@@ -34,9 +41,10 @@ class CompileNotice(event.Listener):
     def __init__(self, stream: TextIO | None = None) -> None:
         self.stream = stream
         self.announced = False
+        self.silenced = False
 
     def on_start(self, ev: event.Event) -> None:
-        if self.announced or not is_cached_cfr_gym_kernel((ev.data or {}).get("dispatcher")):
+        if self.announced or self.silenced or not is_cached_cfr_gym_kernel((ev.data or {}).get("dispatcher")):
             return
         self.announced = True
         stream = self.stream if self.stream is not None else sys.stderr
@@ -55,3 +63,14 @@ def install() -> None:
     if not getattr(install, "done", False):
         event.register("numba:compile", _LISTENER)
         install.done = True  # type: ignore[attr-defined]
+
+
+@contextmanager
+def silenced() -> Iterator[None]:
+    """Compiles inside this block are not announced (the import-time source probes)."""
+    before = _LISTENER.silenced
+    _LISTENER.silenced = True
+    try:
+        yield
+    finally:
+        _LISTENER.silenced = before

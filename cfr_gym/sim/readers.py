@@ -31,6 +31,7 @@ import numpy as np
 from numba.core.registry import CPUDispatcher
 from numpy.typing import NDArray
 
+from cfr_gym.sim import compile_notice
 from cfr_gym.sim import layout as L
 
 FloatArray = NDArray[np.float64]
@@ -60,7 +61,9 @@ def discard_stale_kernels(module_name: str, probe: Callable[[], int], expected: 
     the end of every module that defines ``cache=True`` kernels reading the state; the kernels
     are recompiled on their first call. Warns :class:`StaleKernelWarning` when it acts.
     """
-    if probe() == expected:
+    with compile_notice.silenced():  # a fraction of a second: not the compile the notice announces
+        matches = probe() == expected
+    if matches:
         return
     module = sys.modules[module_name]
     for value in vars(module).values():
