@@ -203,6 +203,21 @@ class CurriculumSchedule:
         self.history.append(stage_record(self.stage, self.tolerance, timestep, self.episodes, rate))
         return True
 
+    def state(self) -> dict[str, Any]:
+        """Where the schedule stands, as plain JSON (for resuming an interrupted run: :meth:`restore`)."""
+        return {"stage": self.stage, "episodes": self.episodes, "recent": list(self._recent), "history": self.history}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state`; ``ValueError`` if it does not fit these stages."""
+        stage = state.get("stage")
+        if not isinstance(stage, int) or not 0 <= stage < len(self.tolerances):
+            raise ValueError(f"curriculum state: stage must be 0..{len(self.tolerances) - 1}, got {stage!r}")
+        self.stage = stage
+        self.episodes = int(state.get("episodes", 0))
+        self._recent.clear()
+        self._recent.extend(bool(v) for v in state.get("recent", []))
+        self.history = list(state.get("history", self.history))
+
 
 class SuccessCurriculum(BaseCallback):
     """SB3 callback: the training env's success test follows the curriculum's stages (see the module's doc).
@@ -214,10 +229,13 @@ class SuccessCurriculum(BaseCallback):
     entered (:func:`stage_record`); ``schedule`` the logic, once training has begun.
     """
 
-    def __init__(self, spec: CurriculumSpec | None = None, verbose: int = 0) -> None:
+    def __init__(
+        self, spec: CurriculumSpec | None = None, verbose: int = 0, state: dict[str, Any] | None = None
+    ) -> None:
         super().__init__(verbose)
         self.spec = spec if spec is not None else CurriculumSpec()
         self.schedule: CurriculumSchedule | None = None
+        self._resume_state = state  # CurriculumSchedule.state() of an interrupted run
 
     @property
     def history(self) -> list[dict[str, Any]]:
@@ -234,6 +252,8 @@ class SuccessCurriculum(BaseCallback):
             ) from None
         self.schedule = CurriculumSchedule(self.spec.tolerances(own), self.spec.window, self.spec.threshold)
         self.schedule.history[0]["timestep"] = int(self.num_timesteps)
+        if self._resume_state is not None:
+            self.schedule.restore(self._resume_state)
         self._apply()
 
     def _apply(self) -> None:

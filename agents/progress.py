@@ -160,16 +160,20 @@ class EvaluationClock(BaseCallback):
 
     ``cpu_seconds[k]`` [s] is ``time.process_time()`` (this process, every thread) since training
     began, at the end of evaluation ``k`` (the order of ``evaluations.npz``).
+
+    A resumed run passes the earlier evaluations' figures (``previous``) and the CPU time spent
+    before the interruption (``offset`` [s]), so the figures go on counting the whole of training.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, previous: list[float] | None = None, offset: float = 0.0) -> None:
         super().__init__(verbose=0)
-        self.cpu_seconds: list[float] = []
+        self.cpu_seconds: list[float] = [float(c) for c in previous or []]
+        self._offset = float(offset)
         self._cpu_start = time.process_time()
 
     def _on_training_start(self) -> None:
         self._cpu_start = time.process_time()
 
     def _on_step(self) -> bool:
-        self.cpu_seconds.append(round(time.process_time() - self._cpu_start, 3))
+        self.cpu_seconds.append(round(self._offset + time.process_time() - self._cpu_start, 3))
         return True

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import yaml
 
 from cfr_gym.agents.locate import config_file_path, hyperparams_dir
+from cfr_gym.envs.config import is_real
 from cfr_gym.envs.robot_batch import SimConfig  # the env layer publishes it: agents stay off the simulator
 from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
@@ -38,7 +39,7 @@ ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra instal
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
 #: section keys of cfr-gym's own (rl-zoo3 would pass them to the algorithm: a file using them trains with cfr-gym)
-CFR_KEYS = ("sim_config", "curriculum")
+CFR_KEYS = ("sim_config", "curriculum", "initial_action_mean")
 #: the statistics best_model.zip was evaluated with (vecnormalize.pkl holds those at the end of the run)
 BEST_STATISTICS_FILE = "best_vecnormalize.pkl"
 EVAL_SEED_OFFSET = 10_000  # held-back starts: evaluation seeds never meet the training seeds
@@ -132,6 +133,8 @@ class TrainConfig:
     normalize_kwargs: dict[str, Any] = field(default_factory=dict)
     #: the section's ``curriculum:`` (a success curriculum, :mod:`cfr_gym.agents.curriculum`); None without
     curriculum: CurriculumSpec | None = None
+    #: the section's ``initial_action_mean:`` (PPO): the Gaussian's mean at the start, one entry per action
+    initial_action_mean: list[float] | None = None
 
     @property
     def sim_config(self) -> SimConfig:
@@ -281,6 +284,7 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
     env_kwargs = _typed(file, env_id, "env_kwargs", section.get("env_kwargs"), "mapping")
     _sim_config(file, env_id, section, env_kwargs)
     curriculum = _curriculum(file, env_id, section.get("curriculum"))
+    initial_mean = _initial_action_mean(file, env_id, algo, section.get("initial_action_mean"))
     return TrainConfig(
         env_id=env_id,
         algo=algo,
@@ -293,7 +297,40 @@ def load_config(env_id: str, algo: str, config_file: str | Path | None = None) -
         noise_std=noise,
         normalize_kwargs=normalize_kwargs,
         curriculum=curriculum,
+        initial_action_mean=initial_mean,
     )
+
+
+def _initial_action_mean(file: Path, env_id: str, algo: str, value: Any) -> list[float] | None:
+    """A section's ``initial_action_mean:`` (PPO only): a list of finite numbers in [-1, 1], or absent.
+
+    PPO's Gaussian starts with mean 0. In a forward-only env (speed in [0, 1]) half of the speed
+    samples then clip to a stop and the agent never leaves the do-nothing return; a positive initial
+    speed mean (``[0.5, 0.0]``) starts it moving. Set as the bias of the action layer (its weights
+    start near 0 in SB3), so the mean is this value at the first step whatever the observation.
+    """
+    if value is None:
+        return None
+    where = f"{file}: {env_id}: 'initial_action_mean'"
+    if algo != "ppo":
+        raise ValueError(f"{where} sets PPO's Gaussian mean; {algo} has none")
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{where} must be a list of numbers in [-1, 1] (one per action), got {value!r}")
+    for entry in value:
+        if not is_real(entry) or not -1.0 <= float(entry) <= 1.0:
+            raise ValueError(f"{where} must be a list of numbers in [-1, 1] (one per action), got {value!r}")
+    return [float(v) for v in value]
+
+
+def set_initial_action_mean(model: Any, mean: list[float]) -> None:
+    """Put PPO's action-layer bias at ``mean``; refuses a length other than the action space's."""
+    import torch
+
+    layer = model.policy.action_net
+    if len(mean) != layer.bias.shape[0]:
+        raise ValueError(f"initial_action_mean has {len(mean)} entries; the action space has {layer.bias.shape[0]}")
+    with torch.no_grad():
+        layer.bias.copy_(torch.as_tensor(mean, dtype=layer.bias.dtype))
 
 
 def _curriculum(file: Path, env_id: str, value: Any) -> CurriculumSpec | None:
@@ -471,8 +508,12 @@ def train(
     curriculum: bool | CurriculumSpec | None = None,
     progress_every: float = 30.0,
     progress_stream: TextIO | None = None,
+    _resume: ResumeRecord | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
+
+    A run stopped with Ctrl-C is saved and marked (``config.yml`` says ``interrupted: true``);
+    :func:`resume_training` continues it to its planned steps (``cfr-gym train --resume RUN``).
 
     ``timesteps`` (default: the config's ``n_timesteps``) is rounded up to whole collections
     (:func:`planned_timesteps`: PPO's ``n_steps x n_envs``, the off-policy ``train_freq x n_envs``),
@@ -531,9 +572,15 @@ def train(
         venv = VecNormalize(venv, **options)
         eval_env = VecNormalize(eval_env, **{**options, "norm_reward": False}, training=False)
     model = _make_model(config, venv, seed, None)  # everything that can refuse the config runs before the folder
+    if config.initial_action_mean is not None:
+        set_initial_action_mean(model, config.initial_action_mean)
+    if _resume is not None:
+        _resume.restore_model(model, venv if config.normalize else None)
     started_from = None
     callbacks = []
-    if init_from is not None:
+    if init_from is not None and _resume is not None:
+        started_from = _resume.init_from  # the weights come from the saved model; the critic warm-up is over
+    elif init_from is not None:
         from cfr_gym.agents.warm_start import critic_warmup, warm_start
 
         started_from = warm_start(model, venv if config.normalize else None, init_from, env_id)
@@ -542,14 +589,16 @@ def train(
     if spec is not None:
         from cfr_gym.agents.curriculum import SuccessCurriculum
 
-        schedule = SuccessCurriculum(spec, verbose=1)  # on the training env only: the EvalCallback's keeps its test
-        callbacks.append(schedule)
-    run = _claim_run_folder(out_dir, env_id, algo)  # a failed setup leaves no empty run folder behind
+        schedule = SuccessCurriculum(spec, verbose=1, state=None if _resume is None else _resume.curriculum_state)
+        callbacks.append(schedule)  # on the training env only: the EvalCallback's keeps its test
+    # a failed setup leaves no empty run folder behind
+    run = _claim_run_folder(out_dir, env_id, algo) if _resume is None else _resume.run
     model.tensorboard_log = str(run / "tb")
     if importlib.util.find_spec("tensorboard") is None:
         print('TensorBoard logs skipped: tensorboard is not installed (pip install "cfr-gym[train]")', file=sys.stderr)
         model.tensorboard_log = None
-    clock = EvaluationClock()
+    previous = ([], 0.0) if _resume is None else (_resume.evaluation_cpu_seconds, _resume.cpu_seconds)
+    clock = EvaluationClock(*previous)
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=eval_episodes,
@@ -561,23 +610,29 @@ def train(
         deterministic=True,
         verbose=0,
     )
+    if _resume is not None:
+        _resume.restore_evaluations(callback)
     requested = config.n_timesteps
-    planned = planned_timesteps(model, requested)
-    if planned != requested:
+    planned = planned_timesteps(model, requested) if _resume is None else _resume.planned
+    if planned != requested and _resume is None:
         print(f"training runs whole collections of {collection_text(model)}: {requested:,} steps requested, "
               f"{planned:,} will run", file=sys.stderr)  # fmt: skip
     progress = []
     if progress_bar:  # the rounded total keeps the progress and the learning-rate schedules in step with what runs
         progress.append(TrainingProgress(planned, progress_every, progress_stream, curriculum=schedule))
     started, cpu_started = time.perf_counter(), time.process_time()
+    before_wall, before_cpu = (0.0, 0.0) if _resume is None else (_resume.wall_seconds, _resume.cpu_seconds)
     interrupted = False
     try:
-        model.learn(planned, callback=[*callbacks, callback, *progress])
+        # resumed: learn() adds the steps to num_timesteps, so the schedules run on to the same total
+        model.learn(planned - int(model.num_timesteps), callback=[*callbacks, callback, *progress],
+                    reset_num_timesteps=_resume is None)  # fmt: skip
     except KeyboardInterrupt:  # Ctrl-C: the model so far is saved like a finished one, and marked
         interrupted = True
         for shown in progress:
             shown.close("interrupted")
-    wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
+    wall = before_wall + time.perf_counter() - started
+    cpu = before_cpu + time.process_time() - cpu_started
     model.save(run / "model.zip")
     normalizer = venv if config.normalize else None
     if normalizer is not None:
@@ -600,6 +655,10 @@ def train(
     }
     if schedule is not None:
         resolved["curriculum"] = {**schedule.spec.record(), "history": schedule.history}
+    if config.initial_action_mean is not None:
+        resolved["initial_action_mean"] = config.initial_action_mean
+    if _resume is not None:
+        resolved["resumed_from_steps"] = [*_resume.resumed_from_steps, _resume.done]
     if started_from is not None:
         resolved["init_from"] = {**started_from, "critic_warmup_steps": critic_warmup_steps}
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
@@ -617,9 +676,178 @@ def train(
         summary["curriculum_history"] = schedule.history
     (run / "summary.json").write_text(json.dumps(summary))
     _write_learning_curve(run, env_id, algo, seed, clock.cpu_seconds, schedule, quiet=interrupted)
+    record = run / RESUME_FILE
     if interrupted:
+        ResumeRecord.write(run, config_file, config, seed, requested, planned, model, eval_episodes, eval_every,
+                           spec, schedule, resolved, summary, critic_warmup_steps, init_from)  # fmt: skip
         raise TrainingInterrupted(run, int(model.num_timesteps), planned)
+    if record.exists():
+        record.unlink()  # finished: nothing left to resume
     return run
+
+
+RESUME_FILE = "resume.json"
+"""What an interrupted run needs to continue (written beside ``model.zip`` at Ctrl-C)."""
+RESUME_VERSION = 1
+
+
+@dataclass
+class ResumeRecord:
+    """An interrupted run's own record of how to continue it (``resume.json``; :func:`resume_training`).
+
+    Nothing in it is code: the model's weights are read with ``torch.load(weights_only=True)``
+    (SB3's ``set_parameters``), the normalisation statistics through the restricted unpickler
+    (:func:`cfr_gym.evaluation.model_files.load_statistics`), the hyperparameters again from the
+    same config file, refused if that file changed since (its SHA-256 is recorded).
+    """
+
+    run: Path
+    env_id: str
+    algo: str
+    seed: int
+    config_file: str
+    config_sha256: str
+    timesteps: int
+    planned: int
+    done: int
+    eval_episodes: int
+    eval_every: int
+    curriculum: dict[str, Any] | None
+    curriculum_state: dict[str, Any] | None
+    evaluation_cpu_seconds: list[float]
+    cpu_seconds: float
+    wall_seconds: float
+    init_from: dict[str, Any] | None
+    critic_warmup_steps: int
+    resumed_from_steps: list[int]
+
+    @staticmethod
+    def write(run: Path, config_file: Any, config: TrainConfig, seed: int, requested: int, planned: int, model: Any,
+              eval_episodes: int, eval_every: int, spec: Any, schedule: Any, resolved: dict[str, Any],
+              summary: dict[str, Any], critic_warmup_steps: int, init_from: Any) -> None:  # fmt: skip
+        default = HYPERPARAMS / f"{config.algo}.yml"
+        file = config_file_path(config_file, "hyperparameter file") if config_file else default
+        record = {
+            "format": "cfr-gym-resume",
+            "version": RESUME_VERSION,
+            "env_id": config.env_id,
+            "algo": config.algo,
+            "seed": seed,
+            "config_file": str(file.resolve()),
+            "config_sha256": _sha256(file),
+            "timesteps": requested,
+            "planned": planned,
+            "done": int(model.num_timesteps),
+            "eval_episodes": eval_episodes,
+            "eval_every": eval_every,
+            "curriculum": None if spec is None else spec.record(),
+            "curriculum_state": None if schedule is None or schedule.schedule is None else schedule.schedule.state(),
+            "evaluation_cpu_seconds": summary["evaluation_cpu_seconds"],
+            "cpu_seconds": summary["cpu_seconds"],
+            "wall_seconds": summary["wall_seconds"],
+            "init_from": None if init_from is None else resolved.get("init_from"),
+            "critic_warmup_steps": critic_warmup_steps,
+            "resumed_from_steps": resolved.get("resumed_from_steps", []),
+        }
+        (run / RESUME_FILE).write_text(json.dumps(record, indent=2) + "\n")
+
+    @classmethod
+    def read(cls, run: str | Path) -> ResumeRecord:
+        """The record of the interrupted run folder ``run``; ``ValueError`` naming what is missing or changed."""
+        folder = Path(run)
+        file = folder / RESUME_FILE
+        if not folder.is_dir():
+            raise ValueError(f"--resume {str(run)!r}: no such run folder")
+        if not file.is_file():
+            done = (folder / "summary.json").is_file()
+            raise ValueError(f"--resume {str(run)!r}: " + ("the run finished; nothing to resume" if done else
+                             f"no {RESUME_FILE} (only a run stopped with Ctrl-C can be resumed)"))  # fmt: skip
+        try:
+            data = json.loads(file.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise ValueError(f"{file}: cannot be read as JSON ({err})") from None
+        kind = (data.get("format"), data.get("version")) if isinstance(data, dict) else None
+        if kind != ("cfr-gym-resume", RESUME_VERSION):
+            raise ValueError(f"{file}: not a cfr-gym resume record of version {RESUME_VERSION}")
+        for name in ("model.zip",):
+            if not (folder / name).is_file():
+                raise ValueError(f"--resume {str(run)!r}: {name} is missing")
+        names = [f.name for f in fields(cls) if f.name != "run"]
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise ValueError(f"{file}: field(s) {missing} missing")
+        record = cls(run=folder, **{n: data[n] for n in names})
+        if not isinstance(record.done, int) or not isinstance(record.planned, int) or not 0 <= record.done:
+            raise ValueError(f"{file}: 'done' and 'planned' must be whole numbers of steps")
+        if record.done >= record.planned:
+            raise ValueError(f"--resume {str(run)!r}: all {record.planned:,} planned steps ran; nothing to resume")
+        config = Path(str(record.config_file))
+        if not config.is_file():
+            raise ValueError(f"--resume {str(run)!r}: its hyperparameter file {record.config_file} is gone")
+        if _sha256(config) != record.config_sha256:
+            raise ValueError(f"--resume {str(run)!r}: its hyperparameter file {record.config_file} changed since "
+                             "the run began; restore it or start a new run")  # fmt: skip
+        return record
+
+    def restore_model(self, model: Any, normalizer: Any) -> None:
+        """The saved weights (and optimiser state) into ``model``, the saved statistics into ``normalizer``."""
+        from cfr_gym.evaluation.model_files import load_statistics
+
+        model.set_parameters(str(self.run / "model.zip"), exact_match=True, device="cpu")  # weights_only loading
+        model.num_timesteps = self.done
+        if normalizer is not None:
+            statistics_file = self.run / "vecnormalize.pkl"
+            if not statistics_file.is_file():
+                raise ValueError(f"--resume {str(self.run)!r}: vecnormalize.pkl is missing (the config normalises)")
+            saved = load_statistics(statistics_file)
+            normalizer.obs_rms, normalizer.ret_rms = saved.obs_rms, saved.ret_rms
+
+    def restore_evaluations(self, callback: Any) -> None:
+        """The evaluations so far into ``callback`` (SB3's EvalCallback), so that ``evaluations.npz`` and
+        the best model continue them instead of starting over."""
+        import numpy as np
+
+        file = self.run / "evaluations.npz"
+        if not file.is_file():
+            return
+        with np.load(file, allow_pickle=False) as saved:
+            callback.evaluations_timesteps = [int(t) for t in saved["timesteps"]]
+            callback.evaluations_results = [list(r) for r in saved["results"]]
+            callback.evaluations_length = [list(r) for r in saved["ep_lengths"]]
+            if "successes" in saved:
+                callback.evaluations_successes = [list(r) for r in saved["successes"]]
+        if callback.evaluations_results:
+            callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
+
+
+def _sha256(file: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(file.read_bytes()).hexdigest()
+
+
+def resume_training(
+    run: str | Path, progress_bar: bool = True, progress_every: float = 30.0, progress_stream: TextIO | None = None
+) -> Path:
+    """Continue the run folder ``run``, stopped with Ctrl-C, to its planned steps; returns ``run``.
+
+    Everything is as it was when the run stopped: the hyperparameters (from the same file), the
+    seed, the weights and optimiser state, the normalisation statistics, the evaluations, the
+    curriculum's stage, the CPU-seconds. What is not restored: the random state of the envs and of
+    the sampler (a resumed run is a valid continuation, not a bit-for-bit replay of an uninterrupted
+    one) and the partial collection under way at Ctrl-C (collected again). ``config.yml`` records
+    ``resumed_from_steps``.
+    """
+    from cfr_gym.agents.curriculum import CurriculumSpec
+
+    record = ResumeRecord.read(run)
+    curriculum = None if record.curriculum is None else CurriculumSpec.from_config(record.curriculum)
+    return train(record.env_id, record.algo, timesteps=record.timesteps, seed=record.seed,
+                 config_file=record.config_file, out_dir=record.run.parent, eval_episodes=record.eval_episodes,
+                 eval_every=record.eval_every, progress_bar=progress_bar,
+                 init_from=None if record.init_from is None else "resumed",
+                 critic_warmup_steps=record.critic_warmup_steps, curriculum=curriculum if curriculum else False,
+                 progress_every=progress_every, progress_stream=progress_stream, _resume=record)  # fmt: skip
 
 
 def _write_learning_curve(

@@ -179,6 +179,10 @@ def _train(args: argparse.Namespace) -> int:
     require("cfr-gym train", {"stable_baselines3": "train", "torch": "train", "yaml": "train"})
     from cfr_gym.agents.train import train
 
+    if args.resume is not None:
+        return _train_resume(args)
+    args.env = "CFRParking-v1" if args.env is None else args.env
+    args.algo = "ppo" if args.algo is None else args.algo
     if args.seeds is not None:
         return _train_seeds(args)
     if args.backend != "local" or args.address is not None:
@@ -191,7 +195,31 @@ def _train(args: argparse.Namespace) -> int:
                     init_from=args.init_from, **_train_options(args))  # fmt: skip
     except TrainingInterrupted as stop:
         print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
-              "(config.yml says interrupted: true)", file=sys.stderr)  # fmt: skip
+              f"(config.yml says interrupted: true; cfr-gym train --resume {stop.run} goes on)",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    print(f"run folder: {run}")
+    return 0
+
+
+#: the options that set what a run trains: --resume takes them from the run it continues
+RUN_SETTINGS = ("env", "algo", "her", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
+                "eval_episodes")  # fmt: skip
+
+
+def _train_resume(args: argparse.Namespace) -> int:
+    from cfr_gym.agents.train import TrainingInterrupted, resume_training
+
+    given = [name for name in RUN_SETTINGS if getattr(args, name) not in (None, False)]
+    if given or args.seed != 0 or args.out != "runs":
+        named = given + (["seed"] if args.seed != 0 else []) + (["out"] if args.out != "runs" else [])
+        raise UsageError(f"--resume continues a run with its own settings: drop --{named[0].replace('_', '-')}")
+    try:
+        every = {} if args.progress_every is None else {"progress_every": args.progress_every}
+        run = resume_training(args.resume, progress_bar=not args.no_progress, **every)
+    except TrainingInterrupted as stop:
+        print(f"\ninterrupted again after {stop.done} of {stop.planned} steps: saved in {stop.run} "
+              f"(cfr-gym train --resume {stop.run} goes on)", file=sys.stderr)  # fmt: skip
         return 130
     print(f"run folder: {run}")
     return 0
@@ -202,6 +230,10 @@ def _train_options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = {"curriculum": True} if args.curriculum else {}
     if args.progress_every is not None:
         options["progress_every"] = args.progress_every
+    if args.eval_every is not None:
+        options["eval_every"] = args.eval_every
+    if args.eval_episodes is not None:
+        options["eval_episodes"] = args.eval_episodes
     return options
 
 
@@ -402,8 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
     robust.set_defaults(func=_robustness)
 
     train = sub.add_parser("train", help="train a Stable-Baselines3 agent on the batched simulator")
-    train.add_argument("--env", required=True, help="CFRParking-v1 or CFRPathFollow-v1")
-    train.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "tqc"])
+    train.add_argument("--env", default=None, help="CFRParking-v1 (default) or CFRPathFollow-v1")
+    train.add_argument("--algo", default=None, choices=["ppo", "sac", "td3", "tqc"], help="default ppo")
+    train.add_argument("--resume", default=None, metavar="RUN",
+                       help="continue the run folder RUN, stopped with Ctrl-C, with its own settings")  # fmt: skip
     train.add_argument("--her", action="store_true", help="hindsight experience replay (goal-conditioned parking)")
     train.add_argument("--timesteps", type=_at_least(1), default=None,
                        help="override the config's n_timesteps; rounded up to whole collections (PPO: n_steps x "
@@ -424,6 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
                             "SECONDS (default 30; on a terminal a bar shows them)")  # fmt: skip
     train.add_argument("--init-from", default=None,
                        help="a PPO policy to start from: a shipped agent (ppo_parking) or a folder")  # fmt: skip
+    train.add_argument("--eval-every", type=_at_least(1), default=None, metavar="STEPS",
+                       help="evaluate (deterministic, held-back starts, the env's own test) every STEPS env-steps "
+                            "(default 100,000)")  # fmt: skip
+    train.add_argument("--eval-episodes", type=_at_least(1), default=None, metavar="N",
+                       help="episodes per evaluation (default 16)")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",
                        help="parking: train against a loose success test that tightens to the env's own "
                             "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "

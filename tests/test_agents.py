@@ -169,7 +169,7 @@ def test_rl_zoo3_trains_on_cfr_gym_with_our_hyperparameters(tmp_path):
     (config_file,) = tmp_path.rglob("config.yml")
     saved = dict(yaml.unsafe_load(config_file.read_text()))  # the zoo writes its config as Python objects
     assert saved["normalize"] is True and ours["normalize"] is True
-    assert saved["n_envs"] == ours["n_envs"] == 32
+    assert saved["n_envs"] == ours["n_envs"] > 1  # the zoo honours our n_envs (its default is 1)
     assert saved["env_kwargs"] == ours["env_kwargs"]
     assert saved["gamma"] == ours["gamma"] and saved["policy_kwargs"] == ours["policy_kwargs"]
     assert list(tmp_path.rglob("vecnormalize.pkl")) and list(tmp_path.rglob("*.zip"))

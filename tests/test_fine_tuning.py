@@ -21,7 +21,7 @@ from cfr_gym.evaluation.robustness import CONDITIONS, robustness_scenarios, robu
 def _model_for(env_id, n_envs=2, **overrides):
     from stable_baselines3.common.vec_env import VecNormalize
 
-    config = load_config(env_id, "ppo")
+    config = load_config(env_id, "ppo", "ppo_finetune.yml")  # the shipped agents' 256-256 actor
     config.algo_kwargs.update(n_steps=64, batch_size=64, n_epochs=1)
     config.algo_kwargs.update(overrides)
     venv = VecNormalize(make_sb3_vec_env(env_id, n_envs, seed=0, **config.env_kwargs), norm_reward=False)

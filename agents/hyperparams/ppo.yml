@@ -1,7 +1,10 @@
 # PPO hyperparameters for cfr-gym, laid out as in rl-baselines3-zoo: top-level keys are env ids.
+# The parking section is the default of `cfr-gym train`: small networks (64-64) at full update intensity (10 epochs, minibatches
+# of 2,048), 128 envs on the serial simulator kernel beside a one-thread learner; chosen by measurement
+# (docs/training.md). ppo_large.yml keeps the large-network settings.
 CFRParking-v1:
-  n_envs: 32
-  n_timesteps: 10000000
+  n_envs: 128
+  n_timesteps: 36000000
   policy: MlpPolicy
   normalize: true
   env_kwargs:
@@ -10,15 +13,15 @@ CFRParking-v1:
     # encoders, wheel radii known to 0.2 % in odometry (the agent senses what the robot senses; at 1 % the
     # odometry drift alone exceeds the 2 cm success tolerance on the true pose: the v1 agent parks 38 %, 100 % nominal)
     randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
-  n_steps: 512
-  batch_size: 4096
+  n_steps: 128
+  batch_size: 2048
   n_epochs: 10
   learning_rate: 0.0003
   gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
 CFRPathFollow-v1:
   n_envs: 32

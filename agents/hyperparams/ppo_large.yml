@@ -1,0 +1,42 @@
+# PPO with large networks (256-256 parking, 128-128 path), rl-baselines3-zoo layout: the settings the shipped
+# agents' first stage used (physics v1/v2). About 5x slower per env-step than ppo.yml on two cores.
+CFRParking-v1:
+  n_envs: 32
+  n_timesteps: 10000000
+  policy: MlpPolicy
+  normalize: true
+  env_kwargs:
+    reward_weights: {progress: 0.2, distance: 0.0, goal: 0.2, heading: 0.1, stop: 0.5, success: 100.0, failure: 10.0}
+    # the robot's spread: friction low enough to slide at the tightest turns, +-10 % plant gains, coarse to fine
+    # encoders, wheel radii known to 0.2 % in odometry (the agent senses what the robot senses; at 1 % the
+    # odometry drift alone exceeds the 2 cm success tolerance on the true pose: the v1 agent parks 38 %, 100 % nominal)
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
+  n_steps: 512
+  batch_size: 4096
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.0)"
+
+CFRPathFollow-v1:
+  n_envs: 32
+  n_timesteps: 4000000
+  policy: MlpPolicy
+  normalize: true
+  env_kwargs:
+    path: random
+    s_des: [0.05, 0.2]
+    start_lateral: 0.35
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
+  n_steps: 256
+  batch_size: 2048
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-0.5)"
