@@ -490,3 +490,29 @@ def test_make_path_rejects_paths_tighter_than_c_max() -> None:
 def test_make_path_rejects_a_spec_of_the_wrong_kind() -> None:
     with pytest.raises(TypeError, match="spec"):
         make_path(3.0)  # type: ignore[arg-type]
+
+
+def test_a_path_far_from_the_origin_is_refused_naming_the_bound() -> None:
+    import gymnasium as gym
+
+    from cfr_gym.paths.geometry import MAX_COORDINATE
+
+    shapes.line(start=(MAX_COORDINATE - 10.0, 0.0))  # inside: its 5 m end at 1e5 - 5 m
+    with pytest.raises(ValueError, match=r"within \+-100000 m of the origin, got a sample 1\.00003e\+06 m out"):
+        shapes.line(start=(1e6 + 25.0, 0.0))
+    with pytest.raises(ValueError, match=r"within \+-100000 m of the origin"):
+        gym.make("CFRPathFollow-v1", path={"type": "sine", "start": [0.0, -2e5]})
+
+
+def test_a_path_near_the_bound_follows_as_one_at_the_origin() -> None:
+    # what the bound protects: the same open-loop run along a sine, at the origin and 70 km out
+    import gymnasium as gym
+
+    observations = []
+    for start in ((0.0, 0.0), (7e4, -7e4)):
+        env = gym.make("CFRPathFollow-v1", path={"type": "sine", "start": list(start)})
+        obs, _ = env.reset(seed=3)
+        for _ in range(200):
+            obs, *_ = env.step(np.array([0.5, 0.0], dtype=np.float32))
+        observations.append(obs)
+    np.testing.assert_allclose(observations[0], observations[1], atol=1e-6)

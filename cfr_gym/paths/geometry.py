@@ -51,6 +51,10 @@ _S_TOLERANCE = 1e-9
 
 # How far apart the end and the start of a closed path may be [m].
 _CLOSURE_TOLERANCE = 1e-6
+#: the largest |x| or |y| of a path sample [m]. Farther out the robot's pose and the path's table
+#: lose digits the 2 cm parking and mm path figures need (a sine at 1e7 m from the origin already
+#: changes the fifth digit of the observation); shift such a path to the origin instead.
+MAX_COORDINATE = 1.0e5
 
 
 class FrenetErrors(NamedTuple):
@@ -129,6 +133,10 @@ class Path:
             raise ValueError("Path s must be strictly increasing")
         if steps.max() > MAX_SPACING * (1.0 + 1e-9):
             raise ValueError(f"Path s spacing must be at most {MAX_SPACING} m, got {steps.max():.6g} m")
+        reach = max(float(np.max(np.abs(self.x))), float(np.max(np.abs(self.y))))
+        if reach > MAX_COORDINATE:
+            raise ValueError(f"Path x and y must lie within +-{MAX_COORDINATE:g} m of the origin, got a sample "
+                             f"{reach:.6g} m out: shift the path towards the origin")  # fmt: skip
         gap = math.hypot(self.x[-1] - self.x[0], self.y[-1] - self.y[0])
         if self.closed and gap > _CLOSURE_TOLERANCE:
             raise ValueError(f"closed Path must end where it starts, but its ends are {gap:.3g} m apart")
