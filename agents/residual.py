@@ -27,10 +27,8 @@ from numpy.typing import NDArray
 
 from cfr_gym.baselines import POLICIES, POLICY_TASKS
 from cfr_gym.envs.config import is_real
+from cfr_gym.evaluation.residual_policy import MAX_SCALE
 from cfr_gym.tasks import TASKS, TaskSpec
-
-#: the largest correction scale: the action box [-1, 1] is 2 wide, a larger correction only saturates
-MAX_SCALE = 2.0
 
 
 def task_of_env(env: gym.Env) -> TaskSpec:
@@ -177,3 +175,28 @@ class ResidualPolicyWrapper(gym.Wrapper):
             )
             raise ValueError(f"residual action[{index}] must be finite and within [-1, 1], got {value!r}{fix}")
         return residual
+
+
+def make_residual_vec_env(
+    env_id: str, n_envs: int, seed: int | None, base: str, scale: float, **env_kwargs: Any
+) -> Any:
+    """SB3's ``DummyVecEnv`` of ``n_envs`` envs of ``env_id``, each in a :class:`ResidualPolicyWrapper` over
+    ``base``, under a ``VecMonitor`` that logs ``is_success`` (as ``make_sb3_vec_env``'s does).
+
+    One env per wrapper, not the native batched env: the law is stepped per env, and with partial
+    resets a batch would have to step it for some envs only.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    check_scale(scale)
+
+    def one(rank: int) -> Any:
+        def build() -> gym.Env:
+            return ResidualPolicyWrapper(gym.make(env_id, **env_kwargs), base=base, scale=scale)
+
+        return build
+
+    venv = DummyVecEnv([one(rank) for rank in range(n_envs)])
+    if seed is not None:
+        venv.seed(seed)
+    return VecMonitor(venv, info_keywords=("is_success",))

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from cfr_gym.evaluation.array_policy import FORMAT, FORMAT_VERSION, load_policy, policy_digest
+from cfr_gym.evaluation.array_policy import FORMAT, FORMAT_VERSION, RESIDUAL_FIELD, load_policy, policy_digest
 
 __all__ = ["export_policy", "load_policy"]
 
@@ -23,9 +23,21 @@ def observation_keys(model: Any) -> list[str] | None:
 
 
 def export_policy(
-    model: Any, vec_normalize: Any, env_id: str, env_kwargs: dict[str, Any], folder: str | Path, extra: dict[str, Any]
+    model: Any,
+    vec_normalize: Any,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    folder: str | Path,
+    extra: dict[str, Any],
+    residual: dict[str, Any] | None = None,
 ) -> Path:
-    """Write ``model``'s deterministic actor (SB3 PPO, SAC, TD3 or sb3-contrib TQC) as a shipped policy folder."""
+    """Write ``model``'s deterministic actor (SB3 PPO, SAC, TD3 or sb3-contrib TQC) as a shipped policy folder.
+
+    ``residual`` (``{"base", "scale", "observe_base_action"}``): the actor is a correction trained
+    through :class:`cfr_gym.agents.residual.ResidualPolicyWrapper`; the record goes into the
+    manifest (hashed with the weights) and the folder loads as the whole controller
+    (:class:`cfr_gym.evaluation.residual_policy.ResidualPolicy`).
+    """
     import torch
 
     root = Path(folder)
@@ -85,6 +97,8 @@ def export_policy(
         "epsilon": epsilon,
         "observation_keys": keys,
     }
+    if residual is not None:
+        manifest[RESIDUAL_FIELD] = dict(residual)
     manifest["sha256"] = policy_digest(json.loads(json.dumps(manifest, default=str)), weights_file)
     manifest.update(extra)
     (root / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str) + "\n")

@@ -408,7 +408,9 @@ def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | No
     return algo_cls(config.policy, venv, seed=seed, tensorboard_log=tensorboard, device="cpu", verbose=0, **kwargs)
 
 
-def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -> Any:
+def _export_on_new_best(
+    env_id: str, env_kwargs: dict[str, Any], folder: Path, residual: dict[str, Any] | None = None
+) -> Any:
     """A callback for EvalCallback: export the new best model with the normalisation it was evaluated with."""
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -418,7 +420,7 @@ def _export_on_new_best(env_id: str, env_kwargs: dict[str, Any], folder: Path) -
         def _on_step(self) -> bool:
             normalizer = self.model.get_vec_normalize_env()
             extra = {"training": {"timesteps_at_export": int(self.model.num_timesteps), "kind": "best by evaluation"}}
-            export_policy(self.model, normalizer, env_id, env_kwargs, folder, extra)
+            export_policy(self.model, normalizer, env_id, env_kwargs, folder, extra, residual)
             if normalizer is not None:  # best_model.zip's own statistics, beside it (not the end-of-run ones)
                 normalizer.save(str(folder.parent / BEST_STATISTICS_FILE))
             return True
@@ -508,9 +510,23 @@ def train(
     curriculum: bool | CurriculumSpec | None = None,
     progress_every: float = 30.0,
     progress_stream: TextIO | None = None,
+    residual: str | None = None,
+    residual_scale: float = 0.3,
+    cost_budget: float | None = None,
+    cost_learning_rate: float = 0.05,
     _resume: ResumeRecord | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
+
+    ``residual``: train a bounded correction to that reference law (``indiveri``, ...; see
+    :class:`cfr_gym.agents.residual.ResidualPolicyWrapper`, ``residual_scale`` its scale) instead
+    of a policy from scratch; the envs are then single envs in SB3's ``DummyVecEnv`` (the law runs
+    per env), and ``policy/`` loads as the whole controller (base law plus correction).
+
+    ``cost_budget`` (PPO): train under the constraint ``mean episode cost <= cost_budget`` (the
+    summed ``info["cost"]``, steps above mu N; at 20 Hz 20 is 1 s) by a Lagrange multiplier
+    (:mod:`cfr_gym.agents.constrained`, dual step ``cost_learning_rate``); ``config.yml`` records
+    the multiplier's history.
 
     A run stopped with Ctrl-C is saved and marked (``config.yml`` says ``interrupted: true``);
     :func:`resume_training` continues it to its planned steps (``cfr-gym train --resume RUN``).
@@ -564,8 +580,29 @@ def train(
             config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
         )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
-    venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_arguments())
-    eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET, **config.env_arguments())
+    if residual is not None:
+        from cfr_gym.agents.residual import make_residual_vec_env
+
+        if her:
+            raise ValueError("--residual corrects a law on the Box-observation env: it does not combine with --her")
+        residual_record = {"base": residual, "scale": float(residual_scale), "observe_base_action": True}
+        venv = make_residual_vec_env(env_id, config.n_envs, seed, residual, residual_scale, **config.env_arguments())
+        eval_env = make_residual_vec_env(env_id, min(eval_episodes, 16), seed + EVAL_SEED_OFFSET, residual,
+                                         residual_scale, **config.env_arguments())  # fmt: skip
+    else:
+        residual_record = None
+        venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_arguments())
+        eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET,
+                                    **config.env_arguments())  # fmt: skip
+    penalty = None
+    if cost_budget is not None:
+        from cfr_gym.agents.constrained import CostPenaltyVecEnv, LagrangeMultiplier
+
+        if algo != "ppo":
+            raise ValueError(f"--cost-budget trains with a Lagrange multiplier on PPO's rollouts; {algo} is off-policy")
+        start = 0.0 if _resume is None else float(_resume.cost_multiplier or 0.0)
+        penalty = CostPenaltyVecEnv(venv, LagrangeMultiplier(cost_budget, cost_learning_rate, initial=start))
+        venv = penalty  # under VecNormalize: the normalised reward is the penalised one
     if config.normalize:
         options = {"norm_obs": True, "norm_reward": True, "gamma": config.algo_kwargs.get("gamma", 0.99),
                    **config.normalize_kwargs}  # fmt: skip
@@ -578,6 +615,10 @@ def train(
         _resume.restore_model(model, venv if config.normalize else None)
     started_from = None
     callbacks = []
+    if penalty is not None:
+        from cfr_gym.agents.constrained import LagrangianCallback
+
+        callbacks.append(LagrangianCallback(penalty))
     if init_from is not None and _resume is not None:
         started_from = _resume.init_from  # the weights come from the saved model; the critic warm-up is over
     elif init_from is not None:
@@ -605,7 +646,7 @@ def train(
         eval_freq=max(1, eval_every // config.n_envs),
         best_model_save_path=str(run),
         log_path=str(run),
-        callback_on_new_best=_export_on_new_best(env_id, config.env_kwargs, run / "best_policy"),
+        callback_on_new_best=_export_on_new_best(env_id, config.env_kwargs, run / "best_policy", residual_record),
         callback_after_eval=clock,
         deterministic=True,
         verbose=0,
@@ -657,6 +698,13 @@ def train(
         resolved["curriculum"] = {**schedule.spec.record(), "history": schedule.history}
     if config.initial_action_mean is not None:
         resolved["initial_action_mean"] = config.initial_action_mean
+    if residual_record is not None:
+        resolved["residual"] = residual_record
+    if penalty is not None:
+        multiplier = penalty.multiplier
+        resolved["cost_constraint"] = {"budget": multiplier.budget, "learning_rate": multiplier.learning_rate,
+                                       "multiplier": multiplier.value,
+                                       "history": [list(h) for h in multiplier.history]}  # fmt: skip
     if _resume is not None:
         resolved["resumed_from_steps"] = [*_resume.resumed_from_steps, _resume.done]
     if started_from is not None:
@@ -664,7 +712,8 @@ def train(
     (run / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
     from cfr_gym.agents.safe_io import export_policy
 
-    export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved})
+    export_policy(model, normalizer, env_id, config.env_kwargs, run / "policy", {"training": resolved},
+                  residual_record)  # fmt: skip
     summary: dict[str, Any] = {
         "wall_seconds": wall,
         "cpu_seconds": cpu,
@@ -720,6 +769,10 @@ class ResumeRecord:
     init_from: dict[str, Any] | None
     critic_warmup_steps: int
     resumed_from_steps: list[int]
+    residual: dict[str, Any] | None
+    cost_budget: float | None
+    cost_learning_rate: float
+    cost_multiplier: float | None
 
     @staticmethod
     def write(run: Path, config_file: Any, config: TrainConfig, seed: int, requested: int, planned: int, model: Any,
@@ -748,6 +801,10 @@ class ResumeRecord:
             "init_from": None if init_from is None else resolved.get("init_from"),
             "critic_warmup_steps": critic_warmup_steps,
             "resumed_from_steps": resolved.get("resumed_from_steps", []),
+            "residual": resolved.get("residual"),
+            "cost_budget": (resolved.get("cost_constraint") or {}).get("budget"),
+            "cost_learning_rate": (resolved.get("cost_constraint") or {}).get("learning_rate", 0.05),
+            "cost_multiplier": (resolved.get("cost_constraint") or {}).get("multiplier"),
         }
         (run / RESUME_FILE).write_text(json.dumps(record, indent=2) + "\n")
 
@@ -847,7 +904,11 @@ def resume_training(
                  eval_every=record.eval_every, progress_bar=progress_bar,
                  init_from=None if record.init_from is None else "resumed",
                  critic_warmup_steps=record.critic_warmup_steps, curriculum=curriculum if curriculum else False,
-                 progress_every=progress_every, progress_stream=progress_stream, _resume=record)  # fmt: skip
+                 progress_every=progress_every, progress_stream=progress_stream,
+                 residual=None if record.residual is None else record.residual["base"],
+                 residual_scale=0.3 if record.residual is None else record.residual["scale"],
+                 cost_budget=record.cost_budget, cost_learning_rate=record.cost_learning_rate,
+                 _resume=record)  # fmt: skip
 
 
 def _write_learning_curve(

@@ -204,7 +204,7 @@ def _train(args: argparse.Namespace) -> int:
 
 #: the options that set what a run trains: --resume takes them from the run it continues
 RUN_SETTINGS = ("env", "algo", "her", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
-                "eval_episodes")  # fmt: skip
+                "eval_episodes", "residual", "residual_scale", "cost_budget")  # fmt: skip
 
 
 def _train_resume(args: argparse.Namespace) -> int:
@@ -234,6 +234,14 @@ def _train_options(args: argparse.Namespace) -> dict[str, Any]:
         options["eval_every"] = args.eval_every
     if args.eval_episodes is not None:
         options["eval_episodes"] = args.eval_episodes
+    if args.residual is not None:
+        options["residual"] = args.residual
+    if args.residual_scale is not None:
+        if args.residual is None:
+            raise UsageError("--residual-scale scales the correction of --residual BASE: give --residual too")
+        options["residual_scale"] = args.residual_scale
+    if args.cost_budget is not None:
+        options["cost_budget"] = args.cost_budget
     return options
 
 
@@ -463,6 +471,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "(default 100,000)")  # fmt: skip
     train.add_argument("--eval-episodes", type=_at_least(1), default=None, metavar="N",
                        help="episodes per evaluation (default 16)")  # fmt: skip
+    train.add_argument("--residual", default=None, metavar="BASE",
+                       help="learn a bounded correction to the reference law BASE (indiveri, ...) instead of a "
+                            "policy from scratch; RUN/policy/ is then the whole controller")  # fmt: skip
+    train.add_argument("--residual-scale", type=_at_least(0.0, float, strict=True), default=None, metavar="S",
+                       help="with --residual: the correction's scale in (0, 2] (default 0.3)")  # fmt: skip
+    train.add_argument("--cost-budget", type=_at_least(0.0, float), default=None, metavar="STEPS",
+                       help="PPO under the constraint mean episode cost <= STEPS (summed info['cost']: steps above "
+                            "mu N; 20 is 1 s at 20 Hz), by a Lagrange multiplier")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",
                        help="parking: train against a loose success test that tightens to the env's own "
                             "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "

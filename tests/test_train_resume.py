@@ -60,8 +60,9 @@ def test_an_interrupted_run_resumes_to_its_planned_steps_keeping_its_evaluations
     assert summary["cpu_seconds"] >= record["cpu_seconds"]
     config = yaml.safe_load((run / "config.yml").read_text())
     assert config["interrupted"] is False and config["resumed_from_steps"] == [stop.done]
-    assert config["curriculum"]["history"][: len(record["curriculum_state"]["history"])] == (
-        record["curriculum_state"]["history"]
+    assert (
+        config["curriculum"]["history"][: len(record["curriculum_state"]["history"])]
+        == (record["curriculum_state"]["history"])
     )
     assert not (run / RESUME_FILE).exists()
     with pytest.raises(ValueError, match="the run finished; nothing to resume"):

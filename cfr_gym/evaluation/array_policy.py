@@ -45,6 +45,9 @@ ACTION_FIELDS = (
 )  # fmt: skip
 #: fields every manifest must carry (``observation_keys`` is null for a Box observation)
 REQUIRED_FIELDS = (*ACTION_FIELDS, "sha256")
+#: an optional field that changes the actions: a residual agent's base law and scale
+#: (:mod:`cfr_gym.evaluation.residual_policy`); hashed with the others when present
+RESIDUAL_FIELD = "residual"
 MAX_LAYERS = 64
 MAX_ARRAY_BYTES = 256 * 2**20  # the unpacked arrays together; the shipped ones hold under 1 MiB
 MAX_MANIFEST_BYTES = 2**20
@@ -71,6 +74,8 @@ def sha256(path: Path) -> str:
 def policy_digest(manifest: dict[str, Any], weights_file: Path) -> str:
     """Hex SHA-256 of the canonical JSON of the manifest's :data:`ACTION_FIELDS`, a newline, and the weights."""
     fields = {key: manifest.get(key) for key in ACTION_FIELDS}
+    if RESIDUAL_FIELD in manifest:  # absent: the digest of a manifest written before the field existed
+        fields[RESIDUAL_FIELD] = manifest[RESIDUAL_FIELD]
     canonical = json.dumps(fields, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
     return _hash_file(hashlib.sha256(canonical + b"\n"), weights_file).hexdigest()
 
@@ -224,10 +229,14 @@ def _read_arrays(weights_file: Path) -> dict[str, np.ndarray]:
         raise ValueError(f"{weights_file}: cannot be read ({exc})") from None
 
 
-def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
+def load_policy(folder: str | Path, env: Any = None) -> Any:
     """Load a shipped policy folder, refusing a wrong version, a missing field, a tampered or truncated file,
     sizes beyond the bounds, or bad shapes. The folder of an agent shipped with several training
-    seeds (``family.json``) gives its default seed."""
+    seeds (``family.json``) gives its default seed.
+
+    Returns an :class:`ArrayPolicy`, or for a manifest with a ``residual`` record a
+    :class:`~cfr_gym.evaluation.residual_policy.ResidualPolicy` over it (that one needs ``env``:
+    its base law is built from the env it acts in)."""
     root = Path(folder)
     if (root / FAMILY_FILE).is_file() and not (root / "manifest.json").is_file():
         root = read_family(root).default_folder  # a shipped agent's folder: its default seed
@@ -260,9 +269,29 @@ def load_policy(folder: str | Path, env: Any = None) -> ArrayPolicy:
     if (arrays["obs_var"] < 0).any() or (manifest["epsilon"] == 0 and (arrays["obs_var"] == 0).any()):
         raise ValueError(f"{weights_file}: array 'obs_var' must hold variances > 0 (>= 0 with epsilon > 0)")
     policy = ArrayPolicy(manifest, arrays)
+    if RESIDUAL_FIELD in manifest:
+        return _residual_policy(policy, manifest, manifest_file, env)
     if env is not None:
         check_observation_space(policy, getattr(env, "observation_space", None))
     return policy
+
+
+def _residual_policy(actor: ArrayPolicy, manifest: dict[str, Any], manifest_file: Path, env: Any) -> Any:
+    from cfr_gym.evaluation.residual_policy import ResidualPolicy, check_residual_record
+    from cfr_gym.tasks import task_of
+
+    try:
+        task = task_of(str(manifest["env"])).name
+    except ValueError:
+        task = None
+    record = check_residual_record(manifest[RESIDUAL_FIELD], str(manifest_file), task)
+    if env is None:
+        raise ValueError(f"{manifest_file}: a residual policy needs the env it acts in (its base law is built from it)")
+    space = getattr(env, "observation_space", None)
+    extra = int(np.prod(env.action_space.shape)) if record["observe_base_action"] else 0
+    if space is None or getattr(space, "spaces", None) is not None or tuple(space.shape) != (actor.obs_dim - extra,):
+        raise ValueError(f"residual policy expects {actor.obs_dim - extra} observations, the env gives {space}")
+    return ResidualPolicy(env, actor, record["base"], record["scale"], record["observe_base_action"])
 
 
 def check_observation_space(policy: ArrayPolicy, space: Any) -> None:

@@ -18,8 +18,9 @@ class PolicySpec:
 
     Attributes:
         label: the name shown in tables.
-        kind: "baseline", "shipped" or "sb3".
-        target: baseline name, shipped name, or model path.
+        kind: "baseline", "shipped", "sb3" or "folder" (a policy folder, as ``cfr-gym train`` exports
+            in ``RUN/policy/``: ``manifest.json`` + ``policy.npz``, arrays only).
+        target: baseline name, shipped name, model path or folder path.
         tasks: the tasks it can run ("parking", "path"); an SB3 model's is read from its spaces.
         goal_conditioned: it takes the ``Dict`` observation of the task's goal form (HER), so it runs
             on ``CFRParkingGoal-v1`` where a scenario names ``CFRParking-v1``.
@@ -44,12 +45,13 @@ class PolicySpec:
             import cfr_gym
 
             return f"baseline {self.target}, cfr-gym {cfr_gym.__version__}"
-        if self.kind == "shipped":
+        if self.kind in ("shipped", "folder"):
             import json
 
             from cfr_gym.evaluation.array_policy import shipped_folder
 
-            return "shipped " + str(json.loads((shipped_folder(self.target) / "manifest.json").read_text())["sha256"])
+            folder = shipped_folder(self.target) if self.kind == "shipped" else Path(self.target)
+            return f"{self.kind} " + str(json.loads((folder / "manifest.json").read_text())["sha256"])
         from cfr_gym.evaluation.array_policy import sha256
 
         statistics = normalisation_file(self.target)
@@ -65,6 +67,10 @@ class PolicySpec:
             from cfr_gym.evaluation.array_policy import shipped_loader
 
             return shipped_loader(self.target)(env)
+        if self.kind == "folder":
+            from cfr_gym.evaluation.array_policy import load_policy
+
+            return load_policy(self.target, env)
         # a HER model's replay buffer needs its env to load (SB3); the others load without one
         label = self.label.removesuffix(NORMALISED)
         model = load_sb3_model(self.target, label, env if self.goal_conditioned else None, self.allow_pickle)
@@ -292,6 +298,9 @@ def parse_policies(text: str | None, default: list[str], allow_pickle: bool = Fa
                 )
             if not Path(path).exists() and not Path(path + ".zip").exists():
                 raise ValueError(f"policy {label!r}: no model file at {path!r}")
+            if Path(path).is_dir():
+                specs.append(_folder_spec(label, Path(path)))
+                continue
             file = path if Path(path).exists() else path + ".zip"
             if importlib.util.find_spec("stable_baselines3") is None:
                 raise ValueError(
@@ -318,6 +327,31 @@ def parse_policies(text: str | None, default: list[str], allow_pickle: bool = Fa
                 "or label=path/to/model.zip"
             )
     return specs
+
+
+def _folder_spec(label: str, folder: Path) -> PolicySpec:
+    """A policy folder given as ``label=FOLDER``: checked now (hash, bounds, values), built per env later."""
+    import json
+
+    from cfr_gym.evaluation.array_policy import load_policy
+
+    if not (folder / "manifest.json").is_file():
+        raise ValueError(
+            f"policy {label!r}: {folder} is a folder without manifest.json: give a model .zip or a policy folder "
+            "(manifest.json + policy.npz, as cfr-gym train writes in RUN/policy/)"
+        )
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        task = task_of(str(manifest.get("env")))
+    except (ValueError, OSError, AttributeError) as err:
+        raise ValueError(f"policy {label!r}: {folder / 'manifest.json'}: {err}") from None
+    env = None
+    if isinstance(manifest, dict) and "residual" in manifest:  # its base law is built from an env of its task
+        import gymnasium as gym
+
+        env = gym.make(task.env_id)
+    load_policy(folder, env)  # refuses a tampered, truncated or nonsense folder before anything runs
+    return PolicySpec(label, "folder", str(folder), (task.name,))
 
 
 def default_policy_names() -> list[str]:
