@@ -521,7 +521,8 @@ def train(
     ``residual``: train a bounded correction to that reference law (``indiveri``, ...; see
     :class:`cfr_gym.agents.residual.ResidualPolicyWrapper`, ``residual_scale`` its scale) instead
     of a policy from scratch; the envs are then single envs in SB3's ``DummyVecEnv`` (the law runs
-    per env), and ``policy/`` loads as the whole controller (base law plus correction).
+    per env), and ``policy/`` loads as the whole controller (base law plus correction). The actor
+    is frozen for the first ``critic_warmup_steps`` while the critic learns the law's returns.
 
     ``cost_budget`` (PPO): train under the constraint ``mean episode cost <= cost_budget`` (the
     summed ``info["cost"]``, steps above mu N; at 20 Hz 20 is 1 s) by a Lagrange multiplier
@@ -619,6 +620,11 @@ def train(
         from cfr_gym.agents.constrained import LagrangianCallback
 
         callbacks.append(LagrangianCallback(penalty))
+    if residual is not None:
+        from cfr_gym.agents.warm_start import critic_warmup
+
+        # the correction starts at zero (the law); an untrained critic's noisy advantages would pull it off
+        callbacks.append(critic_warmup(critic_warmup_steps))
     if init_from is not None and _resume is not None:
         started_from = _resume.init_from  # the weights come from the saved model; the critic warm-up is over
     elif init_from is not None:
@@ -700,6 +706,7 @@ def train(
         resolved["initial_action_mean"] = config.initial_action_mean
     if residual_record is not None:
         resolved["residual"] = residual_record
+        resolved["critic_warmup_steps"] = critic_warmup_steps
     if penalty is not None:
         multiplier = penalty.multiplier
         resolved["cost_constraint"] = {"budget": multiplier.budget, "learning_rate": multiplier.learning_rate,

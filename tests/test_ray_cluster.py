@@ -78,10 +78,17 @@ def test_episodes_spread_over_both_nodes_and_a_node_lost_mid_run_loses_none(two_
     node_of: dict[int, str] = {}
     removed_with_a_task_on_it = threading.Event()
 
+    def worker_has_returned_one_and_holds_another() -> bool:
+        returned = list(node_of.values()).count(worker_id)  # episodes the driver has received from the worker
+        started = len(list(tmp_path.glob(f"*@{worker_id}")))
+        return 1 <= returned < started
+
     def remove_the_worker_node_once_it_has_a_second_task():
-        # the worker node's second attempt starts after its first finished: the episodes have spread by then
-        deadline = time.monotonic() + 60
-        while len(list(tmp_path.glob(f"*@{worker_id}"))) < 2 and time.monotonic() < deadline:
+        # once the driver holds an episode of the worker and the worker holds an attempt whose episode the
+        # driver has not received: the episodes have spread, and removing the node loses that attempt (on a
+        # loaded machine the driver can take longer to fetch a result than the worker takes to start the next)
+        deadline = time.monotonic() + 120
+        while not worker_has_returned_one_and_holds_another() and time.monotonic() < deadline:
             time.sleep(0.02)
         cluster.remove_node(worker, allow_graceful=False)  # as a machine that goes away: no goodbye
         removed_with_a_task_on_it.set()
