@@ -604,6 +604,9 @@ def train(
         start = 0.0 if _resume is None else float(_resume.cost_multiplier or 0.0)
         penalty = CostPenaltyVecEnv(venv, LagrangeMultiplier(cost_budget, cost_learning_rate, initial=start))
         venv = penalty  # under VecNormalize: the normalised reward is the penalised one
+        # the evaluation env is wrapped alike (SB3 syncs the normalisation along matching wrapper chains), with
+        # a multiplier that stays 0: its returns are the task's, unpenalised
+        eval_env = CostPenaltyVecEnv(eval_env, LagrangeMultiplier(cost_budget, cost_learning_rate))
     if config.normalize:
         options = {"norm_obs": True, "norm_reward": True, "gamma": config.algo_kwargs.get("gamma", 0.99),
                    **config.normalize_kwargs}  # fmt: skip

@@ -28,7 +28,8 @@ def residual_run(tmp_path_factory):
     config = folder / "tiny.yml"
     config.write_text(yaml.safe_dump({"CFRParking-v1": SECTION}))
     return train("CFRParking-v1", "ppo", config_file=config, out_dir=folder / "runs", residual="indiveri",
-                 residual_scale=0.2, cost_budget=1.0, eval_every=10**9, progress_bar=False)  # fmt: skip
+                 residual_scale=0.2, cost_budget=1.0, eval_every=32, eval_episodes=1,
+                 progress_bar=False)  # fmt: skip
 
 
 def test_a_residual_run_records_its_law_scale_and_constraint(residual_run):
@@ -37,6 +38,7 @@ def test_a_residual_run_records_its_law_scale_and_constraint(residual_run):
     config = yaml.safe_load((residual_run / "config.yml").read_text())
     assert config["residual"] == manifest["residual"]
     assert config["cost_constraint"]["budget"] == 1.0 and config["cost_constraint"]["multiplier"] >= 0.0
+    assert len(np.load(residual_run / "evaluations.npz")["timesteps"]) >= 1  # evaluated through the same wrappers
 
 
 def test_its_policy_folder_acts_as_the_wrapper_does_step_for_step(residual_run):
