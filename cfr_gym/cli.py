@@ -204,7 +204,7 @@ def _train(args: argparse.Namespace) -> int:
 
 #: the options that set what a run trains: --resume takes them from the run it continues
 RUN_SETTINGS = ("env", "algo", "her", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
-                "eval_episodes", "residual", "residual_scale", "cost_budget")  # fmt: skip
+                "eval_episodes", "residual", "residual_scale", "cost_budget", "cost_learning_rate")  # fmt: skip
 
 
 def _train_resume(args: argparse.Namespace) -> int:
@@ -242,6 +242,10 @@ def _train_options(args: argparse.Namespace) -> dict[str, Any]:
         options["residual_scale"] = args.residual_scale
     if args.cost_budget is not None:
         options["cost_budget"] = args.cost_budget
+    if args.cost_learning_rate is not None:
+        if args.cost_budget is None:
+            raise UsageError("--cost-learning-rate is the dual step of --cost-budget: give --cost-budget too")
+        options["cost_learning_rate"] = args.cost_learning_rate
     return options
 
 
@@ -479,6 +483,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--cost-budget", type=_at_least(0.0, float), default=None, metavar="STEPS",
                        help="PPO under the constraint mean episode cost <= STEPS (summed info['cost']: steps above "
                             "mu N; 20 is 1 s at 20 Hz), by a Lagrange multiplier")  # fmt: skip
+    train.add_argument("--cost-learning-rate", type=_at_least(0.0, float, strict=True), default=None, metavar="RATE",
+                       help="with --cost-budget: the multiplier's dual step per rollout (default 0.05)")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",
                        help="parking: train against a loose success test that tightens to the env's own "
                             "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "

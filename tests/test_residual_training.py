@@ -89,3 +89,24 @@ def test_a_residual_record_that_was_edited_is_refused(residual_run, tmp_path):
 def test_a_residual_folder_needs_an_env_of_its_task(residual_run):
     with pytest.raises(ValueError, match="a residual policy needs the env it acts in"):
         load_policy(residual_run / "policy")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--residual-scale", "0.2"], "--residual-scale scales the correction of --residual BASE: give --residual too"),
+        (["--cost-learning-rate", "0.1"], "--cost-learning-rate is the dual step of --cost-budget: give --cost-budget"),
+        (["--residual-scale", "0"], "argument --residual-scale: must be > 0.0, got 0"),
+        (["--cost-budget", "-1"], "argument --cost-budget: must be >= 0.0, got -1"),
+    ],
+)
+def test_residual_and_cost_options_are_refused_in_one_line_before_anything_runs(tmp_path, capsys, argv, message):
+    from cfr_gym.cli import main
+
+    try:
+        code = main(["train", "--out", str(tmp_path / "runs"), *argv])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
