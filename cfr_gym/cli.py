@@ -225,27 +225,27 @@ def _train_resume(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``train``'s optional arguments the command line passes on when given
+TRAIN_OPTIONS = ("progress_every", "eval_every", "eval_episodes", "residual", "residual_scale", "cost_budget",
+                 "cost_learning_rate")  # fmt: skip
+#: options that only modify another: (option, the one it needs, what it does to it)
+DEPENDENT_OPTIONS = (
+    ("residual_scale", "residual", "scales the correction of --residual BASE"),
+    ("cost_learning_rate", "cost_budget", "is the dual step of --cost-budget"),
+)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
 def _train_options(args: argparse.Namespace) -> dict[str, Any]:
     """``train``'s optional arguments the command line set (only those: a plain run's call stays the same)."""
+    for option, needed, what in DEPENDENT_OPTIONS:
+        if getattr(args, option) is not None and getattr(args, needed) is None:
+            raise UsageError(f"{_flag(option)} {what}: give {_flag(needed)} too")
     options: dict[str, Any] = {"curriculum": True} if args.curriculum else {}
-    if args.progress_every is not None:
-        options["progress_every"] = args.progress_every
-    if args.eval_every is not None:
-        options["eval_every"] = args.eval_every
-    if args.eval_episodes is not None:
-        options["eval_episodes"] = args.eval_episodes
-    if args.residual is not None:
-        options["residual"] = args.residual
-    if args.residual_scale is not None:
-        if args.residual is None:
-            raise UsageError("--residual-scale scales the correction of --residual BASE: give --residual too")
-        options["residual_scale"] = args.residual_scale
-    if args.cost_budget is not None:
-        options["cost_budget"] = args.cost_budget
-    if args.cost_learning_rate is not None:
-        if args.cost_budget is None:
-            raise UsageError("--cost-learning-rate is the dual step of --cost-budget: give --cost-budget too")
-        options["cost_learning_rate"] = args.cost_learning_rate
+    options.update({name: getattr(args, name) for name in TRAIN_OPTIONS if getattr(args, name) is not None})
     return options
 
 
