@@ -104,22 +104,23 @@ def _benchmark(args: argparse.Namespace) -> int:
         raise UsageError(f"--address {args.address!r} joins a Ray cluster: it needs --backend ray")
     if args.engine == "mujoco":
         require("cfr-gym benchmark --engine mujoco", {"mujoco": "mujoco"})
-    with ResultsFolder(Path(args.out), force=args.force, resume=args.resume) as folder:  # checked before anything runs
-        return _run_benchmark(args, folder)
-
-
-def _run_benchmark(args: argparse.Namespace, folder: Any) -> int:
-    from pathlib import Path
-
-    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, run_benchmark, write_outputs
     from cfr_gym.evaluation.policies import default_policy_names, parse_policies
     from cfr_gym.evaluation.scenarios import load_scenarios, suite
 
+    # the arguments first, then the output folder: the one-line error names the user's own mistake, whatever
+    # an earlier run left in --out
     if args.scenarios:
         scenarios, name = load_scenarios(args.scenarios), Path(args.scenarios).name
     else:
         scenarios, name = suite(args.suite), args.suite
     policies = parse_policies(args.policies, default_policy_names(), allow_pickle=args.allow_pickle)
+    with ResultsFolder(Path(args.out), force=args.force, resume=args.resume) as folder:  # checked before anything runs
+        return _run_benchmark(args, folder, scenarios, name, policies)
+
+
+def _run_benchmark(args: argparse.Namespace, folder: Any, scenarios: list[Any], name: str, policies: list[Any]) -> int:
+    from cfr_gym.evaluation.benchmark import BenchmarkInterrupted, run_benchmark, write_outputs
+
     try:
         episodes = run_benchmark(scenarios, policies, workers=args.workers, progress=not args.no_progress,
                                  on_episode=folder.append, finished=folder.finished, backend=args.backend,

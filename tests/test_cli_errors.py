@@ -7,6 +7,13 @@ import pytest
 from cfr_gym.cli import main
 
 
+@pytest.fixture(autouse=True)
+def in_an_empty_folder(tmp_path, monkeypatch):
+    """Each command runs in a folder of its own: its default outputs (``benchmark_out/``) never meet those
+    that the README's main command leaves in the checkout."""
+    monkeypatch.chdir(tmp_path)
+
+
 def one_line_error(capsys, argv):
     """Run ``cfr-gym argv``: it must exit with 2 and write exactly one line to stderr; returns that line."""
     try:
@@ -45,6 +52,17 @@ def test_out_of_range_arguments_are_refused_before_anything_runs(capsys, argv, e
 def test_an_unknown_suite_names_the_suites(capsys):
     err = one_line_error(capsys, ["benchmark", "--suite", "nope", "--no-plots"])
     assert "unknown suite 'nope'; suites: ['quick', 'standard', 'thesis']" in err
+
+
+def test_a_bad_argument_is_named_before_the_output_folder_a_finished_run_left(tmp_path, capsys):
+    # what a user who ran the README's main command first meets: benchmark_out/ holds that benchmark
+    assert main(["benchmark", "--suite", "quick", "--policies", "zero", "--no-plots", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert (tmp_path / "benchmark_out" / "results.json").is_file()
+    err = one_line_error(capsys, ["benchmark", "--suite", "nope", "--no-plots"])
+    assert "unknown suite 'nope'" in err
+    err = one_line_error(capsys, ["benchmark", "--suite", "quick", "--policies", "zero", "--no-plots"])
+    assert "already holds a benchmark" in err  # the folder's own check still holds once the arguments are good
 
 
 def test_an_unknown_policy_names_the_known_ones(capsys):
