@@ -28,6 +28,7 @@ import yaml
 from cfr_gym.agents.locate import config_file_path, hyperparams_dir
 from cfr_gym.envs.config import is_real
 from cfr_gym.envs.robot_batch import SimConfig  # the env layer publishes it: agents stay off the simulator
+from cfr_gym.evaluation.array_policy import sha256
 from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
 
@@ -797,7 +798,7 @@ class ResumeRecord:
             "algo": config.algo,
             "seed": seed,
             "config_file": str(file.resolve()),
-            "config_sha256": _sha256(file),
+            "config_sha256": sha256(file),
             "timesteps": requested,
             "planned": planned,
             "done": int(model.num_timesteps),
@@ -851,7 +852,7 @@ class ResumeRecord:
         config = Path(str(record.config_file))
         if not config.is_file():
             raise ValueError(f"--resume {str(run)!r}: its hyperparameter file {record.config_file} is gone")
-        if _sha256(config) != record.config_sha256:
+        if sha256(config) != record.config_sha256:
             raise ValueError(f"--resume {str(run)!r}: its hyperparameter file {record.config_file} changed since "
                              "the run began; restore it or start a new run")  # fmt: skip
         return record
@@ -885,12 +886,6 @@ class ResumeRecord:
                 callback.evaluations_successes = [list(r) for r in saved["successes"]]
         if callback.evaluations_results:
             callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
-
-
-def _sha256(file: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(file.read_bytes()).hexdigest()
 
 
 def resume_training(
