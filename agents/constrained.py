@@ -101,10 +101,10 @@ class CostPenaltyVecEnv(VecEnvWrapper):
                 raise ValueError(f"sub-env {i}'s step info has no {COST_KEY!r}: CostPenaltyVecEnv needs a cfr-gym env")
             costs[i] = float(info[COST_KEY])
         self._running += costs
-        for i in np.flatnonzero(dones):
-            infos[i][EPISODE_COST_KEY] = float(self._running[i])
-            self._finished.append(float(self._running[i]))
-            self._running[i] = 0.0
+        for done in np.flatnonzero(dones):
+            infos[done][EPISODE_COST_KEY] = float(self._running[done])
+            self._finished.append(float(self._running[done]))
+            self._running[done] = 0.0
         penalised = np.asarray(rewards, dtype=np.float64) - self.multiplier.value * costs
         return obs, penalised.astype(np.asarray(rewards).dtype), dones, infos
 

@@ -195,9 +195,9 @@ class CurriculumSchedule:
         for success in successes:
             self._recent.append(bool(success))
             self.episodes += 1
-        if self.final or len(self._recent) < self.window or self.success_rate < self.threshold:  # type: ignore[operator]
-            return False
         rate = self.success_rate
+        if self.final or len(self._recent) < self.window or rate is None or rate < self.threshold:
+            return False
         self.stage += 1
         self._recent.clear()
         self.history.append(stage_record(self.stage, self.tolerance, timestep, self.episodes, rate))

@@ -48,15 +48,19 @@ def collect(
     """
     import gymnasium as gym
 
-    from cfr_gym.baselines import POLICIES
+    from cfr_gym.baselines import reference_policies
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    if teacher not in POLICIES:
-        raise ValueError(f"--teacher must be a reference policy ({', '.join(sorted(POLICIES))}), got {teacher!r}")
+    policies = reference_policies()
+
+    if teacher not in policies:
+        raise ValueError(f"--teacher must be a reference policy ({', '.join(sorted(policies))}), got {teacher!r}")
     venv = make_sb3_vec_env(env_id, n_envs, seed=seed, **env_kwargs)
     facts_env = gym.make(env_id, **env_kwargs)  # the teacher reads the env's published facts only
-    policy = POLICIES[teacher](facts_env.unwrapped)
-    low, high = venv.action_space.low, venv.action_space.high
+    policy = policies[teacher](facts_env.unwrapped)
+    action_space = venv.action_space
+    assert isinstance(action_space, gym.spaces.Box)  # every cfr-gym env acts in a Box
+    low, high = action_space.low, action_space.high
     rng = np.random.default_rng(seed)
     rounds = -(-steps // n_envs)
     observations, actions = [], []
@@ -129,6 +133,7 @@ def clone(
     driving half of the episodes (labels from the teacher), and refits on all pairs so far.
     """
     import torch
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
     from stable_baselines3.common.vec_env import VecNormalize
 
     from cfr_gym.agents.safe_io import export_policy
@@ -142,19 +147,26 @@ def clone(
     venv = make_sb3_vec_env(env_id, 1, seed=seed, **config.env_kwargs)
     normalizer = VecNormalize(venv, norm_obs=config.normalize, norm_reward=False) if config.normalize else None
     if normalizer is not None:
-        normalizer.obs_rms.mean = obs.mean(axis=0)
-        normalizer.obs_rms.var = obs.var(axis=0)
-        normalizer.obs_rms.count = float(len(obs))
-        inputs = normalizer.normalize_obs(obs.astype(np.float32))
-    else:
-        inputs = obs
+        obs_rms = normalizer.obs_rms
+        assert isinstance(obs_rms, RunningMeanStd)  # a Box observation: one running mean, not one per key
+        obs_rms.mean = obs.mean(axis=0)
+        obs_rms.var = obs.var(axis=0)
+        obs_rms.count = float(len(obs))
+
+    def seen(batch: np.ndarray) -> np.ndarray:
+        """``batch`` as the student sees it: normalised with the data's statistics when the config normalises."""
+        if normalizer is None:
+            return batch
+        normalised = normalizer.normalize_obs(batch.astype(np.float32))
+        assert isinstance(normalised, np.ndarray)  # a Box observation normalises to an array
+        return normalised
+
     model = _make_model(config, normalizer or venv, seed, None)
-    losses = fit_actor(model, inputs, actions, epochs, seed)
+    losses = fit_actor(model, seen(obs), actions, epochs, seed)
     shares = []
 
     def student(batch: np.ndarray) -> np.ndarray:
-        seen = normalizer.normalize_obs(batch.astype(np.float32)) if normalizer is not None else batch
-        return model.predict(seen, deterministic=True)[0]
+        return model.predict(seen(batch), deterministic=True)[0]
 
     for round_ in range(dagger_rounds):
         more_obs, more_actions, share = collect(
@@ -162,8 +174,7 @@ def clone(
         )
         shares.append(share)
         obs, actions = np.concatenate([obs, more_obs]), np.concatenate([actions, more_actions])
-        inputs = normalizer.normalize_obs(obs.astype(np.float32)) if normalizer is not None else obs
-        losses += fit_actor(model, inputs, actions, epochs, seed + 1 + round_)
+        losses += fit_actor(model, seen(obs), actions, epochs, seed + 1 + round_)
     record = {
         "teacher": teacher,
         "teacher_success_rate": teacher_success,

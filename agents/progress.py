@@ -82,13 +82,13 @@ class TrainingProgress(BaseCallback):
         (once an episode finished) and ``stage`` (with a curriculum)."""
         elapsed = max(now - self._start, 1e-9)
         out = {"rate": f"{(self.num_timesteps - self._start_steps) / elapsed:,.0f} env-steps/s"}
-        successes = list(self.model.ep_success_buffer)
+        successes = list(self.model.ep_success_buffer or ())  # the buffers exist once learn() has set up
         out["success"] = (
             f"success {np.mean(successes):.2f} (last {len(successes)} episodes)"
             if successes
             else "success - (no episode finished yet)"
         )
-        returns = [info["r"] for info in self.model.ep_info_buffer]
+        returns = [info["r"] for info in self.model.ep_info_buffer or ()]
         if returns:
             out["return"] = f"return {np.mean(returns):.1f}"
         schedule = getattr(self.curriculum, "schedule", None)

@@ -63,6 +63,7 @@ def rebuild_ppo(folder: str | Path) -> tuple[Any, Any]:
     """An SB3 PPO (and its VecNormalize, or None) whose deterministic actor is the shipped arrays'."""
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
     from stable_baselines3.common.vec_env import VecNormalize
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
@@ -80,14 +81,18 @@ def rebuild_ppo(folder: str | Path) -> tuple[Any, Any]:
     if manifest["normalize_observations"]:
         normalizer = VecNormalize(venv, norm_obs=True, norm_reward=False, training=False,
                                   clip_obs=manifest["clip_obs"], epsilon=manifest["epsilon"])  # fmt: skip
-        normalizer.obs_rms.mean = arrays.obs_mean.copy()
-        normalizer.obs_rms.var = arrays.obs_var.copy()
+        obs_rms = normalizer.obs_rms
+        assert isinstance(obs_rms, RunningMeanStd)  # a Box observation (checked above): one running mean
+        obs_rms.mean = arrays.obs_mean.copy()
+        obs_rms.var = arrays.obs_var.copy()
     policy_kwargs = {"net_arch": {"pi": _net_arch(arrays), "vf": _net_arch(arrays)}, "activation_fn": activation,
                      "log_std_init": log_std_init}  # fmt: skip
     model = PPO("MlpPolicy", normalizer or venv, policy_kwargs=policy_kwargs, seed=0, device="cpu", n_steps=64,
                 batch_size=64)  # fmt: skip
     linears = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    linears.append(model.policy.action_net)
+    action_net = model.policy.action_net
+    assert isinstance(action_net, torch.nn.Linear)  # a Box action space: a linear head
+    linears.append(action_net)
     with torch.no_grad():
         for layer, w, b in zip(linears, arrays.weights, arrays.biases, strict=True):
             layer.weight.copy_(torch.as_tensor(w, dtype=torch.float32))
@@ -114,6 +119,12 @@ class OnnxablePolicy:
         import torch
 
         class Module(torch.nn.Module):
+            # the buffers registered below
+            mean: torch.Tensor
+            scale: torch.Tensor
+            low: torch.Tensor
+            high: torch.Tensor
+
             def __init__(self) -> None:
                 super().__init__()
                 self.policy = model.policy

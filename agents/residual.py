@@ -9,7 +9,7 @@ only what the law gets wrong.
     model = PPO("MlpPolicy", env).learn(100_000)
 
 The reference policy is built from the wrapped env through the package's policy registry
-(``cfr_gym.baselines.POLICIES``) and sees only what any agent sees: the env's observation, its
+(``cfr_gym.baselines.reference_policies()``) and sees only what any agent sees: the env's observation, its
 reset info and its published facts. Its internal state restarts at every reset.
 """
 
@@ -18,14 +18,14 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from cfr_gym.baselines import POLICIES, POLICY_TASKS
+from cfr_gym.baselines import reference_policies, reference_policy_tasks
 from cfr_gym.envs.config import is_real
 from cfr_gym.evaluation.residual_policy import MAX_SCALE
 from cfr_gym.tasks import TASKS, TaskSpec
@@ -43,7 +43,7 @@ def task_of_env(env: gym.Env) -> TaskSpec:
 
 def policies_of_task(task: TaskSpec) -> list[str]:
     """The registered reference policies that serve ``task`` (those of every task included)."""
-    return [name for name, served in POLICY_TASKS.items() if served in (None, task.name)]
+    return [name for name, served in reference_policy_tasks().items() if served in (None, task.name)]
 
 
 def check_scale(scale: Any) -> float:
@@ -71,7 +71,7 @@ class ResidualPolicyWrapper(gym.Wrapper):
         env: a cfr-gym env with a ``Box`` observation (``CFRParking-v1``, ``CFRPathFollow-v1``; the
             goal-conditioned ``CFRParkingGoal-v1`` is refused: the reference laws read the Box
             observation), with any wrappers (``gym.make``'s time limit included).
-        base: the reference policy's name in ``cfr_gym.baselines.POLICIES``, one of the env's task
+        base: the reference policy's name in ``cfr_gym.baselines.reference_policies()``, one of the env's task
             (parking: ``indiveri``, ``signed_polar_parking``, ``aicardi``, the plan and MPC peers;
             path following: ``signed_polar``, ``pure_pursuit``, ``stanley``, ``mpc_path``; ``zero``
             for either). A policy of another task raises ``ValueError`` naming the allowed ones.
@@ -115,7 +115,7 @@ class ResidualPolicyWrapper(gym.Wrapper):
             raise ValueError(f"base_kwargs must be a mapping of the policy's arguments or None, got {base_kwargs!r}")
         self.scale = check_scale(scale)
         self.observe_base_action = observe_base_action
-        self.base_policy = POLICIES[base](env, **dict(base_kwargs or {}))
+        self.base_policy = reference_policies()[base](env, **dict(base_kwargs or {}))
         self.base_name = base
         inner_space = env.action_space
         assert isinstance(inner_space, spaces.Box)
@@ -137,7 +137,7 @@ class ResidualPolicyWrapper(gym.Wrapper):
         self.base_action = self._propose(obs, episode_start=True)
         return self._observe(obs), info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         residual = self._check_residual(action)
         # float64 sum, then the env's float32 action: a zero residual leaves a_base's float32 value unchanged
         applied = np.clip(self.base_action.astype(np.float64) + self.scale * residual, self._low, self._high)

@@ -26,9 +26,12 @@ from __future__ import annotations
 import re
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import yaml
+
+if TYPE_CHECKING:
+    import optuna
 
 #: the algorithms whose rl-zoo3 sampler returns what a cfr-gym config holds (TD3's draws noise objects)
 SWEEP_ALGOS = ("ppo", "sac")
@@ -108,6 +111,7 @@ def storage_of(out_dir: Path, study: str, storage: str | None, journal: str | No
         with warnings.catch_warnings():  # heartbeats are "experimental" in Optuna since 2.9; chosen knowingly
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             # Optuna 4.9 renamed the callback that retries a trial whose process stopped sending heartbeats
+            retry: dict[str, Any]
             if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback"):
                 stale = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)
                 retry = {"heartbeat_stale_trial_callback": stale}
@@ -168,7 +172,7 @@ def search_space(algo: str) -> list[str]:
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     trial = _NamesDrawn()
-    HYPERPARAMS_SAMPLER[algo](trial, 2, 1, dict(ZOO_ARGS))
+    HYPERPARAMS_SAMPLER[algo](cast("optuna.Trial", trial), 2, 1, dict(ZOO_ARGS))  # it answers what they call
     return trial.names
 
 
@@ -243,13 +247,15 @@ def run_sweep(
 
     import cfr_gym  # noqa: F401
 
-    n_actions = int(gym.make(env_id).action_space.shape[0])
+    action_space = gym.make(env_id).action_space
+    assert isinstance(action_space, gym.spaces.Box)  # every cfr-gym env acts in a Box
+    n_actions = int(action_space.shape[0])
     sampler = HYPERPARAMS_SAMPLER[algo]
     fixed = dict(fixed or {})
     unknown = sorted(set(fixed) - set(search_space(algo)))
     if unknown:
         raise ValueError(f"--fix {unknown[0]!r}: rl-zoo3's {algo} sampler draws {', '.join(search_space(algo))}")
-    sampler_of_study = optuna.samplers.TPESampler(seed=seed)
+    sampler_of_study: optuna.samplers.BaseSampler = optuna.samplers.TPESampler(seed=seed)
     if fixed:
         with warnings.catch_warnings():  # "experimental" since Optuna 2.4, unchanged since
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)

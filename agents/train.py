@@ -33,6 +33,9 @@ from cfr_gym.evaluation.yaml_files import read_yaml
 from cfr_gym.tasks import task_of
 
 if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.callbacks import BaseCallback
+
     from cfr_gym.agents.curriculum import CurriculumSpec
 
 HYPERPARAMS = hyperparams_dir()
@@ -77,7 +80,7 @@ def _literal(node: ast.expr, text: str) -> Any:
     if isinstance(node, ast.Dict):
         if any(key is None for key in node.keys):
             raise ValueError(f"config expression {text!r}: ** inside a dict literal is not allowed")
-        keys = [_literal(k, text) for k in node.keys]  # type: ignore[arg-type]
+        keys = [_literal(k, text) for k in node.keys if k is not None]  # none is None (refused above)
         if not all(isinstance(k, str | int | float | bool) or k is None for k in keys):
             raise ValueError(f"config expression {text!r}: dict keys must be strings or numbers")
         return dict(zip(keys, (_literal(v, text) for v in node.values), strict=True))
@@ -402,8 +405,11 @@ def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | No
     if config.noise_std is not None:
         dim = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), config.noise_std * np.ones(dim))
+    algo_cls: type[BaseAlgorithm]
     if config.algo == "tqc":
-        from sb3_contrib import TQC as algo_cls
+        from sb3_contrib import TQC
+
+        algo_cls = TQC
     else:
         algo_cls = getattr(sb3, config.algo.upper())
     return algo_cls(config.policy, venv, seed=seed, tensorboard_log=tensorboard, device="cpu", verbose=0, **kwargs)
@@ -619,7 +625,7 @@ def train(
     if _resume is not None:
         _resume.restore_model(model, venv if config.normalize else None)
     started_from = None
-    callbacks = []
+    callbacks: list[BaseCallback] = []
     if penalty is not None:
         from cfr_gym.agents.constrained import LagrangianCallback
 

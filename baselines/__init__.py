@@ -18,8 +18,13 @@ actions in the env's action space.
 | ``mpc_path`` | :class:`MPCPath`, nonlinear MPC path following | CFRPathFollow-v1 |
 | ``zero`` | :class:`ZeroPolicy`, the do-nothing floor | any |
 
-:class:`TrajectoryTracker` (45) tracks a given (u_t(t), c_t(t)).
+:class:`TrajectoryTracker` (45) tracks a given (u_t(t), c_t(t)). A task may bring reference
+policies of its own (``TaskSpec.policies``: trajectory tracking's ``feedforward_tracker`` and
+``lyapunov_tracker``); :func:`reference_policies` and :func:`reference_policy_tasks` list them
+with these.
 """
+
+from typing import Any
 
 from cfr_gym.baselines.base import BasePolicy, DynamicExtension, EnvFacts, ZeroPolicy, env_facts
 from cfr_gym.baselines.classical import AicardiParking, PurePursuit, Stanley
@@ -28,6 +33,7 @@ from cfr_gym.baselines.mpc import MPCParking, MPCParkingReversing, MPCPath
 from cfr_gym.baselines.plan_track import DubinsTrack, PlanTrackParking, ReedsSheppTrack
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower
 from cfr_gym.baselines.tracking import TrajectoryTracker
+from cfr_gym.tasks import TASKS
 
 PARKING_POLICIES = {"indiveri": IndiveriParking, "signed_polar_parking": SignedPolarParking, "aicardi": AicardiParking}
 PATH_POLICIES = {"signed_polar": SignedPolarPathFollower, "pure_pursuit": PurePursuit, "stanley": Stanley}
@@ -62,6 +68,27 @@ POLICY_TASKS: dict[str, str | None] = {
     "zero": None,
 }
 
+
+def reference_policies() -> dict[str, Any]:
+    """Every reference policy by name: :data:`POLICIES` and each registered task's own
+    (``TaskSpec.policies``, imported now). A task's policy may not take a name already used."""
+    classes: dict[str, Any] = dict(POLICIES)
+    for task in TASKS.values():
+        for name, cls in task.policy_classes().items():
+            if name in classes and classes[name] is not cls:
+                raise ValueError(f"task {task.name!r}: its policy name {name!r} is already taken")
+            classes[name] = cls
+    return classes
+
+
+def reference_policy_tasks() -> dict[str, str | None]:
+    """The task each reference policy serves (None: every task): :data:`POLICY_TASKS` and the tasks' own."""
+    served = dict(POLICY_TASKS)
+    for task in TASKS.values():
+        served.update(dict.fromkeys((name for name, _ in task.policies), task.name))
+    return served
+
+
 __all__ = [
     "MOTION_CLASS",
     "PARKING_POLICIES",
@@ -86,4 +113,6 @@ __all__ = [
     "TrajectoryTracker",
     "ZeroPolicy",
     "env_facts",
+    "reference_policies",
+    "reference_policy_tasks",
 ]

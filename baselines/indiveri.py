@@ -19,9 +19,6 @@ from cfr_gym.baselines.base import (
 )
 from cfr_gym.model.angles import wrap_angle as wrap
 
-#: the thesis's chapter VI gains
-THESIS_GAINS = {"k1": 0.3, "k2": 2.0, "k3": 2.9, "k_u": 0.75, "k_c": 0.25, "u_max": 0.3}
-
 #: the dead-zone region of chapter VI in the goal frame: x in [-0.05, 0] m, |y| <= 0.025 m
 REGION = (-0.05, 0.0, 0.025)
 

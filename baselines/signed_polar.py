@@ -284,13 +284,19 @@ class SignedPolarPathFollower(BasePolicy):
             "fixed path"
         )
 
+    def _episode_paths(self) -> list[Path]:
+        """Each env's path, set by ``_start`` at the env's first reset (before the law reads it)."""
+        paths = [path for path in self.paths if path is not None]
+        if len(paths) != len(self.paths):
+            raise RuntimeError("SignedPolarPathFollower: an env's path was read before its episode started")
+        return paths
+
     def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The odometry pose recovered from the observation and the path (see CFRPathFollow-v1)."""
         xs, ys, phis = (np.empty(self.num_envs) for _ in range(3))
         arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
         heading = self.heading(obs, "sin_heading_error", "cos_heading_error")
-        for i, path in enumerate(self.paths):
-            assert path is not None
+        for i, path in enumerate(self._episode_paths()):
             s = float(np.clip(arc[i], 0.0, path.length))
             xs[i], ys[i], phis[i] = path.pose_from_errors(s, float(lateral[i]), float(heading[i]))
         return xs, ys, phis
@@ -311,9 +317,9 @@ class SignedPolarPathFollower(BasePolicy):
             )
         arc, lateral = self.read(obs, "arc_length"), self.read(obs, "lateral_error")
         for i in np.flatnonzero(mask):
-            self.paths[i] = self._path_of(int(i))
+            path = self.paths[i] = self._path_of(int(i))
             lead = max(self.min_lead, abs(float(lateral[i])))
-            self.s_ref[i] = min(float(arc[i]) + lead, self.paths[i].length)  # type: ignore[union-attr]
+            self.s_ref[i] = min(float(arc[i]) + lead, path.length)
         u_d, c_d = self._law(obs, advance=False)
         self.extension.start(mask, u_d, c_d, self.read(obs, "speed"), self.read(obs, "curvature"))
 
@@ -325,12 +331,11 @@ class SignedPolarPathFollower(BasePolicy):
         x, y, phi = self._pose(obs)
         x, y = self.steered.position(x, y, phi, self.read(obs, "curvature"))
         s_des = self._s_des(obs)
-        pose_s = np.array(
-            [p.pose_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(self.paths, self.s_ref, strict=True)]
-        )  # type: ignore[union-attr]
+        paths = self._episode_paths()
+        pose_s = np.array([p.pose_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(paths, self.s_ref, strict=True)])
         c_path = np.array(
-            [p.curvature_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(self.paths, self.s_ref, strict=True)]
-        )  # type: ignore[union-attr]
+            [p.curvature_at(float(np.clip(s, 0.0, p.length))) for p, s in zip(paths, self.s_ref, strict=True)]
+        )
         ch, sh = np.cos(pose_s[:, 2]), np.sin(pose_s[:, 2])
         dx, dy = x - pose_s[:, 0], y - pose_s[:, 1]
         e, theta, alpha = signed_polar(ch * dx + sh * dy, -sh * dx + ch * dy, wrap(phi - pose_s[:, 2]))
@@ -351,7 +356,7 @@ class SignedPolarPathFollower(BasePolicy):
         safe_u = np.where(np.abs(u) < 1e-6, 1e-6, u)
         u, c = self.steered.commands_for_o(u, (c2 + s_dot * c_path) / safe_u)  # (76)
         if advance:
-            lengths = np.array([p.length for p in self.paths])  # type: ignore[union-attr]
+            lengths = np.array([p.length for p in paths])
             self.s_ref = np.clip(self.s_ref + s_dot * self.dt, 0.0, lengths)
         return u, c
 

@@ -179,7 +179,7 @@ def _watch(
 # --------------------------------------------------------------------------- runs
 def soak(env_id: str, policy_name: str, steps: int, num_envs: int = 256, seed: int = 0, **kwargs: Any) -> SoakResult:
     """``policy_name`` ("random", a baseline or an adversary) on the native vector env, autoresets included."""
-    from cfr_gym.baselines import POLICIES
+    from cfr_gym.baselines import reference_policies
 
     adversary, needs = ADVERSARIES.get(policy_name, (None, {}))
     kwargs = {**kwargs, **needs}
@@ -190,7 +190,7 @@ def soak(env_id: str, policy_name: str, steps: int, num_envs: int = 256, seed: i
         envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
         space, single = envs.observation_space, envs.single_observation_space
         rng = np.random.default_rng(seed)
-        policy = None if policy_name == "random" or adversary is not None else POLICIES[policy_name](envs)
+        policy = None if policy_name == "random" or adversary is not None else reference_policies()[policy_name](envs)
         obs, _ = envs.reset(seed=seed)
         fresh = np.ones(num_envs, dtype=bool)
         ended = np.zeros(num_envs, dtype=bool)
@@ -302,7 +302,7 @@ SOAK_HEADER = (
 
 
 def soak_row(r: SoakResult) -> str:
-    """One result as a row of the table of :func:`format_soak`."""
+    """One result as a row of the soak table (under :data:`SOAK_HEADER`)."""
     return (
         f"| {r.name} | {r.steps:,} | {r.episodes:,} | {r.rate:,.0f} | {r.max_abs_observation:.3g} "
         f"| {r.max_abs_reward:.3g} | {len(r.anomalies)} |"
@@ -312,8 +312,3 @@ def soak_row(r: SoakResult) -> str:
 def soak_anomalies(results: list[SoakResult]) -> list[str]:
     """Every anomaly, one line each, named by its run."""
     return [f"- {r.name}: {a}" for r in results for a in r.anomalies]
-
-
-def format_soak(results: list[SoakResult]) -> str:
-    """The results as a markdown table, then any anomalies."""
-    return "\n".join([SOAK_HEADER, *(soak_row(r) for r in results), *soak_anomalies(results)])

@@ -12,10 +12,12 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
 from cfr_gym.sim import CFRSimulator, SimConfig
+from cfr_gym.tasks import TASKS
 
 CONTACTS = ("rolling", "friction")
 """v1 (``SimConfig(contact="rolling")``) and v2 (the default), measured side by side."""
@@ -76,15 +78,17 @@ def simulator_rate(
     return _median_rate(work, repeats, name, "robot-substeps/s")
 
 
-def env_rate(env_id: str, steps: int = 5000, repeats: int = 5, contact: str = "friction") -> SpeedResult:
-    """Steps/s of one env made by ``gym.make`` (with its wrappers), under random actions."""
+def env_rate(env_id: str, steps: int = 5000, repeats: int = 5, contact: str = "friction", **kwargs: Any) -> SpeedResult:
+    """Steps/s of one env made by ``gym.make`` (with its wrappers, and ``kwargs``), under random actions."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
-    env = gym.make(env_id, sim_config=SimConfig(contact=contact))
+    env = gym.make(env_id, sim_config=SimConfig(contact=contact), **kwargs)
     env.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    shape = env.action_space.shape
+    assert shape is not None  # a Box
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *shape)).astype(np.float32)
 
     def work() -> int:
         for action in actions:
@@ -102,17 +106,25 @@ def _threads_label(threads: int) -> str:
 
 
 def vector_env_rate(
-    env_id: str, num_envs: int = 1024, steps: int = 50, repeats: int = 5, contact: str = "friction", threads: int = 1
+    env_id: str,
+    num_envs: int = 1024,
+    steps: int = 50,
+    repeats: int = 5,
+    contact: str = "friction",
+    threads: int = 1,
+    **kwargs: Any,
 ) -> SpeedResult:
-    """Env-steps/s of the native vector env (``gym.make_vec(..., "vector_entry_point")``)."""
+    """Env-steps/s of the native vector env (``gym.make_vec(..., "vector_entry_point")``, with ``kwargs``)."""
     import gymnasium as gym
 
     import cfr_gym  # noqa: F401
 
     config = SimConfig(contact=contact, threads=threads)
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", sim_config=config)
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", sim_config=config, **kwargs)
     envs.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
+    shape = envs.action_space.shape
+    assert shape is not None  # a Box
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *shape)).astype(np.float32)
 
     def work() -> int:
         for action in actions:
@@ -181,8 +193,8 @@ def _ratio(name: str, numerator: SpeedResult, denominator: SpeedResult) -> Speed
 def run_speed_suite(quick: bool = False) -> dict[str, object]:
     """All throughput figures, v1 and v2 side by side, with the machine they were measured on.
 
-    Besides the rates: each single env against highway-env's parking-v0 (when installed), and
-    each vector env (N = 1,024) against its single env, as ratios of env-steps/s.
+    Besides the rates: each registered task's single env against highway-env's parking-v0 (when
+    installed), and its vector env (N = 1,024) against its single env, as ratios of env-steps/s.
     """
     results = []
     for contact in CONTACTS:
@@ -190,10 +202,12 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
         results.append(simulator_rate(1024, calls=2 if quick else 20, contact=contact))
     highway = highway_parking_rate(steps=30 if quick else 300)
     ratios = []
-    for env_id in ("CFRParking-v1", "CFRPathFollow-v1"):
+    for task in TASKS.values():
+        env_id, kwargs = task.env_id, dict(task.speed_kwargs)
         for contact in CONTACTS:
-            single = env_rate(env_id, steps=300 if quick else 5000, repeats=2 if quick else 5, contact=contact)
-            vector = vector_env_rate(env_id, steps=3 if quick else 50, repeats=2 if quick else 5, contact=contact)
+            repeats = 2 if quick else 5
+            single = env_rate(env_id, steps=300 if quick else 5000, repeats=repeats, contact=contact, **kwargs)
+            vector = vector_env_rate(env_id, steps=3 if quick else 50, repeats=repeats, contact=contact, **kwargs)
             results += [single, vector]
             label = f"{env_id}{_label(contact)}"
             if highway is not None:
@@ -208,14 +222,15 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
             results.append(
                 vector_env_rate("CFRParking-v1", num_envs, steps=steps, repeats=2 if quick else 5, threads=threads)
             )
-    learner = [
+    default, all_threads = (
         sb3_ppo_rate(threads=t, rollouts=1 if quick else 2, repeats=1 if quick else 3, n_steps=8 if quick else 128)
         for t in (1, 0)
-    ]
-    if learner[0] is not None and learner[1] is not None:
+    )
+    if default is not None and all_threads is not None:
+        learner = [default, all_threads]
         results += learner
         best = max(learner, key=lambda r: r.rate)
-        ratios.append(_ratio("SB3 PPO, 64 envs: the default threading / the best setting", learner[0], best))
+        ratios.append(_ratio("SB3 PPO, 64 envs: the default threading / the best setting", default, best))
     results += ratios
     return {
         "machine": {

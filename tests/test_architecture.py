@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: what each part of the package may import from cfr_gym (itself included); imports in functions count too
 ALLOWED = {
-    "cfr_gym.tasks": set(),
+    # the registry and each task's spec: nothing but each other, so every layer may read them
+    "cfr_gym.tasks": {"cfr_gym.tasks"},
     "cfr_gym.model": {"cfr_gym.model"},
     "cfr_gym.sim": {"cfr_gym.model", "cfr_gym.sim"},
     "cfr_gym.paths": {"cfr_gym.model", "cfr_gym.paths"},
@@ -45,7 +46,15 @@ ALLOWED = {
     },
 }
 #: the command-line layer on top may import anything
-TOP = ("cfr_gym.cli", "cfr_gym.soak", "cfr_gym.speed", "cfr_gym.manoeuvre", "cfr_gym.__init__")
+TOP = ("cfr_gym.cli", "cfr_gym.commands", "cfr_gym.soak", "cfr_gym.speed", "cfr_gym.manoeuvre", "cfr_gym.__init__")
+#: a task folder spans the layers: each of its modules sits in the layer its name says
+TASK_MODULE_LAYERS = {
+    "references": "cfr_gym.paths",  # geometry of the task's references: model maths only
+    "env": "cfr_gym.envs",
+    "policies": "cfr_gym.baselines",
+    "metrics": "cfr_gym.evaluation",
+    "scenarios": "cfr_gym.evaluation",
+}
 
 
 def _modules() -> dict[str, Path]:
@@ -70,6 +79,9 @@ def _cfr_imports(file: Path) -> set[str]:
 
 
 def _part(module: str) -> str | None:
+    pieces = module.split(".")
+    if len(pieces) == 4 and pieces[:2] == ["cfr_gym", "tasks"] and pieces[3] != "__init__":
+        return TASK_MODULE_LAYERS.get(pieces[3])
     for part in sorted(ALLOWED, key=len, reverse=True):
         if module == part or module.startswith(part + "."):
             return part

@@ -3,6 +3,7 @@
 import io
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -14,6 +15,7 @@ from cfr_gym.evaluation import aggregate, load_scenarios, scenario_from_dict, su
 from cfr_gym.evaluation.benchmark import RESULTS_SCHEMA, Progress, format_elapsed, run_benchmark, write_outputs
 from cfr_gym.evaluation.metrics import bootstrap_interval
 from cfr_gym.evaluation.policies import parse_policies
+from cfr_gym.evaluation.scenarios import suite_names
 from cfr_gym.tasks import TASKS
 
 GOOD = {"name": "s", "env": "CFRParking-v1", "env_kwargs": {}, "start_pose": [-1.0, 0.5, 0.0], "max_seconds": 30,
@@ -28,7 +30,8 @@ def test_suites_are_fixed_and_sized_as_documented():
     assert {s.env_kwargs["s_des"] for s in standard if s.task == "path"} == {0.05, 0.1, 0.2}
     assert [s.to_dict() for s in suite("standard")] == [s.to_dict() for s in standard]  # seeded, versioned
     assert 0 < len(quick) <= 5
-    with pytest.raises(ValueError, match=r"unknown suite 'big'; suites: \['quick', 'standard', 'thesis'\]"):
+    assert {"quick", "standard", "thesis"} <= set(suite_names())  # and whatever parts other tasks add
+    with pytest.raises(ValueError, match=re.escape(f"unknown suite 'big'; suites: {sorted(suite_names())}")):
         suite("big")
 
 
@@ -36,7 +39,10 @@ def test_suites_are_fixed_and_sized_as_documented():
     ("change", "message"),
     [
         ({"nmae": "x"}, r"unknown field\(s\) \['nmae'\]"),
-        ({"env": "Parking"}, r"field 'env' must be one of \['CFRParking-v1', 'CFRPathFollow-v1'\], got 'Parking'"),
+        (
+            {"env": "Parking"},
+            re.escape(f"field 'env' must be one of {[task.env_id for task in TASKS.values()]}, got 'Parking'"),
+        ),
         ({"start_pose": [1, 2]}, r"field 'start_pose' must be null or three finite numbers"),
         ({"max_seconds": -1}, r"field 'max_seconds' must be null or a number in \(0, 3600\] s"),
         ({"seed": 1.5}, r"field 'seed' must be an integer >= 0"),
@@ -88,6 +94,13 @@ def quick_run(tmp_path_factory):
     return out, episodes
 
 
+#: metrics every episode of a task has (the tasks of other suites: at least ``success``)
+EPISODE_METRICS = {
+    "parking": {"final_position_error", "time_to_success", "reversals", "time_above_friction", "time_ratio", "score"},
+    "path": {"rms_cross_track", "cvar90_cross_track", "time_to_converge", "speed_tracking_error", "completion"},
+}
+
+
 def test_results_json_follows_its_schema(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
@@ -97,12 +110,7 @@ def test_results_json_follows_its_schema(quick_run):
     for episode in results["episodes"]:
         assert {"scenario", "task", "policy", "metrics", "steps"} <= set(episode)
         assert "success" in episode["metrics"]
-        keys = (
-            {"final_position_error", "time_to_success", "reversals"}
-            if episode["task"] == "parking"
-            else {"rms_cross_track", "cvar90_cross_track", "time_to_converge", "speed_tracking_error", "completion"}
-        )
-        assert keys <= set(episode["metrics"])
+        assert EPISODE_METRICS.get(episode["task"], {"success"}) <= set(episode["metrics"])
     for task in results["aggregates"].values():
         for metrics in task.values():
             assert {"mean", "std", "n", "ci_low", "ci_high"} <= set(metrics["success"])
@@ -250,3 +258,57 @@ def test_cli_benchmark_into_a_log_file_writes_progress_lines(tmp_path):
     assert progress[0].startswith(f"episode 1/{total} done (policy zero, scenario ")
     assert progress[-1].startswith(f"episode {total}/{total} done (policy zero, scenario ")
     assert all(", elapsed " in line for line in progress) and "\r" not in text
+
+
+# ---------------------------------------------------------------- a task registered by a user
+def steps_note_hook(scenario, env, policy_spec, policy):
+    """A user task's episode hook: a 1 s time limit, a metric and an entry of its own."""
+    from cfr_gym.evaluation.episode_hook import EpisodeHook
+
+    class StepsNote(EpisodeHook):
+        def metrics(self, record, metrics):
+            assert "success" in metrics  # the task's own metrics come first
+            return {"my_steps": float(record.steps)}
+
+    return StepsNote(extra={"my_note": policy_spec.label}, time_limit_seconds=1.0)
+
+
+@pytest.fixture
+def user_task():
+    """A task the package does not know, registered as a user would: the path task's env under another id."""
+    from dataclasses import replace
+
+    import gymnasium as gym
+
+    from cfr_gym.envs.registration import register_envs
+    from cfr_gym.tasks import add_task, remove_task
+
+    spec = replace(TASKS["path"], name="mine", title="My task", env_id="CFRMyTask-v1", suites=(),
+                   episode_hook=f"{__name__}:steps_note_hook", class_column=True, score_title=None,
+                   pareto=(("max_traction_usage", "rms_cross_track", "peak traction", "RMS"),))  # fmt: skip
+    add_task(spec)
+    register_envs()
+    try:
+        yield spec
+    finally:
+        remove_task(spec.name)
+        gym.registry.pop(spec.env_id, None)
+
+
+def test_a_task_registered_by_a_user_runs_through_the_benchmark_its_hook_and_its_plots(user_task, tmp_path):
+    from cfr_gym.evaluation.policies import PolicySpec
+    from cfr_gym.evaluation.review_plots import plot_pareto
+
+    line = {"env": user_task.env_id, "start_pose": None, "max_seconds": None, "seed": 0}
+    runs = [scenario_from_dict({**line, "name": f"mine-{p}", "env_kwargs": {"path": p}}) for p in ("line", "circle")]
+    assert [s.task for s in runs] == ["mine", "mine"]
+    zero = [PolicySpec("zero", "baseline", "zero", ("mine",))]
+    episodes = run_benchmark(runs, zero, workers=2, progress=False)  # the pool's workers register the task too
+    here = run_benchmark(runs, zero, progress=False)  # in this process: the same episodes
+    assert json.dumps([e["metrics"] for e in episodes]) == json.dumps([e["metrics"] for e in here])
+    for episode in episodes:
+        assert episode["task"] == "mine" and episode["my_note"] == "zero"  # the hook's extra, on the episode's line
+        assert episode["metrics"]["my_steps"] == episode["steps"] <= 20  # the hook's 1 s limit at 20 Hz
+    markdown = write_outputs(tmp_path, "mine", 0, episodes, runs, plots=False)
+    assert "## My task" in markdown and "| policy | completed |" in markdown  # no class known: no class column
+    assert plot_pareto(episodes, tmp_path) == [tmp_path / "pareto_mine.png"]

@@ -13,7 +13,7 @@ import pytest
 
 from cfr_gym.cli import main
 from cfr_gym.evaluation import benchmark as bench
-from cfr_gym.evaluation import scenario_from_dict
+from cfr_gym.evaluation import benchmark_jobs, scenario_from_dict
 from cfr_gym.evaluation.benchmark_plots import plot_trajectories
 from cfr_gym.evaluation.policies import parse_policies
 
@@ -119,7 +119,7 @@ def test_a_benchmark_with_nothing_to_run_is_an_error(sb3_run):
 # ---------------------------------------------------------------- checked first, kept as they finish
 def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
     ran = []
-    monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr(benchmark_jobs, "run_episode", lambda *a, **k: ran.append(1))
     bad = scenarios({}, {}, {"env_kwargs": {"succes_position": 0.01}})
     with pytest.raises(ValueError, match=r"scenario 'p2' \(CFRParking-v1.*succes_position"):
         bench.run_benchmark(bad, parse_policies("zero", []), progress=False)
@@ -128,7 +128,7 @@ def test_a_bad_env_kwarg_in_the_last_scenario_is_found_before_the_first_episode(
 
 def test_a_bad_start_in_the_last_scenario_is_found_before_the_first_episode(monkeypatch):
     ran = []
-    monkeypatch.setattr(bench, "run_episode", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr(benchmark_jobs, "run_episode", lambda *a, **k: ran.append(1))
     far = {"env": "CFRPathFollow-v1", "env_kwargs": {"path": "line"}, "start_pose": [1000.0, 0.0, 0.0]}
     with pytest.raises(ValueError, match=r"scenario 'p1'.*start_pose must lie within"):
         bench.run_benchmark(scenarios({}, far), parse_policies("zero", []), progress=False)

@@ -50,8 +50,32 @@ def test_out_of_range_arguments_are_refused_before_anything_runs(capsys, argv, e
 
 
 def test_an_unknown_suite_names_the_suites(capsys):
+    from cfr_gym.evaluation.scenarios import suite_names
+
     err = one_line_error(capsys, ["benchmark", "--suite", "nope", "--no-plots"])
-    assert "unknown suite 'nope'; suites: ['quick', 'standard', 'thesis']" in err
+    assert {"quick", "standard", "thesis"} <= set(suite_names())  # every task's parts, the built-in ones among them
+    assert f"unknown suite 'nope'; suites: {sorted(suite_names())}" in err
+
+
+def test_the_task_choices_and_the_suites_in_the_help_come_from_the_registry(capsys):
+    from dataclasses import replace
+
+    from cfr_gym.cli import build_parser
+    from cfr_gym.tasks import TASKS, add_task, remove_task
+
+    mine = replace(TASKS["parking"], name="mine", env_id="MineOnly-v1", goal_env_id=None,
+                   suites=(("my_suite", "cfr_gym.evaluation.scenarios:quick_parking"),))  # fmt: skip
+    add_task(mine)
+    try:
+        parser = build_parser()
+        with pytest.raises(SystemExit):
+            parser.parse_args(["benchmark", "--help"])
+        assert "my_suite" in " ".join(capsys.readouterr().out.split())
+        assert parser.parse_args(["robustness", "--policies", "zero", "--task", "mine"]).task == "mine"
+    finally:
+        remove_task("mine")
+    err = one_line_error(capsys, ["robustness", "--policies", "zero", "--task", "mine"])
+    assert "argument --task: invalid choice: 'mine'" in err
 
 
 def test_a_bad_argument_is_named_before_the_output_folder_a_finished_run_left(tmp_path, capsys):

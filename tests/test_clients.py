@@ -15,9 +15,15 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import cfr_gym  # noqa: F401
+from cfr_gym.tasks import all_env_ids
 
-ENV_IDS = ["CFRParking-v1", "CFRParkingGoal-v1", "CFRPathFollow-v1"]
+ENV_IDS = list(all_env_ids())  # every registered id: a new task gets these checks with no edit here
 N = 4
+
+
+def first_reward_term(env_id):
+    """The info key of the env's first reward term (every task names its own terms)."""
+    return next(key for key in gym.make(env_id).reset(seed=0)[1] if key.startswith("reward/"))
 
 
 def native(env_id, n=N, **kwargs):
@@ -57,7 +63,7 @@ def test_torchrl_gym_env_with_num_envs_passes_check_env_specs(env_id):
         try:
             check_env_specs(env, seed=0)
             rollout = env.rollout(5, break_when_any_done=False)
-            assert rollout["next", "reward/progress"].shape[:2] == (N, 5)
+            assert rollout["next", first_reward_term(env_id)].shape[:2] == (N, 5)
         finally:
             env.close()
 
@@ -99,7 +105,8 @@ def test_numpy_to_torch_converts_single_and_vector_envs(env_id):
     single = NumpyToTorch(gym.make(env_id))
     _, info = single.reset(seed=0)
     *_, info = single.step(torch.zeros(single.action_space.shape))
-    assert isinstance(info["reward/progress"], torch.Tensor) and isinstance(info["true_pose"], torch.Tensor)
+    term = first_reward_term(env_id)
+    assert isinstance(info[term], torch.Tensor) and isinstance(info["true_pose"], torch.Tensor)
     vector = VectorNumpyToTorch(native(env_id, max_episode_steps=3))
     vector.reset(seed=0)
     for _ in range(4):  # through a NEXT_STEP autoreset

@@ -89,7 +89,7 @@ def test_a_usage_error_on_a_cold_cache_is_still_one_line(tmp_path):
                           env={**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path})  # fmt: skip
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == ["cfr-gym benchmark: error: unknown suite 'nope'; suites: "
-                                                "['quick', 'standard', 'thesis']"]  # fmt: skip
+                                                "['quick', 'standard', 'thesis', 'trajectory']"]  # fmt: skip
 
 
 def compile_event(dispatcher):

@@ -33,8 +33,7 @@ import cfr_gym  # noqa: F401
 from cfr_gym.cli import main
 from cfr_gym.evaluation.scenarios import thesis_suite
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import CFRSimulator, SimConfig, kernels
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import CFRSimulator, SimConfig, kernels, layout
 from cfr_gym.sim import mujoco_engine as engine_module
 from cfr_gym.sim.mujoco_engine import MujocoSimulator, odometry_tick
 from cfr_gym.tasks import TASKS
@@ -169,7 +168,7 @@ def test_every_state_column_the_fast_simulator_writes_is_filled():
     written = set(np.flatnonzero(rows[0] != 0.0).tolist())
     assert len(written) > 50
     # a chain of rigid bodies has no along-chord mismatch: MuJoCo's is 0 by its physics
-    mismatch = {L.CHORD_MISMATCH_RATE, L.CHORD_MISMATCH_DISTANCE}
+    mismatch = {layout.CHORD_MISMATCH_RATE, layout.CHORD_MISMATCH_DISTANCE}
     assert sorted(i for i in written - mismatch if rows[1][i] == 0.0) == []
     assert rows[1][sorted(mismatch)].tolist() == [0.0, 0.0]
     assert np.all(np.isfinite(rows[1]))

@@ -7,8 +7,7 @@ import pytest
 
 from cfr_gym.model.motor import motor_model
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import CFRSimulator
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import CFRSimulator, layout
 
 
 def _energy(sim: CFRSimulator) -> float:
@@ -16,12 +15,12 @@ def _energy(sim: CFRSimulator) -> float:
     robot = sim.robot_params()
     frame, motor = robot.frame, motor_model(robot)
     s = sim.state_array()[0]
-    psi_f, psi_r = s[L.DELTA_F], -s[L.DELTA_R]
+    psi_f, psi_r = s[layout.DELTA_F], -s[layout.DELTA_R]
     # the strain energy whose derivatives are the end moments (9)
     strain = 2.0 * frame.bending_stiffness / frame.length * (psi_f * psi_f - psi_f * psi_r + psi_r * psi_r)
-    omega = s[L.WHEEL_SPEED : L.WHEEL_SPEED + 4]
-    along = frame.wheel_radius * omega + s[L.SLIP_ALONG : L.SLIP_ALONG + 4]
-    across = s[L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+    omega = s[layout.WHEEL_SPEED : layout.WHEEL_SPEED + 4]
+    along = frame.wheel_radius * omega + s[layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
+    across = s[layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4]
     kinetic = 0.5 * motor.quarter_mass * np.sum(along**2 + across**2) + 0.5 * motor.wheel_inertia * np.sum(omega**2)
     return float(strain + kinetic)
 

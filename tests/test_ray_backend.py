@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 import yaml
 
@@ -54,8 +55,11 @@ def test_the_quick_suite_gives_the_same_results_json_episodes_on_ray_as_on_the_p
     local = json.loads((tmp_path / "local" / "results.json").read_text())
     on_ray = json.loads((tmp_path / "ray" / "results.json").read_text())
     # 2 parking scenarios x (indiveri, signed_polar_parking, zero, and 3 seeds each of ppo_parking and
-    # ppo_parking_forward) + 2 path scenarios x (signed_polar, zero, and 3 seeds of ppo_path)
-    assert len(local["episodes"]) == 2 * (3 + 3 + 3) + 2 * (2 + 3)
+    # ppo_parking_forward) + 2 path scenarios x (signed_polar, zero, and 3 seeds of ppo_path); the other
+    # tasks' quick scenarios (their own policies and zero) are compared below all the same
+    ran = [e["task"] for e in local["episodes"]]
+    assert (ran.count("parking"), ran.count("path")) == (2 * (3 + 3 + 3), 2 * (2 + 3))
+    assert len(ran) == len((tmp_path / "local" / "episodes.jsonl").read_text().splitlines())
     assert without_timing(on_ray["episodes"]) == without_timing(local["episodes"])  # every metric, bit for bit
     assert on_ray["aggregates"] == local["aggregates"] and on_ray["complete"] is True
     # streamed as they finished: one line per episode in episodes.jsonl, which --resume reads back
@@ -124,6 +128,25 @@ def test_ctrl_c_keeps_the_finished_episodes_and_cancels_the_outstanding_tasks(lo
     while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
         time.sleep(0.2)
     assert ray.available_resources().get("CPU", 0) == 2
+
+
+def test_a_task_registered_here_runs_on_the_ray_workers_too(local_ray):
+    from dataclasses import replace
+
+    from cfr_gym.envs.registration import register_task
+    from cfr_gym.tasks import TASKS, remove_task
+
+    spec = register_task(replace(TASKS["path"], name="mine_on_ray", env_id="CFRMineOnRay-v1", suites=()))
+    try:
+        runs = [scenario_from_dict({"name": f"m{i}", "env": spec.env_id, "env_kwargs": {"path": "line"},
+                                    "start_pose": None, "max_seconds": 2, "seed": i}) for i in range(2)]  # fmt: skip
+        zero = [PolicySpec("zero", "baseline", "zero", (spec.name,))]
+        on_ray = bench.run_benchmark(runs, zero, progress=False, backend="ray")
+        assert [e["task"] for e in on_ray] == [spec.name] * 2
+        assert without_timing(on_ray) == without_timing(bench.run_benchmark(runs, zero, progress=False))
+    finally:
+        remove_task(spec.name)
+        gym.registry.pop(spec.env_id, None)
 
 
 def test_address_without_the_ray_backend_is_refused(tmp_path, capsys):

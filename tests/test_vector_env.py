@@ -5,8 +5,10 @@ import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401
+from cfr_gym.tasks import TASKS, all_env_ids
 
-ENV_IDS = ["CFRParking-v1", "CFRParkingGoal-v1", "CFRPathFollow-v1"]
+ENV_IDS = list(all_env_ids())  # every registered id: a new task gets these checks with no edit here
+PLAIN_IDS = [task.env_id for task in TASKS.values()]
 
 
 def _flat(x):
@@ -68,7 +70,7 @@ def test_a_nan_action_in_any_sub_env_is_refused(env_id):
         envs.step(actions)
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
+@pytest.mark.parametrize("env_id", PLAIN_IDS)
 def test_100k_random_steps_leave_no_nan_or_inf(env_id):
     envs = gym.make_vec(env_id, num_envs=256, vectorization_mode="vector_entry_point", max_episode_steps=200)
     envs.action_space.seed(0)
@@ -111,7 +113,7 @@ def test_sb3_evaluate_policy_runs_on_the_adapter():
     assert np.isfinite(mean) and np.isfinite(std)
 
 
-@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
+@pytest.mark.parametrize("env_id", PLAIN_IDS)
 def test_the_vector_env_takes_exactly_the_single_envs_arguments(env_id):
     with pytest.raises(TypeError, match="colour"):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", colour="red")
@@ -248,7 +250,7 @@ def test_the_native_path_env_publishes_each_sub_envs_episode_path():
 
 
 # --------------------------------------------------------------------------- the SB3 adapter
-@pytest.mark.parametrize("env_id", ["CFRParking-v1", "CFRPathFollow-v1"])
+@pytest.mark.parametrize("env_id", PLAIN_IDS)
 def test_the_sb3_adapter_gives_the_infos_make_vec_env_gives(env_id):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_util import make_vec_env

@@ -17,7 +17,7 @@ from cfr_gym.model.wheel_loop import (
     wheel_transfer_functions,
 )
 from cfr_gym.sim import CFRSimulator, SimConfig
-from cfr_gym.sim.discretise import speed_sensor_zoh
+from cfr_gym.sim.sim_config import speed_sensor_zoh
 
 WHEELS = pctr_robot().wheels
 

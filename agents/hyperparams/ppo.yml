@@ -42,3 +42,25 @@ CFRPathFollow-v1:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-0.5)"
+
+# Trajectory tracking: a dense tracking reward, learnable at parking's update intensity; random
+# references so the agent meets every curvature profile (the benchmark's trajectory suite also runs
+# the line, the circle and the figure eight, which it never trained on).
+CFRTrajectoryTrack-v1:
+  n_envs: 128
+  n_timesteps: 8000000
+  policy: MlpPolicy
+  normalize: true
+  env_kwargs:
+    reference: random
+    start_lateral: 0.1
+    randomisation: {friction: [0.3, 0.9], plant_mismatch: 0.1, encoder_counts: [200, 1000], odometry_noise: 0.002}
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"

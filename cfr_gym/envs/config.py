@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, fields
-from typing import Any, TypeVar
+from typing import Any, SupportsFloat, TypeVar, cast
 
 import numpy as np
 
@@ -78,7 +78,8 @@ def from_mapping(cls: type[T], values: T | dict[str, Any] | None, what: str) -> 
     return cls(**values)
 
 
-def _check_weights(obj: object) -> None:
+def check_weights(obj: object) -> None:
+    """Each field of a weights dataclass as a finite float >= 0, else ``ValueError`` naming it."""
     for f in fields(obj):  # type: ignore[arg-type]
         value = getattr(obj, f.name)
         if not is_real(value) or not math.isfinite(value) or value < 0:
@@ -101,7 +102,7 @@ class ParkingRewardWeights:
     failure: float = 10.0
 
     def __post_init__(self) -> None:
-        _check_weights(self)
+        check_weights(self)
 
 
 @dataclass(frozen=True)
@@ -118,7 +119,7 @@ class PathRewardWeights:
     failure: float = 10.0
 
     def __post_init__(self) -> None:
-        _check_weights(self)
+        check_weights(self)
 
 
 Range = tuple[float, float]
@@ -129,16 +130,17 @@ def _as_range(name: str, value: float | Range | None, low: float, high: float) -
         return None
     meaning = "a number or a (low, high) pair of numbers"
     if is_real(value):
-        pair = (float(value), float(value))
+        real = cast(SupportsFloat, value)  # is_real: a real number (or a 0-d array of one)
+        pair = (float(real), float(real))
         if not math.isfinite(pair[0]):
             raise ValueError(f"RandomisationConfig.{name} must be {meaning}, got {value!r}")
     else:
-        pair = real_numbers(value, f"RandomisationConfig.{name}", 2, meaning)  # type: ignore[assignment]
+        pair = cast(Range, real_numbers(value, f"RandomisationConfig.{name}", 2, meaning))
     if pair[0] > pair[1]:
         raise ValueError(f"RandomisationConfig.{name} must be {meaning} with low <= high, got {value!r}")
     if pair[0] < low or pair[1] > high:
         raise ValueError(f"RandomisationConfig.{name} must lie within [{low:g}, {high:g}], got {value!r}")
-    return pair  # type: ignore[return-value]
+    return pair
 
 
 @dataclass(frozen=True)

@@ -2,9 +2,11 @@
 
     python -m cfr_gym.envs.docs > docs/environments.md
 
-A test checks that the committed file equals what this prints. The info schema is read off
-live envs (their reset and step infos), so a key an env reports without a description here
-fails the generation.
+A test checks that the committed file equals what this prints. The pages loop over the task registry
+(:mod:`cfr_gym.tasks`): every registered task's env, in the registry's order. The info schema is
+read off live envs (their reset and step infos), so a key an env reports without a description
+(here for the keys every env reports, in its ``TaskSpec.info_keys`` for the task's own) fails the
+generation.
 """
 
 from __future__ import annotations
@@ -15,10 +17,9 @@ from typing import Any
 import numpy as np
 
 from cfr_gym.envs.env_base import REWARD_KEY_PREFIX
-from cfr_gym.envs.parking import CFRParkingEnv
-from cfr_gym.envs.path_follow import CFRPathFollowEnv
+from cfr_gym.tasks import TASKS, TaskSpec, load
 
-#: what each info key means, with its unit
+#: what each info key every env reports means, with its unit (a task's own keys: ``TaskSpec.info_keys``)
 INFO_DESCRIPTIONS: dict[str, str] = {
     "is_success": "the episode's success condition holds after this step (False at a reset)",
     "true_pose": "true pose of O: x [m], y [m], phi [rad] (unwrapped)",
@@ -39,19 +40,6 @@ INFO_DESCRIPTIONS: dict[str, str] = {
     "wheel_slip_distance": "slip accumulated by each wheel's contact since the reset (LF, RF, LR, RR) [m]",
     "wheel_voltages": "motor voltages of the last tick (LF, RF, LR, RR) [V]",
     "time": "simulated time since the reset [s]",
-    "start_pose": "the episode's start pose (x [m], y [m], phi [rad])",
-    "goal_pose": "the goal pose (x [m], y [m], phi [rad])",
-    "position_error": "true distance from O to the goal [m]",
-    "heading_error": "true heading error, wrapped to [-pi, pi) [rad]",
-    "speed": "true speed of O [m/s]",
-    "odometry_error": "distance between the odometry and the true position [m]",
-    "lateral_error": "true signed distance to the path point, positive left of the path [m]",
-    "along_error": "arc length of the path point minus that of the reference point s_ref [m]",
-    "s": "arc length of the true nearest path point [m]",
-    "s_ref": "arc length of the reference point moving at s_des from s_start [m]",
-    "path_length": "length of the episode's path [m] (the path itself: env.unwrapped.episode_path)",
-    "s_start": "arc length the episode started at [m]",
-    "s_des": "the episode's desired speed [m/s]",
 }
 
 
@@ -61,8 +49,12 @@ def _describe(raw: Any) -> str:
     return f"{value.dtype} {shape}"
 
 
-def info_schema_markdown(env_id: str, env: Any) -> list[str]:
-    """The info table of one env: every key its reset and step infos share, with type and meaning."""
+def info_schema_markdown(env_id: str, env: Any, own: dict[str, str] | None = None) -> list[str]:
+    """The info table of one env: every key its reset and step infos share, with type and meaning.
+
+    ``own``: the task's own keys and meanings (``TaskSpec.info_keys``), beside :data:`INFO_DESCRIPTIONS`.
+    """
+    descriptions = {**INFO_DESCRIPTIONS, **(own or {})}
     _, reset_info = env.reset(seed=0)
     step_info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))[4]
     if set(reset_info) != set(step_info):
@@ -72,9 +64,11 @@ def info_schema_markdown(env_id: str, env: Any) -> list[str]:
     for key, value in step_info.items():
         if key.startswith(REWARD_KEY_PREFIX):
             continue
-        if key not in INFO_DESCRIPTIONS:
-            raise KeyError(f"{env_id} reports info[{key!r}], which INFO_DESCRIPTIONS does not describe")
-        rows.append(f"| `{key}` | {_describe(value)} | {INFO_DESCRIPTIONS[key]} |")
+        if key not in descriptions:
+            raise KeyError(
+                f"{env_id} reports info[{key!r}], which neither INFO_DESCRIPTIONS nor its task's info_keys describe"
+            )
+        rows.append(f"| `{key}` | {_describe(value)} | {descriptions[key]} |")
     first = REWARD_KEY_PREFIX + terms[0]
     rows.append(
         f"| `{REWARD_KEY_PREFIX}<term>` | {_describe(step_info[first])} | the weighted reward term, one key per term: "
@@ -94,8 +88,14 @@ batch as bool, where an ``np.bool_`` scalar would fail and batch as objects), so
 ``NumpyToTorch`` and ``check_environments_match`` take them.
 Episode facts (start pose, goal, path length, s_des) repeat in every step's info. Rich objects
 stay on the env: ``env.unwrapped.episode_path`` (path following; the vector env's
-``current_path(i)``).
+``current_path(i)``), ``env.unwrapped.episode_reference`` (trajectory tracking;
+``current_reference(i)``).
 """
+
+
+def env_class(task: TaskSpec) -> Any:
+    """The task's single env class."""
+    return load(f"{task.module}:{task.env_class}")
 
 
 def environments_markdown() -> str:
@@ -106,13 +106,13 @@ def environments_markdown() -> str:
         "Generated from the env docstrings by `python -m cfr_gym.envs.docs`; `help(env.unwrapped)` shows the same.",
         "",
     ]
-    for env_id, cls in (("CFRParking-v1", CFRParkingEnv), ("CFRPathFollow-v1", CFRPathFollowEnv)):
-        doc = inspect.cleandoc(cls.__doc__ or "")
+    for task in TASKS.values():
+        doc = inspect.cleandoc(env_class(task).__doc__ or "")
         summary, _, body = doc.partition("\n")
-        parts += [f"## {env_id}", "", summary, ("\n" + body.strip()).replace("\n## ", "\n### "), ""]
+        parts += [f"## {task.env_id}", "", summary, ("\n" + body.strip()).replace("\n## ", "\n### "), ""]
     parts += [SCHEMA_INTRO]
-    for env_id, cls in (("CFRParking-v1", CFRParkingEnv), ("CFRPathFollow-v1", CFRPathFollowEnv)):
-        parts += info_schema_markdown(env_id, cls())
+    for task in TASKS.values():
+        parts += info_schema_markdown(task.env_id, env_class(task)(), dict(task.info_keys))
     return "\n".join(parts).rstrip() + "\n"
 
 

@@ -1,7 +1,8 @@
-"""The two front-ends over one batch: ``gymnasium.Env`` (N = 1) and the native vector env.
+"""One batched stepper and its two front-ends: ``gymnasium.Env`` (N = 1) and the native vector env.
 
-Both drive the same :class:`~cfr_gym.envs.robot_batch.RobotBatch` and task object, so a vector env of
-N robots equals N single envs step for step (same seeds, same numbers, bit for bit).
+:class:`Stepper` steps and resets a :class:`~cfr_gym.envs.robot_batch.RobotBatch` and its task
+object; the single env is an N = 1 adapter over it and the vector env the N-robot one, so a
+vector env of N robots equals N single envs step for step (same seeds, same numbers, bit for bit).
 """
 
 from __future__ import annotations
@@ -76,6 +77,10 @@ class Task:
     def render_extras(self, index: int) -> dict[str, Any]:
         raise NotImplementedError
 
+    def terminal(self) -> NDArray[np.bool_]:
+        """Which robots' episodes ended in a terminal state after the step: success or failure by default."""
+        return self.success | self.failure
+
     def truncated(self) -> NDArray[np.bool_]:
         """Task-level truncation (e.g. a path's time budget); none by default."""
         return np.zeros(self.batch.num_envs, dtype=bool)
@@ -131,7 +136,7 @@ def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = RES
     return options
 
 
-def env_arguments(env_cls: type, kwargs: dict[str, Any]) -> dict[str, Any]:
+def env_arguments(env_cls: type[Any], kwargs: dict[str, Any]) -> dict[str, Any]:
     """``kwargs`` bound to the single env's signature, defaults filled in (an unknown name raises ``TypeError``).
 
     The vector envs take exactly the single env's keyword arguments; binding them here keeps one
@@ -250,10 +255,66 @@ def _plain(value: Any) -> Any:
     return np.array(value) if isinstance(value, np.bool_) else value
 
 
+class StepOutput(NamedTuple):
+    """What one batched step returns besides the task's arrays: how each robot's episode stands."""
+
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+
+
+class Stepper:
+    """N robots and their task, stepped and reset together: the one place a step and a reset happen.
+
+    Both front-ends (the ``gymnasium.Env``, N = 1, and the native vector env) drive one; the
+    single env adds Gymnasium's single-episode rules, the vector env its time limit and autoreset
+    modes. So a vector env of N robots equals N single envs step for step, infos included.
+    """
+
+    def __init__(self, batch: RobotBatch, task: Task) -> None:
+        self.batch = batch
+        self.task = task
+        self.num_envs = batch.num_envs
+        self.episode = EpisodeFacts(batch.num_envs)
+        self.elapsed = np.zeros(batch.num_envs, dtype=np.int64)
+
+    def start(self, indices: NDArray[np.intp], rngs: Any, options: list[dict[str, Any]]) -> None:
+        """Start new episodes in robots ``indices``: robot ``i`` draws from ``rngs[i]`` with ``options[i]``."""
+        task = self.task
+        for i in indices:
+            self.episode.record(int(i), task.reset_one(int(i), rngs[i], options[i]))
+        task.observe_reset(indices)
+        clear_step_outputs(task, indices)
+        self.elapsed[indices] = 0
+
+    def step(self, actions: Any) -> StepOutput:
+        """Validate and apply ``actions``, advance the physics, evaluate the task (its arrays hold the results)."""
+        task, batch = self.task, self.batch
+        checked = batch.validate_actions(actions)
+        batch.apply(checked)
+        task.evaluate(checked)
+        batch.previous_action[:] = checked
+        self.elapsed += 1
+        return StepOutput(task.terminal(), task.truncated())
+
+    def observations(self) -> Any:
+        """Every robot's observation after the last step or start, ``(N, ...)``."""
+        return self.task.observations()
+
+    def info(self) -> dict[str, np.ndarray]:
+        """Every robot's info as ``(N, ...)`` arrays (:func:`info_arrays`)."""
+        return info_arrays(self.task, self.episode)
+
+    def true_position(self, index: int) -> tuple[float, float]:
+        """Robot ``index``'s true (x [m], y [m]), for the rendered trail."""
+        pose = self.batch.sim.true_pose
+        return float(pose[index, 0]), float(pose[index, 1])
+
+
 class PublishedFacts:
     """What every cfr-gym env publishes for policies (the single env and the vector env alike)."""
 
     _batch: RobotBatch
+    _task: Task
 
     @property
     def action_scaling(self) -> ActionScaling:
@@ -289,12 +350,12 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     def __init__(self, batch: RobotBatch, task: Task, render_mode: str | None) -> None:
         self._batch = batch
         self._task = task
+        self._stepper = Stepper(batch, task)
         self.render_mode = check_render_mode(render_mode)
         self.metadata = {**self.metadata, "render_fps": batch.control_hz}
         self.observation_space = task.observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, (batch.scaling.action_dim,), dtype=np.float32)
         self._needs_reset = True
-        self._episode = EpisodeFacts(1)
         self._ended = False  # the episode terminated: step() needs a reset() first
         self._renderer: Any = None
         self._view: tuple[float, float] | None = None  # where the picture is centred; None: the task's home view
@@ -308,15 +369,13 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
     # --------------------------------------------------------------- the API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=check_seed(seed))
-        self._episode.record(0, self._task.reset_one(0, self.np_random, check_options(options)))
-        self._task.observe_reset(np.array([0]))
-        clear_step_outputs(self._task, np.array([0]))
+        self._stepper.start(np.array([0]), [self.np_random], [check_options(options)])
         self._needs_reset = False
         self._ended = False
         self._view = None
         self._trail.clear()
         self._record_trail()
-        return self._first(self._task.observations()), self._info_of_first()
+        return self._first(self._stepper.observations()), self._info_of_first()
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -324,23 +383,18 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         if self._ended:
             # stepping on would pay the terminal reward (the +100 of a parking success) again every step
             raise error.ResetNeeded("the episode has terminated: call reset() before step()")
-        task, batch = self._task, self._batch
-        actions = batch.validate_actions(action)
-        batch.apply(actions)
-        task.evaluate(actions)
-        batch.previous_action[:] = actions
-        terminated = bool(task.success[0] or task.failure[0])
-        truncated = bool(task.truncated()[0])
+        ends = self._stepper.step(action)
+        terminated, truncated = bool(ends.terminated[0]), bool(ends.truncated[0])
         self._ended = terminated
         info = self._info_of_first()
         self._record_trail()
         if self.render_mode == "human":
             self.render()
-        return self._first(task.observations()), float(task.reward[0]), terminated, truncated, info
+        return self._first(self._stepper.observations()), float(self._task.reward[0]), terminated, truncated, info
 
     def _info_of_first(self) -> dict[str, Any]:
         """The info (reset and step alike): numpy scalars and arrays, see docs/environments.md."""
-        return row_of(info_arrays(self._task, self._episode), 0)
+        return row_of(self._stepper.info(), 0)
 
     @staticmethod
     def _first(obs: Any) -> Any:
@@ -349,8 +403,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         return obs[0]
 
     def _record_trail(self) -> None:
-        x, y, _ = self._batch.sim.true_pose[0]
-        self._trail.append((float(x), float(y)))
+        self._trail.append(self._stepper.true_position(0))
 
     # ----------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
@@ -369,33 +422,11 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        from cfr_gym.envs.rendering import Renderer, RenderScene, follow_view
+        from cfr_gym.envs.rendering import Renderer
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode, render_fps=self._batch.control_hz)
-        sim = self._batch.sim
-        pose = (float(sim.true_pose[0, 0]), float(sim.true_pose[0, 1]), float(sim.true_pose[0, 2]))
-        extras = self._task.render_extras(0)
-        half = extras.pop("view_half_width", 3.5)
-        home = extras.pop("view_center", (0.0, 0.0))
-        self._view = follow_view(pose[:2], home if self._view is None else self._view, half)
-        deflection = sim.deflection[0]
-        odometry = sim.odometry_pose[0]
-        scene = RenderScene(
-            pose=pose,
-            deflection=(float(deflection[0]), float(deflection[1])),
-            frame=self.robot_params.frame,
-            odometry_pose=(float(odometry[0]), float(odometry[1]), float(odometry[2])),
-            trail_xy=np.array(self._trail),
-            text=(
-                f"t = {sim.time[0]:.2f} s",
-                f"u = {sim.measured_speed[0]:.3f} m/s",
-                f"c = {sim.measured_curvature[0]:.2f} 1/m",
-            ),
-            view_center=self._view,
-            view_half_width=half,
-            **extras,
-        )
+        scene, self._view = robot_scene(self._batch, self._task, 0, self._trail, self._view)
         return self._renderer.render(scene)
 
     def close(self) -> None:
@@ -534,8 +565,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        self._episode = EpisodeFacts(num_envs)
-        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._stepper = Stepper(batch, task)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._needs_reset = True
         self._renderer: Any = None
@@ -558,7 +588,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
             raise ValueError("the first reset must reset every sub-env (no options['reset_mask'], or all True)")
         indices = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         self.reset_envs(indices, seeds, [opts] * self.num_envs)
-        return self._task.observations(), batch_info(info_arrays(self._task, self._episode), mask)
+        return self._stepper.observations(), batch_info(self._stepper.info(), mask)
 
     def reset_envs(
         self, indices: NDArray[np.intp], seeds: list[int | None], options: list[dict[str, Any]]
@@ -575,7 +605,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
         self._start_episodes(np.asarray(indices, dtype=np.intp), checked)
         self._needs_reset = False
-        return info_arrays(self._task, self._episode)
+        return self._stepper.info()
 
     def step(self, actions: Any) -> tuple[Any, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if self._needs_reset:
@@ -583,7 +613,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         mode = self.autoreset_mode
         if mode == AutoresetMode.SAME_STEP:
             result = self.step_same_step(actions)
-            info = batch_info(result.info)
+            info: dict[str, Any] = batch_info(result.info)
             ended = result.terminated | result.truncated
             if ended.any():
                 final_obs = np.full(self.num_envs, None, dtype=object)
@@ -593,9 +623,9 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
                 info["final_info"], info["_final_info"] = batch_info(result.final_info, ended), ended.copy()
             return result.obs, result.reward, result.terminated, result.truncated, info
         if mode == AutoresetMode.DISABLED and self._autoreset.any():
-            ended = np.flatnonzero(self._autoreset).tolist()
+            ended_envs = np.flatnonzero(self._autoreset).tolist()
             raise error.ResetNeeded(
-                f"sub-envs {ended} have ended and autoreset_mode is DISABLED: "
+                f"sub-envs {ended_envs} have ended and autoreset_mode is DISABLED: "
                 "reset them with reset(options={'reset_mask': mask}) before stepping again"
             )
         restart = self._autoreset.copy()
@@ -608,39 +638,32 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
             truncated[indices] = False
             reward[indices] = 0.0
         self._autoreset = terminated | truncated
-        info = batch_info(info_arrays(self._task, self._episode))
-        return self._task.observations(), reward, terminated, truncated, info
+        info = batch_info(self._stepper.info())
+        return self._stepper.observations(), reward, terminated, truncated, info
 
     def step_same_step(self, actions: Any) -> StepResult:
         """Step every sub-env and restart at once those whose episode ended (SAME_STEP; the SB3 adapter's step)."""
         if self._needs_reset:
             raise error.ResetNeeded("call reset() before step()")
-        task = self._task
         terminated, truncated = self.advance(actions)
-        reward = task.reward.copy()
-        obs = task.observations()
-        info = info_arrays(task, self._episode)
+        reward = self._task.reward.copy()
+        obs = self._stepper.observations()
+        info = self._stepper.info()
         ended = terminated | truncated
         final_obs, final_info = obs, info
         if ended.any():
             self.restart(np.flatnonzero(ended))
-            obs = task.observations()
-            info = info_arrays(task, self._episode)
+            obs = self._stepper.observations()
+            info = self._stepper.info()
         self._autoreset[:] = False
         return StepResult(obs, reward, terminated, truncated, info, final_obs, final_info)
 
     def advance(self, actions: Any) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        """Validate and apply ``actions``, evaluate the task; returns ``(terminated, truncated)`` per sub-env."""
-        task, batch = self._task, self._batch
-        acts = batch.validate_actions(actions)
-        batch.apply(acts)
-        task.evaluate(acts)
-        batch.previous_action[:] = acts
-        self._elapsed += 1
-        terminated = task.success | task.failure
-        truncated = task.truncated()
+        """Step every sub-env (:meth:`Stepper.step`) and apply the time limit; returns ``(terminated, truncated)``."""
+        ends = self._stepper.step(actions)
+        terminated, truncated = ends.terminated, ends.truncated
         if self.max_episode_steps is not None:
-            truncated = truncated | (self._elapsed >= self.max_episode_steps)
+            truncated = truncated | (self._stepper.elapsed >= self.max_episode_steps)
         self._record_trails()
         return terminated, truncated
 
@@ -649,12 +672,7 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         self._start_episodes(indices, [{}] * self.num_envs)
 
     def _start_episodes(self, indices: NDArray[np.intp], options: list[dict[str, Any]]) -> None:
-        task = self._task
-        for i in indices:
-            self._episode.record(int(i), task.reset_one(int(i), self._rngs[i], options[i]))
-        task.observe_reset(indices)
-        clear_step_outputs(task, indices)
-        self._elapsed[indices] = 0
+        self._stepper.start(indices, self._rngs, options)
         self._autoreset[indices] = False
         for i in indices:
             self._views[i] = None
@@ -663,23 +681,14 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
 
     def current_observations(self) -> Any:
         """The observations of the last step or reset, ``(N, ...)``."""
-        return self._task.observations()
-
-    def current_rewards(self) -> FloatArray:
-        """The rewards of the last step, ``(N,)``."""
-        return self._task.reward.copy()
-
-    def current_success(self) -> NDArray[np.bool_]:
-        """Whether each sub-env's last step met its success condition, ``(N,)``."""
-        return self._task.success.copy()
+        return self._stepper.observations()
 
     # ------------------------------------------------------------- rendering
     def _record_trails(self, indices: Any = None) -> None:
         if self.render_mode is None:
             return
-        pose = self._batch.sim.true_pose
         for i in range(self.num_envs) if indices is None else indices:
-            self._trails[i].append((float(pose[i, 0]), float(pose[i, 1])))
+            self._trails[i].append(self._stepper.true_position(int(i)))
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One ``(H, W, 3)`` uint8 picture per sub-env, drawn as the single env draws it (Gymnasium's vector layout).

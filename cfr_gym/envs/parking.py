@@ -30,7 +30,7 @@ from cfr_gym.envs.observations import document_observation, parking_layout
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
-from cfr_gym.sim import readers as R
+from cfr_gym.sim import readers
 from cfr_gym.tasks import PARKING
 
 FloatArray = NDArray[np.float64]
@@ -74,8 +74,8 @@ def _parking_kernel(
         gx, gy, gphi = goals[i, 0], goals[i, 1], goals[i, 2]
         cg, sg = math.cos(gphi), math.sin(gphi)
         # what the agent sees: odometry (or the truth, if asked), in the goal frame
-        ox, oy, ophi = R.sensed_pose(s, observe_true)
-        u_seen, c_seen = R.measured_speed(s), R.measured_curvature(s)
+        ox, oy, ophi = readers.sensed_pose(s, observe_true)
+        u_seen, c_seen = readers.measured_speed(s), readers.measured_curvature(s)
         dx, dy = ox - gx, oy - gy
         obs[i, OBS_X] = cg * dx + sg * dy
         obs[i, OBS_Y] = -sg * dx + cg * dy
@@ -93,14 +93,14 @@ def _parking_kernel(
             obs[i, OBS_ACTION + j] = actions[i, j]
             world_obs[i, OBS_ACTION + j] = actions[i, j]
         # how it really went: the true pose
-        x, y, phi = R.true_pose(s)
+        x, y, phi = readers.true_pose(s)
         e = math.hypot(x - gx, y - gy)
         heading_error = wrap_angle(phi - gphi)
-        speed = R.true_speed(s)
+        speed = readers.true_speed(s)
         errors[i, ERR_POSITION] = e
         errors[i, ERR_HEADING] = heading_error
         errors[i, ERR_SPEED] = speed
-        errors[i, ERR_ODOMETRY] = R.odometry_error(s)
+        errors[i, ERR_ODOMETRY] = readers.odometry_error(s)
         ok = (
             e <= settings[_TOL_POS]
             and abs(speed) <= settings[_TOL_SPEED]
@@ -117,7 +117,7 @@ def _parking_kernel(
         terms[i, 2] = -math.sqrt(spread + 0.1 * abs(speed) / settings[_U_MAX])
         terms[i, 3] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
         terms[i, 4] = -abs(speed) / settings[_U_MAX] * math.exp(-e / settings[_STOP])
-        terms[i, 5] = -R.peak_traction(s)
+        terms[i, 5] = -readers.peak_traction(s)
         terms[i, 6] = -action_change(actions, previous_actions, i)
         terms[i, 7] = 1.0 if ok else 0.0
         terms[i, 8] = -1.0 if failure[i] else 0.0
@@ -336,7 +336,7 @@ class ParkingTask(Task):
         desired[:, 4] = 0.0
         return {"observation": self.world_obs.copy(), "achieved_goal": achieved, "desired_goal": desired}
 
-    def observations(self) -> FloatArray | dict[str, NDArray[np.float32]]:
+    def observations(self) -> NDArray[np.float32] | dict[str, NDArray[np.float32]]:
         return self.observation_dict() if self.settings.goal_conditioned else self.obs.copy()
 
     @property
@@ -533,6 +533,8 @@ class CFRParkingEnv(AdjustableSuccess, CFRBaseEnv):
     * v0: initial version.
     """
 
+    _task: ParkingTask
+
     def __init__(
         self,
         render_mode: str | None = None,
@@ -559,7 +561,7 @@ class CFRParkingEnv(AdjustableSuccess, CFRBaseEnv):
             self.action_space = forward_only_space(action_mode)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if self._task.settings.forward_only:  # type: ignore[attr-defined]
+        if self._task.settings.forward_only:
             check_forward(action)
         return super().step(action)
 
@@ -586,6 +588,7 @@ class CFRParkingGoalEnv(GoalConditionedReward, CFRParkingEnv):
     :meth:`compute_reward`.
     """
 
+    _task: ParkingTask
     goal_conditioned = True
 
 
@@ -596,6 +599,8 @@ class CFRParkingVectorEnv(AdjustableSuccess, CFRBaseVectorEnv):
     ``max_episode_steps`` (its own time limit; the registered one by default) and
     ``autoreset_mode`` (see :class:`~cfr_gym.envs.env_base.CFRBaseVectorEnv`).
     """
+
+    _task: ParkingTask
 
     def __init__(
         self,
@@ -613,7 +618,7 @@ class CFRParkingVectorEnv(AdjustableSuccess, CFRBaseVectorEnv):
             self.action_space = batch_space(self.single_action_space, num_envs)
 
     def advance(self, actions: Any) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        if self._task.settings.forward_only:  # type: ignore[attr-defined]
+        if self._task.settings.forward_only:
             check_forward(actions)
         return super().advance(actions)
 
@@ -623,11 +628,12 @@ class CFRParkingVectorEnv(AdjustableSuccess, CFRBaseVectorEnv):
 class CFRParkingGoalVectorEnv(GoalConditionedReward, CFRParkingVectorEnv):
     """``num_envs`` CFRParkingGoal-v1 robots on one batched simulator."""
 
+    _task: ParkingTask
     goal_conditioned = True
 
 
 #: what the kernels above inline from other modules: a change there must recompile them
-_INLINED_SOURCES = R.source_fingerprint(angles, kernel_tools)
+_INLINED_SOURCES = readers.source_fingerprint(angles, kernel_tools)
 
 
 @nb.njit(cache=True)
@@ -635,4 +641,4 @@ def _compiled_sources() -> int:
     return _INLINED_SOURCES
 
 
-R.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)
+readers.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)

@@ -29,7 +29,7 @@ from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
 from cfr_gym.paths import Path, make_path
-from cfr_gym.sim import readers as R
+from cfr_gym.sim import readers
 from cfr_gym.tasks import PATH_FOLLOWING
 
 FloatArray = NDArray[np.float64]
@@ -62,7 +62,7 @@ OBS_S_DES, OBS_ACTION = _OBS.index("s_des"), _OBS.index("previous_action")
 def _interpolate(table: FloatArray, size: int, s: float) -> tuple[float, float, float, float]:
     """(x, y, heading, curvature) at arc length ``s`` (clamped to the path), linear in the table."""
     s = min(max(s, table[0, _S]), table[size - 1, _S])
-    k = np.searchsorted(table[:size, _S], s) - 1
+    k = int(np.searchsorted(table[:size, _S], s)) - 1
     k = min(max(k, 0), size - 2)
     span = table[k + 1, _S] - table[k, _S]
     t = (s - table[k, _S]) / span if span > 0.0 else 0.0
@@ -81,8 +81,8 @@ def _nearest(table: FloatArray, size: int, px: float, py: float, s_hint: float, 
     result is continuous and never jumps to another branch of a path that crosses itself.
     """
     column = table[:size, _S]
-    lo = max(np.searchsorted(column, s_hint - window) - 1, 0)
-    hi = min(np.searchsorted(column, s_hint + window) + 1, size)
+    lo = max(int(np.searchsorted(column, s_hint - window)) - 1, 0)
+    hi = min(int(np.searchsorted(column, s_hint + window)) + 1, size)
     best, best_d2 = lo, math.inf
     for k in range(lo, hi):
         d2 = (table[k, _X] - px) ** 2 + (table[k, _Y] - py) ** 2
@@ -134,9 +134,9 @@ def _path_kernel(
         st, table, size = state[i], tables[i], sizes[i]
         s_des = s_des_of[i]
         length = table[size - 1, _S]
-        elapsed = R.elapsed_time(st)
+        elapsed = readers.elapsed_time(st)
         # what the agent sees: the path relative to the odometry pose (or the truth, if asked)
-        ox, oy, ophi = R.sensed_pose(st, observe_true)
+        ox, oy, ophi = readers.sensed_pose(st, observe_true)
         s_obs = _nearest(table, size, ox, oy, s_seen[i], settings[_WINDOW])
         s_seen[i] = s_obs
         xs, ys, hs, ks = _interpolate(table, size, s_obs)
@@ -153,14 +153,14 @@ def _path_kernel(
             px, py, _, _ = _interpolate(table, size, s_obs + preview[k])
             obs[i, OBS_PREVIEW + 2 * k] = cphi * (px - ox) + sphi * (py - oy)
             obs[i, OBS_PREVIEW + 1 + 2 * k] = -sphi * (px - ox) + cphi * (py - oy)
-        u_seen = R.measured_speed(st)
+        u_seen = readers.measured_speed(st)
         obs[i, OBS_U] = u_seen
-        obs[i, OBS_C] = R.measured_curvature(st)
+        obs[i, OBS_C] = readers.measured_curvature(st)
         obs[i, OBS_S_DES] = s_des
         for j in range(actions.shape[1]):
             obs[i, OBS_ACTION + j] = actions[i, j]
         # how it really went: the true pose against the path
-        x, y, phi = R.true_pose(st)
+        x, y, phi = readers.true_pose(st)
         s_prev = s_true[i]
         s_now = _nearest(table, size, x, y, s_prev, settings[_WINDOW])
         s_true[i] = s_now
@@ -172,7 +172,7 @@ def _path_kernel(
         errors[i, ERR_ALONG] = s_now - s_ref
         errors[i, ERR_S] = s_now
         errors[i, ERR_S_REF] = s_ref
-        errors[i, ERR_ODOMETRY] = R.odometry_error(st)
+        errors[i, ERR_ODOMETRY] = readers.odometry_error(st)
         done = s_now >= length - END_TOLERANCE
         # the distance from the path, not the lateral error alone: past either end of the path the
         # projection sticks to the end point, where the lateral error stays small however far it goes
@@ -184,7 +184,7 @@ def _path_kernel(
         terms[i, 1] = -abs(lateral) / settings[_CROSS_SCALE]
         terms[i, 2] = -abs(heading_error) / math.pi
         terms[i, 3] = -abs(u_seen - s_des) / settings[_U_MAX]
-        terms[i, 4] = -R.peak_traction(st)
+        terms[i, 4] = -readers.peak_traction(st)
         terms[i, 5] = -action_change(actions, previous_actions, i)
         terms[i, 6] = 1.0 if success[i] else 0.0
         terms[i, 7] = -1.0 if failure[i] else 0.0
@@ -246,7 +246,7 @@ class PathSettings:
 
     def __post_init__(self) -> None:
         meaning = "a speed or a (low, high) range [m/s]"
-        speeds = (real_number(self.s_des, "s_des", "m/s"),) if is_real(self.s_des) else None
+        speeds: tuple[float, ...] | None = (real_number(self.s_des, "s_des", "m/s"),) if is_real(self.s_des) else None
         if speeds is None:
             speeds = real_numbers(self.s_des, "s_des", (1, 2), meaning)
         if not all(0.0 < v <= 0.3 for v in speeds) or speeds[0] > speeds[-1]:
@@ -412,7 +412,7 @@ class PathTask(Task):
     def observe_reset(self, indices: NDArray[np.intp]) -> None:
         """Observations of freshly reset robots ``indices``; other rows untouched."""
         zeros = np.zeros_like(self.batch.previous_action)
-        scratch = {
+        scratch: dict[str, np.ndarray] = {
             "s_seen": self.s_seen.copy(),
             "s_true": self.s_true.copy(),
             "obs": np.empty_like(self.obs),
@@ -617,7 +617,7 @@ class CFRPathFollowVectorEnv(CFRBaseVectorEnv):
 
 
 #: what the kernels above inline from other modules: a change there must recompile them
-_INLINED_SOURCES = R.source_fingerprint(angles, kernel_tools)
+_INLINED_SOURCES = readers.source_fingerprint(angles, kernel_tools)
 
 
 @nb.njit(cache=True)
@@ -625,4 +625,4 @@ def _compiled_sources() -> int:
     return _INLINED_SOURCES
 
 
-R.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)
+readers.discard_stale_kernels(__name__, _compiled_sources, _INLINED_SOURCES)

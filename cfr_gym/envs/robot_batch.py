@@ -189,9 +189,11 @@ class RobotBatch:
             poles = tuple(float(p) for p in np.asarray(wheels.plant_poles) * rng.uniform(1 - m, 1 + m, 4))
             wheels = replace(wheels, plant_gains=gains, plant_poles=poles)  # type: ignore[arg-type]
         if spec.encoder_counts is not None:
+            assert isinstance(spec.encoder_counts, tuple)  # __post_init__ makes it a (low, high) range
             low, high = spec.encoder_counts
             wheels = replace(wheels, encoder_counts=int(rng.integers(low, high + 1)))
         if spec.friction is not None:
+            assert isinstance(spec.friction, tuple)  # __post_init__ makes it a (low, high) range
             frame = replace(frame, friction_coefficient=float(rng.uniform(*spec.friction)))
         return RobotParams(frame=frame, wheels=wheels)
 

@@ -36,7 +36,10 @@ from numpy.typing import NDArray
 
 FORMAT = "cfr-gym-policy"
 FORMAT_VERSION = 2
-ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+ACTIVATIONS: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, 0.0),
+}
 SQUASHES = ("tanh", "clip")
 #: the manifest fields that change the actions: all covered by ``sha256`` with the weights
 ACTION_FIELDS = (

@@ -60,7 +60,7 @@ def plot_trajectories(episodes: list[dict[str, Any]], folder: Path) -> list[Path
 
 
 def plot_metric_bars(summary: dict[str, dict[str, Any]], folder: Path) -> list[Path]:
-    """Bar charts of the key metrics per task (mean with 95 % CI)."""
+    """Bar charts of every column of each task of the registry that ran (mean with 95 % CI): ``metrics_<task>.png``."""
     plt = _pyplot()
     from cfr_gym.tasks import TASKS
 
@@ -70,8 +70,8 @@ def plot_metric_bars(summary: dict[str, dict[str, Any]], folder: Path) -> list[P
             continue
         columns = spec.columns
         labels = list(summary[task])
-        fig, axes = plt.subplots(1, len(columns), figsize=(2.6 * len(columns), 3.2), dpi=90)
-        for ax, (key, title, scale, _) in zip(axes, columns, strict=True):
+        fig, axes = plt.subplots(1, len(columns), figsize=(2.6 * len(columns), 3.2), dpi=90, squeeze=False)
+        for ax, (key, title, scale, _) in zip(axes[0], columns, strict=True):  # a task of one column too
             means, low, high = [], [], []
             for label in labels:
                 m = summary[task][label].get(key, {"mean": math.nan, "ci_low": math.nan, "ci_high": math.nan})

@@ -13,16 +13,21 @@
   same per step as ``info["cost"]`` (:func:`cfr_gym.envs.env_base.traction_cost`): the episode's
   summed cost times the step length is ``time_above_friction``, so the benchmark has no separate
   cost column.
+
+The benchmark reaches all of this through the parking task's episode hook,
+:func:`parking_episode_hook` (the spec's ``episode_hook``; :mod:`cfr_gym.evaluation.episode_hook`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cfr_gym.envs.env_base import traction_cost
+from cfr_gym.evaluation.episode_hook import EpisodeHook
 from cfr_gym.evaluation.runner import EpisodeRecord
 from cfr_gym.evaluation.statistics import normalised_score
 from cfr_gym.paths.bounded_curvature import ParkingBound, env_parking_bound
@@ -111,3 +116,49 @@ def bound_metrics(metrics: dict[str, float], bound: ParkingBound | None, in_goal
         "length_ratio": metrics["path_length"] / bound.length if bound.length > 0 else math.nan,
         "score": normalised_score(success, achieved if success else math.inf, bound.time),
     }
+
+
+def bound_path_xy(scenario: Any, bound: ParkingBound, points: int = 200) -> list[list[float]]:
+    """The bound's shortest path (x, y) [m], for the trajectory plots."""
+    from cfr_gym.paths.bounded_curvature import sample_path
+
+    goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+    path = sample_path(scenario.start_pose, goal, bound.radius, bound.motion_class, max(bound.length / points, 1e-3))
+    return path.poses[:, :2].tolist()
+
+
+@dataclass
+class ParkingEpisodeHook(EpisodeHook):
+    """A parking episode's motion class and bound (``extra``: ``motion_class``, and ``bound_xy`` with a
+    bound), its fair time limit, and its friction and ratio-to-bound metrics (:meth:`metrics`).
+
+    Attributes:
+        bound: the bound of the policy's class (None for a random start, or without OMPL).
+        env: the episode's env (its success tolerances: :func:`start_in_success_region`).
+        start, goal: the scenario's start pose (None: random) and goal pose.
+    """
+
+    bound: ParkingBound | None = None
+    env: Any = None
+    start: Any = None
+    goal: Any = (0.0, 0.0, 0.0)
+
+    def metrics(self, record: EpisodeRecord, metrics: dict[str, float]) -> dict[str, float]:
+        """``friction_metrics`` then ``bound_metrics`` of the episode (in that order)."""
+        added = friction_metrics(record)
+        in_goal = start_in_success_region(self.env, self.start, self.goal)
+        added.update(bound_metrics({**metrics, **added}, self.bound, in_goal))
+        return added
+
+
+def parking_episode_hook(scenario: Any, env: Any, policy_spec: Any, policy: Any) -> ParkingEpisodeHook:
+    """The parking task's benchmark hook (its spec's ``episode_hook``): see :class:`ParkingEpisodeHook`."""
+    motion_class = motion_class_of(policy_spec, policy, env)
+    bound = parking_bound_of(scenario, env, motion_class)
+    extra: dict[str, Any] = {"motion_class": motion_class}
+    if bound is not None:
+        extra["bound_xy"] = bound_path_xy(scenario, bound)
+    goal = scenario.env_kwargs.get("goal_pose", (0.0, 0.0, 0.0))
+    limit = None if bound is None else bound.time_limit
+    return ParkingEpisodeHook(extra=extra, time_limit_seconds=limit, bound=bound, env=env,
+                              start=scenario.start_pose, goal=goal)  # fmt: skip

@@ -24,7 +24,8 @@ def _reversals(speed: np.ndarray) -> int:
     return int(np.count_nonzero(np.diff(np.sign(moving)) != 0))
 
 
-def _common(record: EpisodeRecord) -> dict[str, float]:
+def common_metrics(record: EpisodeRecord) -> dict[str, float]:
+    """What every task's episode reports: curvature and its rate, traction, slide, effort, reversals, duration."""
     info, dt = record.info, record.step_seconds
     curvature = info["measured_curvature"]
     voltages = info["wheel_voltages"][1:]
@@ -51,7 +52,7 @@ def parking_metrics(record: EpisodeRecord) -> dict[str, float]:
         "time_to_success": record.duration if record.success else math.nan,
         "path_length": float(np.sum(np.hypot(np.diff(pose[:, 0]), np.diff(pose[:, 1])))),
     }
-    metrics.update(_common(record))
+    metrics.update(common_metrics(record))
     return metrics
 
 
@@ -108,7 +109,7 @@ def path_metrics(record: EpisodeRecord, s_des: float | None = None, settle: floa
         "rms_heading_error": float(np.sqrt(np.mean(heading[start:] ** 2))) if tail.size else math.nan,
         "speed_tracking_error": float(np.sqrt(np.mean((speed[start:] - s_des) ** 2))) if tail.size else math.nan,
     }
-    metrics.update(_common(record))
+    metrics.update(common_metrics(record))
     return metrics
 
 

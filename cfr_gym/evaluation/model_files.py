@@ -37,7 +37,7 @@ import pickle
 import sys
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -313,7 +313,7 @@ def load_statistics(path: str | Path, allow_pickle: bool = False) -> Any:
     return statistics
 
 
-def _finite_number(value: Any) -> bool:
+def _finite_number(value: Any) -> TypeGuard[int | float | np.floating | np.integer]:
     return (
         isinstance(value, int | float | np.floating | np.integer)
         and not isinstance(value, bool)

@@ -60,9 +60,7 @@ class PolicySpec:
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
         if self.kind == "baseline":
-            from cfr_gym.baselines import POLICIES
-
-            return POLICIES[self.target](env)
+            return baseline_classes()[self.target](env)
         if self.kind == "shipped":
             from cfr_gym.evaluation.array_policy import shipped_loader
 
@@ -222,11 +220,18 @@ def load_sb3_model(path: str, label: str, env: Any = None, allow_pickle: bool = 
     raise ValueError(f"cannot load an SB3 model from {path!r}: " + "; ".join(errors))
 
 
-def baseline_tasks() -> dict[str, tuple[str, ...]]:
-    """Baseline name -> the tasks it serves (``zero`` serves every task)."""
-    from cfr_gym.baselines import POLICY_TASKS
+def baseline_classes() -> dict[str, Any]:
+    """Every reference policy by name (:func:`cfr_gym.baselines.reference_policies`)."""
+    from cfr_gym.baselines import reference_policies
 
-    return {name: tuple(TASKS) if task is None else (task,) for name, task in POLICY_TASKS.items()}
+    return reference_policies()
+
+
+def baseline_tasks() -> dict[str, tuple[str, ...]]:
+    """Baseline name -> the tasks it serves (``zero`` serves every task; a task's own policies serve it)."""
+    from cfr_gym.baselines import reference_policy_tasks
+
+    return {name: tuple(TASKS) if task is None else (task,) for name, task in reference_policy_tasks().items()}
 
 
 def available_policies() -> dict[str, PolicySpec]:

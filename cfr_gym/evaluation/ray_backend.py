@@ -3,8 +3,8 @@
     cfr-gym benchmark --suite standard --backend ray                  # Ray started here, --workers CPUs
     cfr-gym benchmark --suite standard --backend ray --address auto   # joins a running cluster
 
-A task runs :func:`cfr_gym.evaluation.benchmark.run_job`, the very function the local process
-pool runs, on the same :class:`~cfr_gym.evaluation.benchmark.Job`: the scenario's seed fixes the
+A task runs :func:`cfr_gym.evaluation.benchmark_jobs.run_job`, the very function the local process
+pool runs, on the same :class:`~cfr_gym.evaluation.benchmark_jobs.Job`: the scenario's seed fixes the
 episode, so the episodes are those of the local backend, bit for bit (their ``wall_seconds``
 aside). Episodes come back as they finish and are handed on at once (``episodes.jsonl`` grows as
 on the local backend, so ``--resume`` works the same). A task whose worker process or node is lost
@@ -13,6 +13,9 @@ input and is raised, never retried. Ctrl-C cancels every outstanding task (``ray
 
 Every machine of a cluster needs the same cfr-gym (and the same Python packages) installed:
 the tasks import it there; nothing is shipped with them but the job itself.
+
+This module imports only :mod:`cfr_gym.evaluation.benchmark_jobs` of the benchmark (in the task),
+never :mod:`cfr_gym.evaluation.benchmark`, which calls it.
 """
 
 from __future__ import annotations
@@ -105,12 +108,14 @@ def cancelling(ray: Any, refs: list[Any]) -> Iterator[None]:
         raise
 
 
-def _run_job_on_node(job: Any) -> tuple[dict[str, Any] | None, str]:
-    """One episode (:func:`run_job`) and the id of the Ray node that ran it."""
+def _run_job_on_node(job: Any, tasks: tuple[Any, ...] = ()) -> tuple[dict[str, Any] | None, str]:
+    """One episode (:func:`run_job`) and the id of the Ray node that ran it; ``tasks``: the driver's tasks
+    beyond the built-in ones, registered on the worker first (:func:`~cfr_gym.evaluation.benchmark_jobs.user_tasks`)."""
     import ray
 
-    from cfr_gym.evaluation.benchmark import run_job
+    from cfr_gym.evaluation.benchmark_jobs import register_tasks, run_job
 
+    register_tasks(tasks)
     return run_job(job), ray.get_runtime_context().get_node_id()
 
 
@@ -147,7 +152,10 @@ def run_jobs_on_ray(
         raise ValueError(f"max_retries must be >= 0, got {max_retries}")
     with ray_session(address, num_cpus) as ray:
         task = _episode_task(max_retries)
-        index_of = {task.remote(job): i for i, job in enumerate(jobs)}
+        from cfr_gym.evaluation.benchmark_jobs import user_tasks
+
+        tasks = user_tasks()  # a task registered here runs on the workers too
+        index_of = {task.remote(job, tasks): i for i, job in enumerate(jobs)}
         pending = list(index_of)
         with cancelling(ray, pending):  # Ctrl-C, a failed episode, a failing done(): nothing outstanding keeps running
             while pending:

@@ -31,14 +31,15 @@ def check_residual_record(record: Any, where: str, task: str | None) -> dict[str
 
     ``task``: the task of the policy's env (its base law must serve it), or None to skip that check.
     """
-    from cfr_gym.baselines import POLICIES, POLICY_TASKS
+    from cfr_gym.baselines import reference_policies, reference_policy_tasks
 
+    policies, policy_tasks = reference_policies(), reference_policy_tasks()
     if not isinstance(record, dict) or sorted(record) != sorted(RESIDUAL_FIELDS):
         raise ValueError(f"{where}: field 'residual' must be an object with exactly {list(RESIDUAL_FIELDS)}")
     base, scale, observe = record["base"], record["scale"], record["observe_base_action"]
-    if not isinstance(base, str) or base not in POLICIES:
-        raise ValueError(f"{where}: residual 'base' must name a reference policy, one of {sorted(POLICIES)}")
-    if task is not None and task not in POLICY_TASKS.get(base, ()):
+    if not isinstance(base, str) or base not in policies:
+        raise ValueError(f"{where}: residual 'base' must name a reference policy, one of {sorted(policies)}")
+    if task is not None and policy_tasks.get(base, task) not in (None, task):
         raise ValueError(f"{where}: residual base {base!r} does not serve the policy's task {task!r}")
     number = isinstance(scale, int | float) and not isinstance(scale, bool) and math.isfinite(scale)
     if not number or not 0.0 < scale <= MAX_SCALE:
@@ -55,17 +56,17 @@ class ResidualPolicy:
         env: the env it acts in (the base law is built from it, seeing only what any agent sees).
         actor: the learned correction (anything with ``predict``; an
             :class:`~cfr_gym.evaluation.array_policy.ArrayPolicy` when loaded from a folder).
-        base: the reference law's name (``cfr_gym.baselines.POLICIES``).
+        base: the reference law's name (``cfr_gym.baselines.reference_policies()``).
         scale: the correction's scale (0, 2].
         observe_base_action: whether the actor sees ``a_base`` after the observation.
     """
 
     def __init__(self, env: Any, actor: Any, base: str, scale: float, observe_base_action: bool) -> None:
-        from cfr_gym.baselines import POLICIES
+        from cfr_gym.baselines import reference_policies
 
         self.actor = actor
         self.base_name = base
-        self.base_policy = POLICIES[base](env)
+        self.base_policy = reference_policies()[base](env)
         self.scale = float(scale)
         self.observe_base_action = bool(observe_base_action)
         space = env.action_space

@@ -1,13 +1,18 @@
 """Plots read at a glance: Pareto fronts per task, rliable performance profiles, bound overlays.
 
-* ``pareto_parking.png``: per policy, median time ratio to the bound of its class against peak
-  traction usage (left) and slip distance (right); forward-class policies as circles, reversing
-  as triangles. Lower-left is better on both axes.
-* ``pareto_path.png``: per policy, median RMS cross-track error against speed-tracking error.
+* ``pareto_<task>.png``: one figure per task of the registry (:data:`cfr_gym.tasks.TASKS`) whose
+  spec has ``pareto`` panels and whose episodes ran: per policy, the median of each panel's y
+  metric against the median of its x metric; forward-class policies as circles, reversing as
+  triangles, others as squares. Lower-left is better on both axes. A panel whose y metric is a
+  ratio to a bound (``time_ratio``, ``length_ratio``) draws the bound, a dashed line at 1; a panel
+  whose x metric is a traction usage draws the friction limit, a dotted red line at 1. Today
+  ``pareto_parking.png`` (time ratio to the bound of its class against peak traction usage and slip
+  distance) and ``pareto_path.png`` (RMS cross-track error against speed-tracking error).
 * ``performance_profiles.png``: the fraction of scenarios (and seeds) with normalised score
   above tau, with bootstrap bands (rliable).
-* ``bounds/<scenario>.png``: each parking scenario's trajectories with the shortest forward
-  (Dubins) and reversing (Reeds-Shepp) paths of the bound drawn in.
+* ``bounds/<scenario>.png``: each scenario whose episodes carry a bound path (``bound_xy``, the
+  parking bound): its trajectories with the shortest forward (Dubins) and reversing (Reeds-Shepp)
+  paths of the bound drawn in.
 """
 
 from __future__ import annotations
@@ -19,8 +24,13 @@ from typing import Any
 import numpy as np
 
 from cfr_gym.evaluation.benchmark_plots import _pyplot, plot_file_name
+from cfr_gym.tasks import TASKS
 
 MARKERS = {"forward": "o", "reversing": "^"}
+#: y metrics that are a ratio to a bound: the bound is a dashed line at 1
+BOUND_RATIOS = ("time_ratio", "length_ratio")
+#: x metrics that are a traction usage [mu N]: the friction limit is a dotted red line at 1
+TRACTION_USAGE = ("max_traction_usage",)
 
 
 def _median(episodes: list[dict[str, Any]], key: str) -> float:
@@ -42,41 +52,42 @@ def _scatter(ax: Any, episodes: list[dict[str, Any]], x_key: str, y_key: str) ->
 
 
 def plot_pareto(episodes: list[dict[str, Any]], folder: Path) -> list[Path]:
-    """The Pareto plots of both tasks (see the module docstring)."""
+    """The Pareto plot of each task with ``pareto`` panels and episodes (see the module docstring)."""
     plt = _pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    parking = [e for e in episodes if e["task"] == "parking"]
-    if parking:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=90)
-        for ax, key, name in ((axes[0], "max_traction_usage", "peak traction usage [mu N]"),
-                              (axes[1], "slip_distance", "slip distance [m]")):  # fmt: skip
-            _scatter(ax, parking, key, "time_ratio")
-            ax.set_xlabel(name)
-            ax.set_ylabel("time to goal / bound of its class (median)")
-            ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        axes[0].axvline(1.0, color="r", lw=0.8, ls=":")
-        fig.suptitle("Parking: circles forward class, triangles reversing; the dashed line is the bound", fontsize=9)
+    for name, spec in TASKS.items():
+        runs = [e for e in episodes if e["task"] == name]
+        if not runs or not spec.pareto:
+            continue
+        panels = len(spec.pareto)
+        fig, axes = plt.subplots(1, panels, figsize=(10, 4.2) if panels > 1 else (5.5, 4.2), dpi=90, squeeze=False)
+        bounded = False
+        for ax, (x_key, y_key, x_label, y_label) in zip(axes[0], spec.pareto, strict=True):
+            _scatter(ax, runs, x_key, y_key)
+            ax.set_xlabel(x_label)
+            ax.set_ylabel(y_label)
+            if y_key in BOUND_RATIOS:
+                ax.axhline(1.0, color="k", lw=0.8, ls="--")
+                bounded = True
+            if x_key in TRACTION_USAGE:
+                ax.axvline(1.0, color="r", lw=0.8, ls=":")
+        if bounded:
+            fig.suptitle(f"{spec.title}: circles forward class, triangles reversing; the dashed line is the bound",
+                         fontsize=9)  # fmt: skip
+        elif panels == 1:
+            axes[0][0].set_title(spec.title, fontsize=9)
+        else:
+            fig.suptitle(spec.title, fontsize=9)
         fig.tight_layout()
-        written.append(folder / "pareto_parking.png")
-        fig.savefig(written[-1])
-        plt.close(fig)
-    path = [e for e in episodes if e["task"] == "path"]
-    if path:
-        fig, ax = plt.subplots(figsize=(5.5, 4.2), dpi=90)
-        _scatter(ax, path, "speed_tracking_error", "rms_cross_track")
-        ax.set_xlabel("speed-tracking error [m/s] (median)")
-        ax.set_ylabel("RMS cross-track error [m] (median)")
-        ax.set_title("Path following", fontsize=9)
-        fig.tight_layout()
-        written.append(folder / "pareto_path.png")
+        written.append(folder / f"pareto_{name}.png")
         fig.savefig(written[-1])
         plt.close(fig)
     return written
 
 
 def plot_performance_profiles(episodes: list[dict[str, Any]], folder: Path) -> Path | None:
-    """rliable's performance profiles of the normalised parking score (None without scores)."""
+    """rliable's performance profiles of the normalised score (None without scores)."""
     from cfr_gym.evaluation.statistics import performance_profiles, score_matrices
 
     matrices = score_matrices(episodes)
@@ -102,12 +113,13 @@ def plot_performance_profiles(episodes: list[dict[str, Any]], folder: Path) -> P
 
 
 def plot_bound_overlays(episodes: list[dict[str, Any]], folder: Path) -> list[Path]:
-    """One PNG per parking scenario: trajectories and the bound paths of both classes."""
+    """One PNG per scenario whose episodes carry a bound path (``bound_xy``): trajectories and the bound
+    paths of both classes."""
     plt = _pyplot()
     written = []
-    parking = [e for e in episodes if e["task"] == "parking" and "bound_xy" in e]
-    for scenario in dict.fromkeys(e["scenario"] for e in parking):
-        runs = [e for e in parking if e["scenario"] == scenario]
+    bounded = [e for e in episodes if "bound_xy" in e]
+    for scenario in dict.fromkeys(e["scenario"] for e in bounded):
+        runs = [e for e in bounded if e["scenario"] == scenario]
         folder.mkdir(parents=True, exist_ok=True)
         fig, ax = plt.subplots(figsize=(5, 5), dpi=90)
         drawn: set[str] = set()

@@ -3,15 +3,18 @@
     cfr-gym robustness --policies ppo_parking,indiveri,dubins_track --task parking --starts 10
 
 Each condition changes one thing from the nominal robot (mu 0.6, 500 counts per revolution, the
-thesis's wheel plants) through the env's ``randomisation`` (:class:`cfr_gym.envs.RandomisationConfig`),
+thesis's wheel plants) through the env's ``randomisation`` (:class:`cfr_gym.envs.config.RandomisationConfig`),
 on an evenly spaced subset of the standard suite's scenarios of the task; one factor at a time, so
 that a change in a cell has one cause. ``friction randomised`` draws mu from [0.3, 0.9] per
 episode (a floor that slides at the tightest turns), the spread the shipped agents were trained on.
 ``odometry`` conditions misstate each wheel's radius to odometry by up to 0.2 % or 1 %: a sensing
 error no controller sees, so it bounds what any policy can do on the true pose.
 
-The table holds, per policy and condition, the task's headline figures: parking success rate and
-mean time to goal [s] (successful episodes), path completion rate and RMS cross-track error [mm].
+The table holds, per policy and condition, the task's headline figures
+(:attr:`cfr_gym.tasks.TaskSpec.headline_columns`: its ``robustness_columns``, else its first two
+columns), e.g. parking success rate and mean time to goal [s] (successful episodes), path
+completion rate and RMS cross-track error [mm]. Any registered task with a part in the standard
+suite can be run.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from dataclasses import replace
 from typing import Any
 
 from cfr_gym.evaluation.scenarios import Scenario, suite
+from cfr_gym.tasks import TASKS, Column, task_named
 
 #: condition -> the ``randomisation`` it sets (one factor away from the nominal robot)
 CONDITIONS: dict[str, dict[str, Any]] = {
@@ -35,11 +39,10 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "odometry 1 %": {"odometry_noise": 0.01},
 }
 
-#: per task: (metric, heading, scale, format) of the two figures a cell shows
-CELL_METRICS = {
-    "parking": (("success", "success", 1.0, "{:.2f}"), ("time_to_success", "time [s]", 1.0, "{:.1f}")),
-    "path": (("success", "completed", 1.0, "{:.2f}"), ("rms_cross_track", "RMS [mm]", 1000.0, "{:.1f}")),
-}
+
+def cell_metrics(task: str) -> tuple[Column, ...]:
+    """(metric, heading, scale, format) of the figures a cell of ``task`` shows (its headline columns)."""
+    return task_named(task).headline_columns
 
 
 def check_conditions(names: list[str]) -> list[str]:
@@ -57,9 +60,11 @@ def robustness_scenarios(task: str, starts: int, conditions: list[str]) -> list[
     gets `` [condition]``.
     """
     check_conditions(conditions)
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
     base = [s for s in suite("standard") if s.task == task]
     if not base:
-        raise ValueError(f"task must be one of {sorted(CELL_METRICS)}, got {task!r}")
+        raise ValueError(f"task {task!r} has no scenarios in the standard suite: it has no robustness run")
     if not (isinstance(starts, int) and 1 <= starts <= len(base)):
         raise ValueError(f"starts must be an integer in [1, {len(base)}] for task {task!r}, got {starts!r}")
     picked = [base[round(i * (len(base) - 1) / max(starts - 1, 1))] for i in range(starts)] if starts > 1 else base[:1]
@@ -79,8 +84,8 @@ def condition_of(scenario_name: str) -> str:
 
 
 def robustness_table(episodes: list[dict[str, Any]], task: str, conditions: list[str]) -> str:
-    """Markdown: one row per policy, one column pair per condition (see :data:`CELL_METRICS`)."""
-    metrics = CELL_METRICS[task]
+    """Markdown: one row per policy, one column group per condition (see :func:`cell_metrics`)."""
+    metrics = cell_metrics(task)
     rows = [e for e in episodes if e["task"] == task]
     policies = list(dict.fromkeys(e["policy"] for e in rows))
     header = "| policy | " + " | ".join(f"{c}: {m[1]}" for c in conditions for m in metrics) + " |"

@@ -8,13 +8,14 @@ it through ``reset(info)`` when they have that method.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.paths import Path
+from cfr_gym.tasks import TASKS
 
 FloatArray = NDArray[np.float64]
 
@@ -27,12 +28,18 @@ class Policy(Protocol):
     ) -> tuple[np.ndarray, Any]: ...
 
 
-#: per-step info entries recorded when the env reports them
-RECORDED = (
+#: the per-step info entries every task reports that an episode records (the simulator's readings)
+COMMON_RECORDED = (
     "true_pose", "odometry_pose", "deflection", "measured_speed", "measured_curvature", "traction_usage",
-    "slip_distance", "chord_mismatch_distance", "wheel_voltages", "time", "position_error", "heading_error",
-    "speed", "lateral_error", "along_error", "s", "s_ref", "cost",
+    "slip_distance", "chord_mismatch_distance", "wheel_voltages", "time", "cost",
 )  # fmt: skip
+
+
+def recorded_keys() -> tuple[str, ...]:
+    """The info entries an episode records when its env reports them: the common readings and every
+    registered task's own keys (``TaskSpec.info_keys``)."""
+    own = (key for task in TASKS.values() for key, _ in task.info_keys)
+    return tuple(dict.fromkeys((*COMMON_RECORDED, *own)))
 
 
 @dataclass
@@ -44,7 +51,7 @@ class EpisodeRecord:
         rewards: ``(T,)``.
         observations: ``(T + 1, D)`` observations, the reset's first (of a ``Dict`` observation, its
             ``"observation"`` entry).
-        info: per-step arrays of the :data:`RECORDED` info entries the env reported (``T + 1`` rows).
+        info: per-step arrays of the :func:`recorded_keys` info entries the env reported (``T + 1`` rows).
         reset_info: the reset info.
         path: the episode's path (``env.unwrapped.episode_path``) for path following, else None.
         terminated, truncated, success: how the episode ended.
@@ -131,7 +138,7 @@ def run_episode(
         policy.reset(info)
     observations, actions, rewards = _Rows(), _Rows(), _Rows()
     observations.append(_observation_row(obs))
-    rows = {k: _Rows() for k in RECORDED if k in info}
+    rows = {k: _Rows() for k in recorded_keys() if k in info}
     for key, values in rows.items():
         values.append(info[key])
     terminated = truncated = False
@@ -159,7 +166,7 @@ def run_episode(
         terminated=bool(terminated),
         truncated=bool(truncated),
         success=bool(info.get("is_success", False)),
-        step_seconds=float(env.unwrapped.step_seconds),
+        step_seconds=float(cast(Any, env.unwrapped).step_seconds),  # a cfr-gym env's
         final_info=info,
         path=path,
     )

@@ -8,6 +8,10 @@ limit and the reset seed. Suites:
 * ``standard``: 50 seeded parking starts (1-3 m, any bearing and heading) and paths (line, sine,
   circle, random) at 0.05, 0.1 and 0.2 m/s from several offsets.
 * ``quick``: a few of each, for CI.
+* ``trajectory``: the trajectory-tracking references (line, circle, figure-eight, random).
+
+Each task contributes its part of each suite (``TaskSpec.suites``); a suite is the parts of every
+registered task, in the registry's order.
 
 User files: a JSON (or YAML) list of objects with ``name``, ``env``, ``env_kwargs``,
 ``start_pose``, ``max_seconds`` and ``seed``; paths in ``env_kwargs["path"]`` take the same forms
@@ -29,8 +33,12 @@ import numpy as np
 from cfr_gym.paths import make_path
 from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, current_env_id, older_id_message, task_of
 
-#: the ids a scenario may name: each task's plain form
-ENV_IDS = tuple(task.env_id for task in TASKS.values())
+
+def scenario_env_ids() -> tuple[str, ...]:
+    """The ids a scenario may name: each registered task's plain form."""
+    return tuple(task.env_id for task in TASKS.values())
+
+
 FIELDS = ("name", "env", "env_kwargs", "start_pose", "max_seconds", "seed")
 SUITE_VERSION = "2"  # 2: parking scenarios take the fair time limit (max_seconds null)
 
@@ -82,10 +90,11 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
         raise ValueError(f"{label}: missing field(s) {missing}; every scenario needs {list(FIELDS)}")
     if not isinstance(data["name"], str) or not data["name"]:
         raise ValueError(f"{label}: field 'name' must be a non-empty string, got {data['name']!r}")
-    if isinstance(data["env"], str) and data["env"] not in ENV_IDS and current_env_id(data["env"]):
+    env_ids = scenario_env_ids()
+    if isinstance(data["env"], str) and data["env"] not in env_ids and current_env_id(data["env"]):
         raise ValueError(f"{label}: field 'env': {older_id_message(data['env'], str(current_env_id(data['env'])))}")
-    if data["env"] not in ENV_IDS:
-        raise ValueError(f"{label}: field 'env' must be one of {list(ENV_IDS)}, got {data['env']!r}")
+    if data["env"] not in env_ids:
+        raise ValueError(f"{label}: field 'env' must be one of {list(env_ids)}, got {data['env']!r}")
     if not isinstance(data["env_kwargs"], dict):
         raise ValueError(f"{label}: field 'env_kwargs' must be an object, got {data['env_kwargs']!r}")
     if "max_episode_steps" in data["env_kwargs"]:
@@ -144,20 +153,26 @@ def polar_start(e0: float, theta0: float, phi0: float) -> tuple[float, float, fl
     return (-e0 * math.cos(theta0), -e0 * math.sin(theta0), phi0)
 
 
-def thesis_suite() -> list[Scenario]:
-    """The chapter VI starts and paths."""
+def thesis_parking() -> list[Scenario]:
+    """The chapter VI parking starts: 3 m out, four bearings by four headings."""
     scenarios = []
     for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
         for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
             name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
             scenarios.append(Scenario(name, PARKING.env_id, {}, polar_start(3.0, theta0, phi0), None, 0))
-    for path in ("line", "sine", "circle"):
-        scenarios.append(Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0))
     return scenarios
 
 
-def standard_suite() -> list[Scenario]:
-    """50 seeded parking starts and paths at several speeds and offsets (version ``SUITE_VERSION``)."""
+def thesis_paths() -> list[Scenario]:
+    """The chapter VI paths: line, sine and the 1 m circle at 0.1 m/s."""
+    return [
+        Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0)
+        for path in ("line", "sine", "circle")
+    ]
+
+
+def standard_parking() -> list[Scenario]:
+    """50 seeded parking starts, 1-3 m out, any bearing and heading (version ``SUITE_VERSION``)."""
     rng = np.random.default_rng(20031201)
     scenarios = []
     for k in range(50):
@@ -168,6 +183,12 @@ def standard_suite() -> list[Scenario]:
         )
         start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
         scenarios.append(Scenario(f"park-{k:02d}", PARKING.env_id, {}, start, None, k))
+    return scenarios
+
+
+def standard_paths() -> list[Scenario]:
+    """The paths (line, sine, circle, random) at three speeds and three offsets (version ``SUITE_VERSION``)."""
+    scenarios = []
     for path in ("line", "sine", "circle", "random"):
         geometry = None if path == "random" else make_path(path)
         for s_des in (0.05, 0.1, 0.2):
@@ -175,9 +196,10 @@ def standard_suite() -> list[Scenario]:
                 kwargs: dict[str, Any] = {"path": path, "s_des": s_des}
                 if geometry is None:  # a new path each seed: the offset is the bound of the drawn start
                     kwargs["start_lateral"] = max(abs(offset), 0.01)
-                    start = None
+                    start: tuple[float, float, float] | None = None
                 else:
-                    start = tuple(float(v) for v in geometry.pose_from_errors(0.0, offset, 0.0))
+                    x, y, phi = geometry.pose_from_errors(0.0, offset, 0.0)
+                    start = (float(x), float(y), float(phi))
                 length = 6.3 if geometry is None else geometry.length
                 seconds = 1.5 * length / s_des + 10.0
                 name = f"path-{path}-{s_des:.2f}-offset{offset:+.2f}"
@@ -185,17 +207,41 @@ def standard_suite() -> list[Scenario]:
     return scenarios
 
 
+def quick_parking() -> list[Scenario]:
+    """Two thesis starts, for CI."""
+    thesis = thesis_parking()
+    return [thesis[0], thesis[6]]
+
+
+def quick_paths() -> list[Scenario]:
+    """The thesis's line and circle, for CI."""
+    thesis = thesis_paths()
+    return [thesis[0], thesis[2]]
+
+
+def suite_names() -> list[str]:
+    """Every suite some registered task has a part in, in the order the tasks name them."""
+    return list(dict.fromkeys(name for task in TASKS.values() for name, _ in task.suites))
+
+
+def thesis_suite() -> list[Scenario]:
+    """The chapter VI starts and paths (every task's ``thesis`` part)."""
+    return suite("thesis")
+
+
+def standard_suite() -> list[Scenario]:
+    """Every task's ``standard`` part (version ``SUITE_VERSION``)."""
+    return suite("standard")
+
+
 def quick_suite() -> list[Scenario]:
-    """A few scenarios, for CI."""
-    thesis = thesis_suite()
-    return [thesis[0], thesis[6], thesis[16], thesis[18]]
-
-
-SUITES = {"thesis": thesis_suite, "standard": standard_suite, "quick": quick_suite}
+    """A few scenarios of each task, for CI."""
+    return suite("quick")
 
 
 def suite(name: str) -> list[Scenario]:
     """The named suite; an unknown name raises ``ValueError`` listing the suites."""
-    if name not in SUITES:
-        raise ValueError(f"unknown suite {name!r}; suites: {sorted(SUITES)}")
-    return SUITES[name]()
+    names = suite_names()
+    if name not in names:
+        raise ValueError(f"unknown suite {name!r}; suites: {sorted(names)}")
+    return [scenario for task in TASKS.values() for scenario in task.suite_scenarios(name)]

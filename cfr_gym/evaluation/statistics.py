@@ -4,13 +4,14 @@ The normalised score of a parking episode is
 
     score = min(1, bound time / achieved time)   on success,   0 on failure,
 
-where the bound time is the minimum time of the policy's motion class (``bounds.parking_bound``):
-1 is the physical limit, 0.5 is twice as slow, a failure counts as infinitely slow. The bound
-drives to the goal pose exactly while an episode succeeds anywhere inside the success tolerances,
-so near the goal the ratio can exceed 1 without beating anything: it is capped at 1. A start
-inside the success region (a start exactly at the goal among them, where the bound time is 0) has
-no score: :func:`cfr_gym.evaluation.fair.bound_metrics` marks it (``start_in_success_region``)
-and leaves its score null, and the aggregates leave out scenarios without a score.
+where the bound time is the minimum time of the policy's motion class
+(:func:`cfr_gym.paths.bounded_curvature.parking_bound`): 1 is the physical limit, 0.5 is twice as
+slow, a failure counts as infinitely slow. The bound drives to the goal pose exactly while an
+episode succeeds anywhere inside the success tolerances, so near the goal the ratio can exceed 1
+without beating anything: it is capped at 1. A start inside the success region (a start exactly
+at the goal among them, where the bound time is 0) has no score:
+:func:`cfr_gym.evaluation.fair.bound_metrics` marks it (``start_in_success_region``) and leaves its
+score null, and the aggregates leave out scenarios without a score.
 
 Scores are arranged as rliable expects: per policy a ``(runs, tasks)`` matrix, a run being one
 training seed of a learned agent (a deterministic classical law has one run) and a task one

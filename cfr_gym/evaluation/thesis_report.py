@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines.indiveri import IndiveriParking
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
+from cfr_gym.envs.env_base import CFRBaseEnv
 from cfr_gym.evaluation import EpisodeRecord, run_episode
 from cfr_gym.evaluation.metrics import converged_rms
 from cfr_gym.evaluation.scenarios import polar_start
@@ -59,7 +61,7 @@ PATH_HEADER = (
 )
 
 
-def parking_env(**kwargs: object) -> gym.Env:
+def parking_env(**kwargs: Any) -> gym.Env:
     """CFRParking-v1 that ends at 1.5 cm and 1 cm/s, heading reported but not required."""
     return gym.make("CFRParking-v1", success_position=0.015, success_heading=math.pi, **kwargs)
 
@@ -127,7 +129,9 @@ def print_parking_table(runs: list[ParkingRun]) -> None:
 
 
 def main() -> None:
-    c_max = gym.make("CFRParking-v1").unwrapped.action_scaling.c_max
+    facts = gym.make("CFRParking-v1").unwrapped
+    assert isinstance(facts, CFRBaseEnv)
+    c_max = facts.action_scaling.c_max
     print("# The thesis controllers on the simulator\n")
     print("Produced by `python -m cfr_gym.evaluation.thesis_report`. Full simulator (wheel loops, 500-count encoders,")
     print("odometry) at 20 Hz unless stated. Thesis figures from chapter VI of Albiston (2003).\n")
@@ -199,12 +203,14 @@ def region_entry_time(policy_cls: type = IndiveriParking, ideal: bool = False, *
     config = SimConfig(wheel_dynamics=False, encoder_quantisation=False, contact="rolling") if ideal else None
     env = parking_env(sim_config=config)
     policy = policy_cls(env, **policy_kwargs)
+    assert isinstance(env.unwrapped, CFRBaseEnv)
+    step_seconds = env.unwrapped.step_seconds
     obs, info = env.reset(seed=0, options={"start_pose": list(polar_start(3.0, 5 * math.pi / 4, 0.0))})
     policy.reset(info)
-    for step in range(int(60.0 / env.unwrapped.step_seconds)):
+    for step in range(int(60.0 / step_seconds)):
         action, _ = policy.predict(obs)
         if policy.in_region[0]:
-            return step * env.unwrapped.step_seconds
+            return step * step_seconds
         obs, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             break
@@ -215,7 +221,7 @@ def print_region_entry_table() -> None:
     """Figure 21's region entry under the readings of the dynamic extension (77)."""
     print("| dynamic extension | robot model | enters the 5 cm region [s] |")
     print("|---|---|---:|")
-    rows = (
+    rows: tuple[tuple[str, type, dict[str, Any]], ...] = (
         ("measured (u, c) at t = 0 only, k_u = 0.75, k_c = 0.25 (shipped)", IndiveriParking, {}),
         ("measured (u, c) fed back every step, k_u = 0.75, k_c = 0.25", MeasuredExtensionIndiveri, {}),
         ("measured (u, c) at t = 0 only, k_u = k_c = 0.75", IndiveriParking, {"k_c": 0.75}),

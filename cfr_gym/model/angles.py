@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, overload
 
 import numba as nb
 import numpy as np
@@ -21,6 +21,12 @@ def _wrap(angle: Any) -> Any:
 wrap_angle_compiled = nb.njit(inline="always")(_wrap)
 
 
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: NDArray[Any]) -> NDArray[np.float64]: ...
+@overload
+def wrap_angle(angle: ArrayLike) -> float | NDArray[np.float64]: ...
 def wrap_angle(angle: ArrayLike) -> float | NDArray[np.float64]:
     """``angle`` [rad] wrapped to (-pi, pi] (+pi and -pi both map to +pi); a float for a scalar."""
     wrapped = _wrap(np.asarray(angle, dtype=np.float64))

@@ -124,7 +124,7 @@ def chord_length(delta_f: ArrayLike, delta_r: ArrayLike, length: float) -> Float
     Split the deflections into the symmetric bend ``psi_m = (delta_f - delta_r) / 2`` (pure
     bending, a circular arc under equal end moments: chord ``l sin(psi_m) / psi_m``, exact) and
     the antisymmetric S-shape ``beta = (delta_f + delta_r) / 2``. The inextensible cubic beam
-    (equations.md §1) gives ``d = l / (1 + psi_m^2 / 6 + beta^2 / 10)`` to second order; we take
+    (docs/model.md, "The frame") gives ``d = l / (1 + psi_m^2 / 6 + beta^2 / 10)`` to second order; we take
 
     .. math::  d = l \\, \\frac{\\sin \\psi_m}{\\psi_m} \\, \\frac{1}{1 + \\beta^2 / 10}
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cfr_gym.model.parameters import RobotParams
+from cfr_gym.model.parameters import RobotParams, per_wheel
 
 
 @dataclass(frozen=True)
@@ -75,13 +75,13 @@ def motor_model(robot: RobotParams) -> MotorModel:
     quarter = frame.mass / 4.0
     j_w = wheels.wheel_inertia
     j_eff = j_w + quarter * r * r
-    k = tuple(b * j_eff for b in wheels.plant_gains)
-    c = tuple(p * j_eff for p in wheels.plant_poles)
+    k = per_wheel(b * j_eff for b in wheels.plant_gains)
+    c = per_wheel(p * j_eff for p in wheels.plant_poles)
     return MotorModel(
-        torque_per_volt=k,  # type: ignore[arg-type]
-        damping=c,  # type: ignore[arg-type]
+        torque_per_volt=k,
+        damping=c,
         wheel_inertia=j_w,
         quarter_mass=quarter,
         effective_inertia=j_eff,
-        stall_force=tuple(wheels.supply_voltage * kk / r for kk in k),  # type: ignore[arg-type]
+        stall_force=per_wheel(wheels.supply_voltage * kk / r for kk in k),
     )

@@ -12,6 +12,7 @@ allowed range raises :class:`ValueError` naming the field and the range. Derived
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -33,6 +34,12 @@ def _require(name: str, value: float, low: float, high: float, *, low_open: bool
         left = "(" if low_open else "["
         right = ")" if high_open else "]"
         raise ValueError(f"{name} must lie in {left}{low:g}, {high:g}{right}, got {value!r}")
+
+
+def per_wheel(values: Iterable[float]) -> tuple[float, float, float, float]:
+    """``values`` as one entry per wheel, ordered as :data:`WHEEL_NAMES` (there must be four)."""
+    left_front, right_front, left_rear, right_rear = values
+    return left_front, right_front, left_rear, right_rear
 
 
 def _positive(name: str, value: float) -> None:
@@ -207,13 +214,13 @@ class WheelLoopParams:
         """``K_C`` per wheel in SI [V/(rad/s)]. Requires a calibrated parameter set."""
         if self.k_c_scale is None:
             raise ValueError("WheelLoopParams.k_c_scale is None: calibrate the wheel loops first")
-        return tuple(self.k_c_scale * k for k in self.k_c)  # type: ignore[return-value]
+        return per_wheel(self.k_c_scale * k for k in self.k_c)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> WheelLoopParams:
         """Build from a mapping (lists become tuples), rejecting unknown keys by name."""
         _reject_unknown(cls, values)
-        cleaned = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+        cleaned: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
         return cls(**cleaned)
 
 
@@ -257,9 +264,9 @@ class RobotParams:
         ``omega_f`` is set for the same speed (96). The plant and the K_C unit scale are kept.
         """
         _positive("s_des", s_des)
-        k_c = tuple(g * s_des for g in (1683.0, 2076.0, 1632.0, 2581.0))
+        k_c = per_wheel(g * s_des for g in (1683.0, 2076.0, 1632.0, 2581.0))
         omega_f = filter_cutoff_for_speed(s_des, self.frame.wheel_radius, self.wheels.encoder_counts)
-        return replace(self, wheels=replace(self.wheels, k_c=k_c, filter_cutoff=omega_f))  # type: ignore[arg-type]
+        return replace(self, wheels=replace(self.wheels, k_c=k_c, filter_cutoff=omega_f))
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with ``frame.*`` / ``wheels.*`` fields changed, e.g. ``replace(mass=12.0)``.

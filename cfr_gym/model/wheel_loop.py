@@ -40,7 +40,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.model.parameters import WHEEL_NAMES, FrameParams, RobotParams, WheelLoopParams
+from cfr_gym.model.parameters import WHEEL_NAMES, FrameParams, RobotParams, WheelLoopParams, per_wheel
 
 FloatArray = NDArray[np.float64]
 Polynomial = FloatArray
@@ -74,7 +74,8 @@ def _loop_polynomials(loop_gain: float, pole: float, zero: float, omega_f: float
     """Numerator and denominator of the closed loop T(s) for loop gain ``G = K_C b``."""
     filter_den = np.array([1.0, 2.0 * omega_f, omega_f * omega_f])
     num = loop_gain * np.polymul([1.0, zero], filter_den)
-    den = np.polyadd(np.polymul([1.0, pole, 0.0], filter_den), loop_gain * omega_f * omega_f * np.array([1.0, zero]))
+    closing = loop_gain * omega_f * omega_f * np.array([1.0, zero])
+    den = np.asarray(np.polyadd(np.polymul([1.0, pole, 0.0], filter_den), closing), dtype=np.float64)
     return num, den
 
 
@@ -186,8 +187,8 @@ def calibrate_wheel_loops(wheels: WheelLoopParams) -> WheelLoopParams:
         g * wheels.supply_voltage / (k * p) for g, k, p in zip(gains, wheels.k_c, wheels.plant_poles, strict=True)
     ]
     scale = float(np.mean(speed_per_scale)) / wheels.no_load_speed
-    plant_gains = tuple(g / (scale * k) for g, k in zip(gains, wheels.k_c, strict=True))
-    return replace(wheels, plant_gains=plant_gains, k_c_scale=scale)  # type: ignore[arg-type]
+    plant_gains = per_wheel(g / (scale * k) for g, k in zip(gains, wheels.k_c, strict=True))
+    return replace(wheels, plant_gains=plant_gains, k_c_scale=scale)
 
 
 def closed_loop_step_metrics(wheels: WheelLoopParams) -> tuple[StepMetrics, ...]:
@@ -205,7 +206,7 @@ PCTR_CALIBRATED_WHEELS = WheelLoopParams(
 
 @lru_cache(maxsize=1)
 def pctr_robot() -> RobotParams:
-    """The PCTR as modelled here: thesis and assumed values of ``parameters.md``, wheel loops calibrated.
+    """The PCTR as modelled here: the thesis and assumed values of docs/model.md, wheel loops calibrated.
 
     Uses :data:`PCTR_CALIBRATED_WHEELS` while the default loop parameters are the ones it was
     calibrated from, and calibrates afresh when they have been changed.

@@ -411,7 +411,8 @@ def _build_random(params: dict[str, Any], rng: np.random.Generator | None, c_max
         length = _positive(params.get("length", 6.0), "random path length")
         spec = {"type": "random", "length": length, **{k: v for k, v in params.items() if k != "length"}}
         spec.update({key: p.tolist() for key, p in zip(_PROFILE_KEYS, profile, strict=True)})
-        return _profile_path(length, *profile, spec)
+        amplitudes, wavelengths, phases = profile
+        return _profile_path(length, amplitudes, wavelengths, phases, spec)
     if "scale" in params:
         raise ValueError("random path 'scale' is drawn from rng; it is accepted only with a recorded profile")
     if rng is None:

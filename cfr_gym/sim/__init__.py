@@ -5,7 +5,7 @@ from cfr_gym.sim import compile_notice
 # first, before any module of the package compiles: a cold numba cache is announced (compile_notice)
 compile_notice.install()
 
-from cfr_gym.sim.discretise import SimConfig  # noqa: E402
+from cfr_gym.sim.sim_config import SimConfig  # noqa: E402
 from cfr_gym.sim.simulator import CFRSimulator  # noqa: E402
 
 PHYSICS_VERSION = 3

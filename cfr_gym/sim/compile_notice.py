@@ -56,13 +56,15 @@ class CompileNotice(event.Listener):
 
 
 _LISTENER = CompileNotice()
+_installed = False
 
 
 def install() -> None:
     """Register the process's :class:`CompileNotice` (idempotent; the kernel modules' import does it)."""
-    if not getattr(install, "done", False):
+    global _installed
+    if not _installed:
         event.register("numba:compile", _LISTENER)
-        install.done = True  # type: ignore[attr-defined]
+        _installed = True
 
 
 @contextmanager

@@ -6,7 +6,7 @@ a ``prange`` loop over robots (large batches). Both run the same code, so a batc
 equals N single runs bit for bit. Everything is compiled with ``cache=True``, so a new process
 loads the machine code from disk instead of recompiling.
 
-Frame kinematics (equations.md §1). Each axle is a differential drive whose midpoint moves along
+Frame kinematics (docs/model.md, "The frame"). Each axle is a differential drive whose midpoint moves along
 its own heading: ``u_f = r_w (w_fl + w_fr) / 2`` and ``phi_f' = r_w (w_fr - w_fl) / (2 a)``
 (the inverse of (21)), likewise the rear. With the axle midpoints at ``O +/- (d/2) t``:
 
@@ -43,7 +43,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import layout
 from cfr_gym.sim.readers import discard_stale_kernels, source_fingerprint
 
 FloatArray = NDArray[np.float64]
@@ -271,7 +271,7 @@ def _strip_tension(
         elif braked[w]:
             c = 0.0
         else:
-            c = r * r * wp[w, L.P_SPEED_FROM_LOAD]
+            c = r * r * wp[w, layout.P_SPEED_FROM_LOAD]
         compliance += c * (cdf * cdf if w < 2 else cdr * cdr)
     if compliance == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -298,29 +298,29 @@ def _advance_robot(
     The hot loop works on local copies of the row (no aliasing between state and parameters),
     written back once at the end.
     """
-    length, a, r = p[L.LENGTH], p[L.HALF_TRACK], p[L.WHEEL_RADIUS]
-    dt, step, vsat, stop = p[L.DT], p[L.ENCODER_STEP], p[L.SUPPLY_VOLTAGE], p[L.DEFLECTION_STOP]
+    length, a, r = p[layout.LENGTH], p[layout.HALF_TRACK], p[layout.WHEEL_RADIUS]
+    dt, step, vsat, stop = p[layout.DT], p[layout.ENCODER_STEP], p[layout.SUPPLY_VOLTAGE], p[layout.DEFLECTION_STOP]
     inv_step = 1.0 / step
     inv_dt = 1.0 / dt
-    ei2_l = 2.0 * p[L.STIFFNESS] / length
+    ei2_l = 2.0 * p[layout.STIFFNESS] / length
     inv_two_a = 1.0 / (2.0 * a)
-    qm = p[L.QUARTER_MASS]
+    qm = p[layout.QUARTER_MASS]
     qmr = qm * r
-    bend_gain = p[L.BEND_GAIN]
+    bend_gain = p[layout.BEND_GAIN]
     # one count of one wheel turns its axle by this much; no deadband for an ideal encoder
     bend_deadband = r * step * inv_two_a if (quantise and wheel_dynamics) else 0.0
-    friction = p[L.CONTACT_FRICTION] != 0.0
-    limit = p[L.TRACTION_LIMIT]
+    friction = p[layout.CONTACT_FRICTION] != 0.0
+    limit = p[layout.TRACTION_LIMIT]
     limit2 = limit * limit
     inv_qm = 1.0 / qm
-    brake = p[L.BRAKE_TORQUE]  # [N m]
+    brake = p[layout.BRAKE_TORQUE]  # [N m]
     park_speed = 10.0 * step  # [rad/s] one count per 0.1 s
 
     # per-wheel constants and states as local arrays
-    wp = np.empty((4, L.WHEEL_PARAM_SIZE))
+    wp = np.empty((4, layout.WHEEL_PARAM_SIZE))
     for w in range(4):
-        for k in range(L.WHEEL_PARAM_SIZE):
-            wp[w, k] = p[L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + k]
+        for k in range(layout.WHEEL_PARAM_SIZE):
+            wp[w, k] = p[layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + k]
     theta = np.empty(4)
     omega = np.empty(4)
     count = np.empty(4)
@@ -345,54 +345,60 @@ def _advance_robot(
     wslip = np.empty(4)
     vx = np.empty(4)
     for w in range(4):
-        theta[w] = s[L.WHEEL_ANGLE + w]
-        omega[w] = s[L.WHEEL_SPEED + w]
-        count[w] = s[L.ENCODER_COUNT + w]
-        xa[w] = s[L.FILTER_STATE_A + w]
-        xb[w] = s[L.FILTER_STATE_B + w]
-        xi[w] = s[L.PI_INTEGRAL + w]
-        sensed[w] = s[L.SENSED_SPEED + w]
-        setpoint[w] = s[L.SETPOINT + w]
-        sx[w] = s[L.SLIP_ALONG + w]
-        sy[w] = s[L.SLIP_ACROSS + w]
-        wslip[w] = s[L.WHEEL_SLIP_DISTANCE + w]
+        theta[w] = s[layout.WHEEL_ANGLE + w]
+        omega[w] = s[layout.WHEEL_SPEED + w]
+        count[w] = s[layout.ENCODER_COUNT + w]
+        xa[w] = s[layout.FILTER_STATE_A + w]
+        xb[w] = s[layout.FILTER_STATE_B + w]
+        xi[w] = s[layout.PI_INTEGRAL + w]
+        sensed[w] = s[layout.SENSED_SPEED + w]
+        setpoint[w] = s[layout.SETPOINT + w]
+        sx[w] = s[layout.SLIP_ALONG + w]
+        sy[w] = s[layout.SLIP_ACROSS + w]
+        wslip[w] = s[layout.WHEEL_SLIP_DISTANCE + w]
 
-    pose = (s[L.X], s[L.Y], s[L.PHI], math.sin(s[L.PHI]), math.cos(s[L.PHI]))
+    pose = (s[layout.X], s[layout.Y], s[layout.PHI], math.sin(s[layout.PHI]), math.cos(s[layout.PHI]))
     defl = (
-        s[L.DELTA_F], math.sin(s[L.DELTA_F]), math.cos(s[L.DELTA_F]),
-        s[L.DELTA_R], math.sin(s[L.DELTA_R]), math.cos(s[L.DELTA_R]),
-        _chord(s[L.DELTA_F], s[L.DELTA_R], length),
+        s[layout.DELTA_F], math.sin(s[layout.DELTA_F]), math.cos(s[layout.DELTA_F]),
+        s[layout.DELTA_R], math.sin(s[layout.DELTA_R]), math.cos(s[layout.DELTA_R]),
+        _chord(s[layout.DELTA_F], s[layout.DELTA_R], length),
     )  # fmt: skip
-    odo = (s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI], math.sin(s[L.ODO_PHI]), math.cos(s[L.ODO_PHI]))
+    odo = (
+        s[layout.ODO_X],
+        s[layout.ODO_Y],
+        s[layout.ODO_PHI],
+        math.sin(s[layout.ODO_PHI]),
+        math.cos(s[layout.ODO_PHI]),
+    )
     odo_defl = (
-        s[L.ODO_DELTA_F], math.sin(s[L.ODO_DELTA_F]), math.cos(s[L.ODO_DELTA_F]),
-        s[L.ODO_DELTA_R], math.sin(s[L.ODO_DELTA_R]), math.cos(s[L.ODO_DELTA_R]),
-        _chord(s[L.ODO_DELTA_F], s[L.ODO_DELTA_R], length),
+        s[layout.ODO_DELTA_F], math.sin(s[layout.ODO_DELTA_F]), math.cos(s[layout.ODO_DELTA_F]),
+        s[layout.ODO_DELTA_R], math.sin(s[layout.ODO_DELTA_R]), math.cos(s[layout.ODO_DELTA_R]),
+        _chord(s[layout.ODO_DELTA_F], s[layout.ODO_DELTA_R], length),
     )  # fmt: skip
 
     # set-point generator (16)-(21): psi_ref moves towards psi_cmd at the deflection rate limit
     u_cmd = command[0]
-    psi_ref = s[L.PSI_REF]
-    psi_cmd = deflection_for_curvature(command[1], length) if mode == L.MODE_MOTION else psi_ref
+    psi_ref = s[layout.PSI_REF]
+    psi_cmd = deflection_for_curvature(command[1], length) if mode == layout.MODE_MOTION else psi_ref
     cos_ref = math.cos(psi_ref)
     sin_ref = math.sin(psi_ref)
     c_ref = 2.0 * psi_ref / (length * cos_ref)
-    chord_gain = 0.5 * length if p[L.CHORD_FEEDFORWARD] != 0.0 else 0.0
+    chord_gain = 0.5 * length if p[layout.CHORD_FEEDFORWARD] != 0.0 else 0.0
     chord_factor = _chord_rate_factor(psi_ref)
-    max_dpsi = p[L.PSI_RATE_LIMIT] * dt
+    max_dpsi = p[layout.PSI_RATE_LIMIT] * dt
 
-    s_slow = s[L.S_SHAPE_SLOW]
+    s_slow = s[layout.S_SHAPE_SLOW]
     s_gain = dt / S_SHAPE_TIME
-    slip_distance = s[L.SLIP_DISTANCE]
-    distance = s[L.DISTANCE]
-    mismatch = s[L.CHORD_MISMATCH_RATE]
-    mismatch_distance = s[L.CHORD_MISMATCH_DISTANCE]
-    motor_work = s[L.MOTOR_WORK]
-    damping_loss = s[L.DAMPING_LOSS]
-    friction_loss = s[L.FRICTION_LOSS]
+    slip_distance = s[layout.SLIP_DISTANCE]
+    distance = s[layout.DISTANCE]
+    mismatch = s[layout.CHORD_MISMATCH_RATE]
+    mismatch_distance = s[layout.CHORD_MISMATCH_DISTANCE]
+    motor_work = s[layout.MOTOR_WORK]
+    damping_loss = s[layout.DAMPING_LOSS]
+    friction_loss = s[layout.FRICTION_LOSS]
 
     for _ in range(ticks):
-        if mode == L.MODE_MOTION:
+        if mode == layout.MODE_MOTION:
             dpsi = min(max(psi_cmd - psi_ref, -max_dpsi), max_dpsi)
             if dpsi != 0.0:
                 psi_ref += dpsi
@@ -452,9 +458,9 @@ def _advance_robot(
         for w in range(4):
             if wheel_dynamics:
                 q = count[w] * step if quantise else theta[w]
-                sensed[w] = wp[w, L.F_C0] * xa[w] + wp[w, L.F_C1] * xb[w]
-                xa_new = wp[w, L.F_A00] * xa[w] + wp[w, L.F_A01] * xb[w] + wp[w, L.F_B0] * q
-                xb[w] = wp[w, L.F_A10] * xa[w] + wp[w, L.F_A11] * xb[w] + wp[w, L.F_B1] * q
+                sensed[w] = wp[w, layout.F_C0] * xa[w] + wp[w, layout.F_C1] * xb[w]
+                xa_new = wp[w, layout.F_A00] * xa[w] + wp[w, layout.F_A01] * xb[w] + wp[w, layout.F_B0] * q
+                xb[w] = wp[w, layout.F_A10] * xa[w] + wp[w, layout.F_A11] * xb[w] + wp[w, layout.F_B1] * q
                 xa[w] = xa_new
                 err = setpoint[w] - sensed[w]
                 # parked: a zero set-point on a (nearly) still wheel sets its holding brake and
@@ -466,8 +472,8 @@ def _advance_robot(
                     v = 0.0
                     xi[w] = 0.0
                 else:
-                    kp = wp[w, L.K_PROPORTIONAL]
-                    v_free = kp * err + wp[w, L.K_INTEGRAL] * xi[w]  # PI (99)
+                    kp = wp[w, layout.K_PROPORTIONAL]
+                    v_free = kp * err + wp[w, layout.K_INTEGRAL] * xi[w]  # PI (99)
                     v = min(max(v_free, -vsat), vsat)
                     # back-calculation anti-windup: while saturated the integral is pulled back so
                     # that the PI output tracks the limit, with tracking time K_P / K_I = 1/z
@@ -481,12 +487,12 @@ def _advance_robot(
                     # a second input held over the tick (the wheel carries its m/4)
                     torque = r * load[w]
                     dtheta_roll[w] = (
-                        wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_VOLT] * v
-                        + wp[w, L.P_ANGLE_FROM_LOAD] * torque
+                        wp[w, layout.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, layout.P_ANGLE_FROM_VOLT] * v
+                        + wp[w, layout.P_ANGLE_FROM_LOAD] * torque
                     )  # fmt: skip
                     omega_roll[w] = (
-                        wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_VOLT] * v
-                        + wp[w, L.P_SPEED_FROM_LOAD] * torque
+                        wp[w, layout.P_SPEED_DECAY] * omega[w] + wp[w, layout.P_SPEED_FROM_VOLT] * v
+                        + wp[w, layout.P_SPEED_FROM_LOAD] * torque
                     )  # fmt: skip
             else:
                 sensed[w] = setpoint[w]
@@ -506,18 +512,18 @@ def _advance_robot(
                 if braked[w]:
                     # the brake torque that stops the wheel this tick, if the brake can give it
                     torque = r * load[w]
-                    free = wp[w, L.P_SPEED_DECAY] * omega[w] + wp[w, L.P_SPEED_FROM_LOAD] * torque
-                    hold = -free / wp[w, L.P_SPEED_FROM_LOAD]
+                    free = wp[w, layout.P_SPEED_DECAY] * omega[w] + wp[w, layout.P_SPEED_FROM_LOAD] * torque
+                    hold = -free / wp[w, layout.P_SPEED_FROM_LOAD]
                     if abs(hold) > brake:
                         hold = brake if hold > 0.0 else -brake  # the brake slips
-                    dtheta_roll[w] = wp[w, L.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.P_ANGLE_FROM_LOAD] * (
+                    dtheta_roll[w] = wp[w, layout.P_ANGLE_FROM_SPEED] * omega[w] + wp[w, layout.P_ANGLE_FROM_LOAD] * (
                         torque + hold
                     )
-                    omega_roll[w] = free + wp[w, L.P_SPEED_FROM_LOAD] * hold
+                    omega_roll[w] = free + wp[w, layout.P_SPEED_FROM_LOAD] * hold
                 else:
                     torque = r * along_t
-                    dtheta_roll[w] += wp[w, L.P_ANGLE_FROM_LOAD] * torque
-                    omega_roll[w] += wp[w, L.P_SPEED_FROM_LOAD] * torque
+                    dtheta_roll[w] += wp[w, layout.P_ANGLE_FROM_LOAD] * torque
+                    omega_roll[w] += wp[w, layout.P_SPEED_FROM_LOAD] * torque
             lat_tf, lat_tr = tension[4], tension[5]
         else:
             lat_tf, lat_tr = 0.0, 0.0
@@ -558,8 +564,8 @@ def _advance_robot(
                 omega_free = 0.0
                 comp_x = dt * inv_qm
             else:
-                omega_free = wp[w, L.S_SPEED_DECAY] * omega[w] + wp[w, L.S_SPEED_FROM_VOLT] * v
-                comp_x = dt * inv_qm + r * r * wp[w, L.S_SPEED_FROM_TORQUE]
+                omega_free = wp[w, layout.S_SPEED_DECAY] * omega[w] + wp[w, layout.S_SPEED_FROM_VOLT] * v
+                comp_x = dt * inv_qm + r * r * wp[w, layout.S_SPEED_FROM_TORQUE]
             along0 = r * omega[w] + sx[w] + dt * load[w] * inv_qm - r * omega_free
             across0 = sy[w] - dt * fy[w] * inv_qm
             comp_y = dt * inv_qm
@@ -591,20 +597,20 @@ def _advance_robot(
                 dtheta[w] = 0.0
                 continue
             torque = -r * gx
-            omega_new[w] = omega_free + wp[w, L.S_SPEED_FROM_TORQUE] * torque
+            omega_new[w] = omega_free + wp[w, layout.S_SPEED_FROM_TORQUE] * torque
             dtheta[w] = (
-                wp[w, L.S_ANGLE_FROM_SPEED] * omega[w] + wp[w, L.S_ANGLE_FROM_VOLT] * v
-                + wp[w, L.S_ANGLE_FROM_TORQUE] * torque
+                wp[w, layout.S_ANGLE_FROM_SPEED] * omega[w] + wp[w, layout.S_ANGLE_FROM_VOLT] * v
+                + wp[w, layout.S_ANGLE_FROM_TORQUE] * torque
             )  # fmt: skip
 
         for w in range(4):
             if wheel_dynamics:
-                motor_work += wp[w, L.TORQUE_PER_VOLT] * volt[w] * dtheta[w]
-                damping_loss += wp[w, L.DAMPING] * dtheta[w] * dtheta[w] * inv_dt
+                motor_work += wp[w, layout.TORQUE_PER_VOLT] * volt[w] * dtheta[w]
+                damping_loss += wp[w, layout.DAMPING] * dtheta[w] * dtheta[w] * inv_dt
             omega[w] = omega_new[w]
             theta[w] += dtheta[w]
             new_count = math.floor(theta[w] * inv_step) if quantise else theta[w] * inv_step
-            odo_rate[w] = (new_count - count[w]) * step * wp[w, L.ODOMETRY_SCALE] * inv_dt
+            odo_rate[w] = (new_count - count[w]) * step * wp[w, layout.ODOMETRY_SCALE] * inv_dt
             count[w] = new_count
             vx[w] = r * dtheta[w] * inv_dt + sx[w]  # the contact moves with the wheel plus its slip
 
@@ -643,50 +649,50 @@ def _advance_robot(
             odo, odo_defl, _, _, _ = _frame_tick(odo, odo_defl, uf, ur, wf, wr, 0.0, 0.0, length, stop, dt)
 
     for w in range(4):
-        s[L.WHEEL_ANGLE + w] = theta[w]
-        s[L.WHEEL_SPEED + w] = omega[w]
-        s[L.ENCODER_COUNT + w] = count[w]
-        s[L.FILTER_STATE_A + w] = xa[w]
-        s[L.FILTER_STATE_B + w] = xb[w]
-        s[L.PI_INTEGRAL + w] = xi[w]
-        s[L.VOLTAGE + w] = volt[w]
-        s[L.SENSED_SPEED + w] = sensed[w]
-        s[L.SETPOINT + w] = setpoint[w]
-        s[L.SLIP_ALONG + w] = sx[w]
-        s[L.SLIP_ACROSS + w] = sy[w]
-        s[L.WHEEL_SLIP_DISTANCE + w] = wslip[w]
+        s[layout.WHEEL_ANGLE + w] = theta[w]
+        s[layout.WHEEL_SPEED + w] = omega[w]
+        s[layout.ENCODER_COUNT + w] = count[w]
+        s[layout.FILTER_STATE_A + w] = xa[w]
+        s[layout.FILTER_STATE_B + w] = xb[w]
+        s[layout.PI_INTEGRAL + w] = xi[w]
+        s[layout.VOLTAGE + w] = volt[w]
+        s[layout.SENSED_SPEED + w] = sensed[w]
+        s[layout.SETPOINT + w] = setpoint[w]
+        s[layout.SLIP_ALONG + w] = sx[w]
+        s[layout.SLIP_ACROSS + w] = sy[w]
+        s[layout.WHEEL_SLIP_DISTANCE + w] = wslip[w]
         if ticks > 0:
-            s[L.PEAK_TRACTION + w] = math.sqrt(peak[w]) / limit
-    s[L.X], s[L.Y], s[L.PHI] = pose[0], pose[1], pose[2]
-    s[L.DELTA_F], s[L.DELTA_R] = defl[0], defl[3]
-    s[L.ODO_X], s[L.ODO_Y], s[L.ODO_PHI] = odo[0], odo[1], odo[2]
-    s[L.ODO_DELTA_F], s[L.ODO_DELTA_R] = odo_defl[0], odo_defl[3]
-    if mode != L.MODE_MOTION:
+            s[layout.PEAK_TRACTION + w] = math.sqrt(peak[w]) / limit
+    s[layout.X], s[layout.Y], s[layout.PHI] = pose[0], pose[1], pose[2]
+    s[layout.DELTA_F], s[layout.DELTA_R] = defl[0], defl[3]
+    s[layout.ODO_X], s[layout.ODO_Y], s[layout.ODO_PHI] = odo[0], odo[1], odo[2]
+    s[layout.ODO_DELTA_F], s[layout.ODO_DELTA_R] = odo_defl[0], odo_defl[3]
+    if mode != layout.MODE_MOTION:
         psi_ref = 0.5 * (odo_defl[0] - odo_defl[3])  # a later (u, c) command starts from the bend
         s_slow = 0.5 * (odo_defl[0] + odo_defl[3])  # and from the S-shape
-    s[L.PSI_REF] = psi_ref
-    s[L.CHORD_MISMATCH_RATE] = mismatch
-    s[L.CHORD_MISMATCH_DISTANCE] = mismatch_distance
-    s[L.MOTOR_WORK] = motor_work
-    s[L.DAMPING_LOSS] = damping_loss
-    s[L.FRICTION_LOSS] = friction_loss
-    s[L.SLIP_DISTANCE] = slip_distance
-    s[L.S_SHAPE_SLOW] = s_slow
-    s[L.DISTANCE] = distance
-    s[L.TIME] += ticks * dt
+    s[layout.PSI_REF] = psi_ref
+    s[layout.CHORD_MISMATCH_RATE] = mismatch
+    s[layout.CHORD_MISMATCH_DISTANCE] = mismatch_distance
+    s[layout.MOTOR_WORK] = motor_work
+    s[layout.DAMPING_LOSS] = damping_loss
+    s[layout.FRICTION_LOSS] = friction_loss
+    s[layout.SLIP_DISTANCE] = slip_distance
+    s[layout.S_SHAPE_SLOW] = s_slow
+    s[layout.DISTANCE] = distance
+    s[layout.TIME] += ticks * dt
     # the true speed of O along the chord, from the true wheel speeds (what success tests judge)
     true_u_f = 0.5 * r * (omega[0] + omega[1])
     true_u_r = 0.5 * r * (omega[2] + omega[3])
-    s[L.TRUE_SPEED] = 0.5 * (true_u_f * math.cos(defl[0]) + true_u_r * math.cos(defl[3]))
+    s[layout.TRUE_SPEED] = 0.5 * (true_u_f * math.cos(defl[0]) + true_u_r * math.cos(defl[3]))
     # what the robot measures: u from sensed wheel speeds, c from the odometry bend (16)
     u_f = 0.5 * r * (sensed[0] + sensed[1])
     u_r = 0.5 * r * (sensed[2] + sensed[3])
-    s[L.MEASURED_U] = 0.5 * (u_f * odo_defl[2] + u_r * odo_defl[5])
+    s[layout.MEASURED_U] = 0.5 * (u_f * odo_defl[2] + u_r * odo_defl[5])
     psi_hat = 0.5 * (odo_defl[0] - odo_defl[3])
-    s[L.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
+    s[layout.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
 
     finite = True
-    for i in range(L.STATE_SIZE):
+    for i in range(layout.STATE_SIZE):
         if not math.isfinite(s[i]):
             finite = False
     return finite
@@ -722,14 +728,14 @@ def advance_parallel(
 def first_invalid_command(mode: int, commands: FloatArray, params: FloatArray) -> tuple[int, int]:
     """(robot, column) of the first command that is non-finite or out of range, or (-1, -1)."""
     for i in range(commands.shape[0]):
-        if mode == L.MODE_MOTION:
-            if not (abs(commands[i, 0]) <= params[i, L.MAX_SPEED]):
+        if mode == layout.MODE_MOTION:
+            if not (abs(commands[i, 0]) <= params[i, layout.MAX_SPEED]):
                 return i, 0
-            if not (abs(commands[i, 1]) <= params[i, L.C_MAX] * (1.0 + 1e-12)):
+            if not (abs(commands[i, 1]) <= params[i, layout.C_MAX] * (1.0 + 1e-12)):
                 return i, 1
         else:
             for w in range(4):
-                if not (abs(commands[i, w]) <= params[i, L.MAX_WHEEL_SPEED]):
+                if not (abs(commands[i, w]) <= params[i, layout.MAX_WHEEL_SPEED]):
                     return i, w
     return -1, -1
 

@@ -10,8 +10,8 @@ Module-level integers are compile-time constants to numba. Only code inside ``cf
 reads these columns; everything above the simulator reads the state through
 :mod:`cfr_gym.sim.readers` (compiled code) or :class:`~cfr_gym.sim.CFRSimulator`'s properties.
 Compiled code freezes these constants when it is compiled and numba's on-disk cache does not see
-a change here, so :data:`cfr_gym.sim.readers.LAYOUT_FINGERPRINT` hashes this file and every
-cached kernel checks it at import (see :func:`cfr_gym.sim.readers.discard_stale_kernels`).
+a change here, so :func:`cfr_gym.sim.readers.source_fingerprint` always hashes this file and every
+module with cached kernels checks that hash at import (:func:`cfr_gym.sim.readers.discard_stale_kernels`).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim.discretise import SimConfig
+from cfr_gym.sim.sim_config import SimConfig
 from cfr_gym.sim.simulator import CFRSimulator
 
 TICKS_PER_ENV_STEP = 50

@@ -31,7 +31,7 @@ The robot as MuJoCo bodies, every number taken from the same ``RobotParams`` the
   the inertia ask (``J_w omega' = K V - C omega - r_w F_x``), rolling or sliding;
 * **the robot's software at 1 kHz**, as on the DSP: encoder counts, the filter and derivative, the
   PI with saturation and back-calculation anti-windup (the fast model's own gains and discretisation,
-  ``cfr_gym.sim.discretise``), and in ``(u, c)`` mode the set-point generator (16)-(21) with the
+  ``cfr_gym.sim.sim_config``), and in ``(u, c)`` mode the set-point generator (16)-(21) with the
   bend feedback from odometry deflections. MuJoCo integrates the physics under the held
   voltages in several substeps per tick.
 
@@ -61,12 +61,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from cfr_gym.model.parameters import STANDARD_GRAVITY, WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import layout as L
-from cfr_gym.sim.discretise import SimConfig, speed_sensor_zoh
+from cfr_gym.sim import layout
 
 # the robot's software is the same in both engines: the set-point generator's helpers are the kernel's
 from cfr_gym.sim.kernels import S_SHAPE_TIME, deflection_for_curvature
 from cfr_gym.sim.kernels import _deadband as within_deadband
+from cfr_gym.sim.sim_config import SimConfig, speed_sensor_zoh
 from cfr_gym.sim.simulator import CFRSimulator
 
 FloatArray = NDArray[np.float64]
@@ -828,43 +828,43 @@ class MujocoRobot:
         """
         pose = self.true_pose
         deflection = self.deflection
-        row[L.X], row[L.Y], row[L.PHI] = pose
-        row[L.DELTA_F], row[L.DELTA_R] = deflection
-        row[L.ODO_X], row[L.ODO_Y], row[L.ODO_PHI] = self.odometry_pose
-        row[L.ODO_DELTA_F], row[L.ODO_DELTA_R] = self._odo
-        row[L.WHEEL_ANGLE : L.WHEEL_ANGLE + 4] = self.wheel_angles
-        row[L.WHEEL_SPEED : L.WHEEL_SPEED + 4] = self.wheel_speeds
-        row[L.ENCODER_COUNT : L.ENCODER_COUNT + 4] = self.counts
-        row[L.FILTER_STATE_A : L.FILTER_STATE_A + 4] = self._xa[:, 0]
-        row[L.FILTER_STATE_B : L.FILTER_STATE_B + 4] = self._xa[:, 1]
-        row[L.PI_INTEGRAL : L.PI_INTEGRAL + 4] = self.integral
-        row[L.VOLTAGE : L.VOLTAGE + 4] = self.voltages
-        row[L.SENSED_SPEED : L.SENSED_SPEED + 4] = self.sensed
-        row[L.SETPOINT : L.SETPOINT + 4] = self.setpoints
-        row[L.PEAK_TRACTION : L.PEAK_TRACTION + 4] = self.peak_traction
+        row[layout.X], row[layout.Y], row[layout.PHI] = pose
+        row[layout.DELTA_F], row[layout.DELTA_R] = deflection
+        row[layout.ODO_X], row[layout.ODO_Y], row[layout.ODO_PHI] = self.odometry_pose
+        row[layout.ODO_DELTA_F], row[layout.ODO_DELTA_R] = self._odo
+        row[layout.WHEEL_ANGLE : layout.WHEEL_ANGLE + 4] = self.wheel_angles
+        row[layout.WHEEL_SPEED : layout.WHEEL_SPEED + 4] = self.wheel_speeds
+        row[layout.ENCODER_COUNT : layout.ENCODER_COUNT + 4] = self.counts
+        row[layout.FILTER_STATE_A : layout.FILTER_STATE_A + 4] = self._xa[:, 0]
+        row[layout.FILTER_STATE_B : layout.FILTER_STATE_B + 4] = self._xa[:, 1]
+        row[layout.PI_INTEGRAL : layout.PI_INTEGRAL + 4] = self.integral
+        row[layout.VOLTAGE : layout.VOLTAGE + 4] = self.voltages
+        row[layout.SENSED_SPEED : layout.SENSED_SPEED + 4] = self.sensed
+        row[layout.SETPOINT : layout.SETPOINT + 4] = self.setpoints
+        row[layout.PEAK_TRACTION : layout.PEAK_TRACTION + 4] = self.peak_traction
         # after wheel-mode ticks a later (u, c) command starts from the odometry bend, as in the fast model
         bend = 0.5 * (self._odo[0] - self._odo[1])
-        row[L.PSI_REF] = bend if self._mode == "wheels" else self._psi_ref
-        row[L.S_SHAPE_SLOW] = self._s_slow
-        row[L.CHORD_MISMATCH_RATE] = 0.0
-        row[L.CHORD_MISMATCH_DISTANCE] = 0.0
-        row[L.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
-        row[L.MOTOR_WORK] = self.motor_work
-        row[L.DAMPING_LOSS] = self.damping_loss
-        row[L.FRICTION_LOSS] = self.friction_loss
+        row[layout.PSI_REF] = bend if self._mode == "wheels" else self._psi_ref
+        row[layout.S_SHAPE_SLOW] = self._s_slow
+        row[layout.CHORD_MISMATCH_RATE] = 0.0
+        row[layout.CHORD_MISMATCH_DISTANCE] = 0.0
+        row[layout.SLIP_DISTANCE] = float(np.mean(self.slip_distance))
+        row[layout.MOTOR_WORK] = self.motor_work
+        row[layout.DAMPING_LOSS] = self.damping_loss
+        row[layout.FRICTION_LOSS] = self.friction_loss
         frame = self.robot.frame
         r, length = frame.wheel_radius, frame.length
         u_f = 0.5 * r * (self.sensed[0] + self.sensed[1])
         u_r = 0.5 * r * (self.sensed[2] + self.sensed[3])
-        row[L.MEASURED_U] = 0.5 * (u_f * math.cos(self._odo[0]) + u_r * math.cos(self._odo[1]))
+        row[layout.MEASURED_U] = 0.5 * (u_f * math.cos(self._odo[0]) + u_r * math.cos(self._odo[1]))
         psi_hat = 0.5 * (self._odo[0] - self._odo[1])
-        row[L.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
-        row[L.TIME] = self.time
-        row[L.DISTANCE] = self.distance
-        row[L.SLIP_ALONG : L.SLIP_ALONG + 4] = self.slip[:, 0]
-        row[L.SLIP_ACROSS : L.SLIP_ACROSS + 4] = self.slip[:, 1]
-        row[L.WHEEL_SLIP_DISTANCE : L.WHEEL_SLIP_DISTANCE + 4] = self.slip_distance
-        row[L.TRUE_SPEED] = self.speed_along_chord
+        row[layout.MEASURED_C] = 2.0 * psi_hat / (length * math.cos(psi_hat))
+        row[layout.TIME] = self.time
+        row[layout.DISTANCE] = self.distance
+        row[layout.SLIP_ALONG : layout.SLIP_ALONG + 4] = self.slip[:, 0]
+        row[layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4] = self.slip[:, 1]
+        row[layout.WHEEL_SLIP_DISTANCE : layout.WHEEL_SLIP_DISTANCE + 4] = self.slip_distance
+        row[layout.TRUE_SPEED] = self.speed_along_chord
 
 
 # ---------------------------------------------------------------------- side-by-side scenarios
@@ -1079,7 +1079,7 @@ class MujocoSimulator(CFRSimulator):
         """As :meth:`CFRSimulator.set_odometry_scale` (the same range and error)."""
         super().set_odometry_scale(scale, indices)
         for i in self._indices(indices):
-            columns = [L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + L.ODOMETRY_SCALE for w in range(4)]
+            columns = [layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + layout.ODOMETRY_SCALE for w in range(4)]
             self._engines[i].odometry_scale = self._params[i, columns].copy()
 
     def reset(
@@ -1094,8 +1094,8 @@ class MujocoSimulator(CFRSimulator):
         super().reset(poses, indices, deflections)  # validates, and writes the request into the rows
         for i in self._indices(indices):
             row = self._state[i]
-            pose = row[L.X : L.PHI + 1].copy()
-            bend = row[L.DELTA_F : L.DELTA_R + 1].copy()
+            pose = row[layout.X : layout.PHI + 1].copy()
+            bend = row[layout.DELTA_F : layout.DELTA_R + 1].copy()
             self._engines[i].reset(pose, bend)
             self._engines[i].write_state(row)
             self._needs_reset[i] = False
@@ -1112,7 +1112,7 @@ class MujocoSimulator(CFRSimulator):
         bad = []
         for i, engine in enumerate(self._engines):
             command = self._commands[i]
-            if self._mode == L.MODE_MOTION:
+            if self._mode == layout.MODE_MOTION:
                 engine.command_motion(float(command[0]), float(command[1]))
             else:
                 engine.command_wheels(command)

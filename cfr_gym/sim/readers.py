@@ -28,11 +28,11 @@ from types import ModuleType
 
 import numba as nb
 import numpy as np
+from numba.core.dispatcher import Dispatcher
 from numba.core.registry import CPUDispatcher
 from numpy.typing import NDArray
 
-from cfr_gym.sim import compile_notice
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import compile_notice, layout
 
 FloatArray = NDArray[np.float64]
 
@@ -40,20 +40,16 @@ FloatArray = NDArray[np.float64]
 def source_fingerprint(*modules: ModuleType) -> int:
     """Hash of the state layout, these readers and ``modules`` (the sources a kernel inlines)."""
     digest = hashlib.sha256()
-    for file in (L.__file__, __file__, *(m.__file__ for m in modules)):
+    for file in (layout.__file__, __file__, *(m.__file__ for m in modules)):
         digest.update(Path(str(file)).read_bytes())
     return int(digest.hexdigest()[:15], 16)
-
-
-#: hash of the state layout and of these readers
-LAYOUT_FINGERPRINT: int = source_fingerprint()
 
 
 class StaleKernelWarning(UserWarning):
     """Cached machine code compiled against other inlined sources (e.g. another state layout) was discarded."""
 
 
-def discard_stale_kernels(module_name: str, probe: Callable[[], int], expected: int) -> None:
+def discard_stale_kernels(module_name: str, probe: Dispatcher[Callable[[], int]], expected: int) -> None:
     """Drop module ``module_name``'s cached kernels if ``probe`` (compiled there) does not return ``expected``.
 
     ``expected`` is :func:`source_fingerprint` of what the module's kernels inline, held in a
@@ -67,9 +63,9 @@ def discard_stale_kernels(module_name: str, probe: Callable[[], int], expected: 
         return
     module = sys.modules[module_name]
     for value in vars(module).values():
-        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module_name and value._cache is not None:
-            value._cache.flush()
-    probe.recompile()  # type: ignore[attr-defined]
+        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module_name and value is not probe:
+            value.recompile()  # flushes its cache; recompiles the signatures it has loaded (none yet at import)
+    probe.recompile()
     if probe() != expected:
         raise RuntimeError(f"{module_name}: compiled kernels disagree with their sources after recompiling")
     warnings.warn(
@@ -83,55 +79,55 @@ def discard_stale_kernels(module_name: str, probe: Callable[[], int], expected: 
 @nb.njit(inline="always")
 def true_pose(row: FloatArray) -> tuple[float, float, float]:
     """True pose of O: (x [m], y [m], phi [rad], unwrapped)."""
-    return row[L.X], row[L.Y], row[L.PHI]
+    return row[layout.X], row[layout.Y], row[layout.PHI]
 
 
 @nb.njit(inline="always")
 def odometry_pose(row: FloatArray) -> tuple[float, float, float]:
     """Pose of O integrated from encoder counts alone: (x [m], y [m], phi [rad])."""
-    return row[L.ODO_X], row[L.ODO_Y], row[L.ODO_PHI]
+    return row[layout.ODO_X], row[layout.ODO_Y], row[layout.ODO_PHI]
 
 
 @nb.njit(inline="always")
 def sensed_pose(row: FloatArray, truth: bool) -> tuple[float, float, float]:
     """The pose an agent is shown: odometry, or the true pose when ``truth`` [m, m, rad]."""
     if truth:
-        return row[L.X], row[L.Y], row[L.PHI]
-    return row[L.ODO_X], row[L.ODO_Y], row[L.ODO_PHI]
+        return row[layout.X], row[layout.Y], row[layout.PHI]
+    return row[layout.ODO_X], row[layout.ODO_Y], row[layout.ODO_PHI]
 
 
 @nb.njit(inline="always")
 def odometry_error(row: FloatArray) -> float:
     """Distance between the odometry position and the true position of O [m]."""
-    return math.hypot(row[L.ODO_X] - row[L.X], row[L.ODO_Y] - row[L.Y])
+    return math.hypot(row[layout.ODO_X] - row[layout.X], row[layout.ODO_Y] - row[layout.Y])
 
 
 @nb.njit(inline="always")
 def true_speed(row: FloatArray) -> float:
     """True speed of O along the chord [m/s] (``(u_f cos delta_f + u_r cos delta_r) / 2``)."""
-    return row[L.TRUE_SPEED]
+    return row[layout.TRUE_SPEED]
 
 
 @nb.njit(inline="always")
 def measured_speed(row: FloatArray) -> float:
     """Speed of O the robot measures from its sensed wheel speeds [m/s]."""
-    return row[L.MEASURED_U]
+    return row[layout.MEASURED_U]
 
 
 @nb.njit(inline="always")
 def measured_curvature(row: FloatArray) -> float:
     """Equivalent curvature (16) of the odometry bend [1/m]."""
-    return row[L.MEASURED_C]
+    return row[layout.MEASURED_C]
 
 
 @nb.njit(inline="always")
 def peak_traction(row: FloatArray) -> float:
     """Largest traction usage of the four wheels over the last advance (1.0 = at mu N)."""
-    t = L.PEAK_TRACTION
+    t = layout.PEAK_TRACTION
     return max(max(row[t], row[t + 1]), max(row[t + 2], row[t + 3]))
 
 
 @nb.njit(inline="always")
 def elapsed_time(row: FloatArray) -> float:
     """Simulated time since reset [s]."""
-    return row[L.TIME]
+    return row[layout.TIME]

@@ -17,15 +17,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import config as numba_config
 from numba import set_num_threads
 from numpy.typing import ArrayLike, NDArray
 
 from cfr_gym.model.parameters import WHEEL_NAMES, RobotParams
 from cfr_gym.model.wheel_loop import pctr_robot
-from cfr_gym.sim import kernels
-from cfr_gym.sim import layout as L
-from cfr_gym.sim.discretise import SimConfig, pack_params
+from cfr_gym.sim import kernels, layout
+from cfr_gym.sim.sim_config import SimConfig, numba_threads, pack_params
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -50,15 +48,15 @@ class CFRSimulator:
             raise ValueError(f"config must be a SimConfig, got {type(self.config).__name__}")
         base = robot if robot is not None else pctr_robot()
         self._robots: list[RobotParams] = [base] * self.num_robots
-        self._params = np.empty((self.num_robots, L.PARAM_SIZE))
+        self._params = np.empty((self.num_robots, layout.PARAM_SIZE))
         self._params[:] = pack_params(base, self.config)
-        self._state = np.zeros((self.num_robots, L.STATE_SIZE))
+        self._state = np.zeros((self.num_robots, layout.STATE_SIZE))
         self._commands = np.zeros((self.num_robots, 4))
-        self._mode = L.MODE_MOTION
+        self._mode = layout.MODE_MOTION
         threaded = self.config.threads != 1 and self.num_robots >= self.config.parallel_threshold
         self._advance = kernels.advance_parallel if threaded else kernels.advance_serial
         # threads=0 means all of numba's; numba's own setting is per calling thread, so set at each call
-        self._threads = (self.config.threads or numba_config.NUMBA_NUM_THREADS) if threaded else 1
+        self._threads = (self.config.threads or numba_threads()) if threaded else 1
 
     # ----------------------------------------------------------------- set-up
     @property
@@ -93,7 +91,7 @@ class CFRSimulator:
         if not np.all(np.isfinite(arr)) or np.any(arr <= 0.5) or np.any(arr >= 1.5):
             raise ValueError("odometry scale must lie in (0.5, 1.5) for every wheel")
         for w in range(4):
-            self._params[idx, L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE + L.ODOMETRY_SCALE] = arr[:, w]
+            self._params[idx, layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + layout.ODOMETRY_SCALE] = arr[:, w]
 
     def reset(
         self, poses: ArrayLike | None = None, indices: ArrayLike | None = None, deflections: ArrayLike | None = None
@@ -108,16 +106,16 @@ class CFRSimulator:
         idx = self._indices(indices)
         pose = self._rows("poses", poses, idx.size, 3)
         bend = self._rows("deflections", deflections, idx.size, 2)
-        stops = self._params[idx, L.DEFLECTION_STOP][:, None]
+        stops = self._params[idx, layout.DEFLECTION_STOP][:, None]
         if np.any(np.abs(bend) > stops):
             raise ValueError("deflections must lie within +/- FrameParams.deflection_stop rad")
         self._state[idx] = 0.0
-        self._state[idx, L.X : L.PHI + 1] = pose
-        self._state[idx, L.ODO_X : L.ODO_PHI + 1] = pose
-        self._state[idx, L.DELTA_F : L.DELTA_R + 1] = bend
-        self._state[idx, L.ODO_DELTA_F : L.ODO_DELTA_R + 1] = bend
-        self._state[idx, L.PSI_REF] = 0.5 * (bend[:, 0] - bend[:, 1])
-        self._state[idx, L.S_SHAPE_SLOW] = 0.5 * (bend[:, 0] + bend[:, 1])
+        self._state[idx, layout.X : layout.PHI + 1] = pose
+        self._state[idx, layout.ODO_X : layout.ODO_PHI + 1] = pose
+        self._state[idx, layout.DELTA_F : layout.DELTA_R + 1] = bend
+        self._state[idx, layout.ODO_DELTA_F : layout.ODO_DELTA_R + 1] = bend
+        self._state[idx, layout.PSI_REF] = 0.5 * (bend[:, 0] - bend[:, 1])
+        self._state[idx, layout.S_SHAPE_SLOW] = 0.5 * (bend[:, 0] + bend[:, 1])
         self._commands[idx] = 0.0
 
     @staticmethod
@@ -156,9 +154,9 @@ class CFRSimulator:
         commands = np.zeros((self.num_robots, 4))
         commands[:, 0] = u_arr
         commands[:, 1] = c_arr
-        self._check(L.MODE_MOTION, commands, ("u [m/s]", "c [1/m]"), (L.MAX_SPEED, L.C_MAX))
+        self._check(layout.MODE_MOTION, commands, ("u [m/s]", "c [1/m]"), (layout.MAX_SPEED, layout.C_MAX))
         self._commands = commands
-        self._mode = L.MODE_MOTION
+        self._mode = layout.MODE_MOTION
 
     def command_wheels(self, wheel_speeds: ArrayLike) -> None:
         """Command four wheel-speed set-points [rad/s] per robot, shape ``(N, 4)`` ordered LF, RF, LR, RR.
@@ -171,9 +169,9 @@ class CFRSimulator:
             raise ValueError(f"wheel_speeds must have shape ({self.num_robots}, 4), got {arr.shape}")
         commands = np.ascontiguousarray(arr)
         names = tuple(f"wheel speed {n} [rad/s]" for n in WHEEL_NAMES)
-        self._check(L.MODE_WHEELS, commands, names, (L.MAX_WHEEL_SPEED,) * 4)
+        self._check(layout.MODE_WHEELS, commands, names, (layout.MAX_WHEEL_SPEED,) * 4)
         self._commands = commands
-        self._mode = L.MODE_WHEELS
+        self._mode = layout.MODE_WHEELS
 
     def _as_batch(self, name: str, value: ArrayLike) -> FloatArray:
         arr = np.asarray(value, dtype=np.float64)
@@ -213,72 +211,72 @@ class CFRSimulator:
     @property
     def time(self) -> FloatArray:
         """Simulated time since reset [s], ``(N,)``."""
-        return self._columns(L.TIME, 1)[:, 0]
+        return self._columns(layout.TIME, 1)[:, 0]
 
     @property
     def true_pose(self) -> FloatArray:
         """True pose of the equivalent centre O: ``(N, 3)`` = (x [m], y [m], phi [rad], unwrapped)."""
-        return self._columns(L.X, 3)
+        return self._columns(layout.X, 3)
 
     @property
     def deflection(self) -> FloatArray:
         """True axle deflections relative to the chord, ``(N, 2)`` = (delta_f, delta_r) [rad]."""
-        return self._columns(L.DELTA_F, 2)
+        return self._columns(layout.DELTA_F, 2)
 
     @property
     def true_speed(self) -> FloatArray:
         """True speed of O along the chord, ``(N,)`` [m/s]: ``(u_f cos delta_f + u_r cos delta_r) / 2``."""
-        return self._columns(L.TRUE_SPEED, 1)[:, 0]
+        return self._columns(layout.TRUE_SPEED, 1)[:, 0]
 
     @property
     def odometry_pose(self) -> FloatArray:
         """Pose of O integrated from encoder counts alone, ``(N, 3)`` [m, m, rad]."""
-        return self._columns(L.ODO_X, 3)
+        return self._columns(layout.ODO_X, 3)
 
     @property
     def odometry_deflection(self) -> FloatArray:
         """Deflections estimated from encoder counts, ``(N, 2)`` [rad]."""
-        return self._columns(L.ODO_DELTA_F, 2)
+        return self._columns(layout.ODO_DELTA_F, 2)
 
     @property
     def measured_speed(self) -> FloatArray:
         """Speed of O the robot measures from its sensed wheel speeds, ``(N,)`` [m/s]."""
-        return self._columns(L.MEASURED_U, 1)[:, 0]
+        return self._columns(layout.MEASURED_U, 1)[:, 0]
 
     @property
     def measured_curvature(self) -> FloatArray:
         """Equivalent curvature (16) of the odometry bend, ``(N,)`` [1/m]."""
-        return self._columns(L.MEASURED_C, 1)[:, 0]
+        return self._columns(layout.MEASURED_C, 1)[:, 0]
 
     @property
     def wheel_speeds(self) -> FloatArray:
         """True wheel speeds, ``(N, 4)`` [rad/s]."""
-        return self._columns(L.WHEEL_SPEED, 4)
+        return self._columns(layout.WHEEL_SPEED, 4)
 
     @property
     def sensed_wheel_speeds(self) -> FloatArray:
         """Wheel speeds from the filtered, differentiated encoders, ``(N, 4)`` [rad/s]."""
-        return self._columns(L.SENSED_SPEED, 4)
+        return self._columns(layout.SENSED_SPEED, 4)
 
     @property
     def wheel_setpoints(self) -> FloatArray:
         """Wheel-speed set-points of the last tick, ``(N, 4)`` [rad/s]."""
-        return self._columns(L.SETPOINT, 4)
+        return self._columns(layout.SETPOINT, 4)
 
     @property
     def wheel_angles(self) -> FloatArray:
         """True wheel angles, ``(N, 4)`` [rad]."""
-        return self._columns(L.WHEEL_ANGLE, 4)
+        return self._columns(layout.WHEEL_ANGLE, 4)
 
     @property
     def encoder_counts(self) -> NDArray[np.int64]:
         """Encoder counts, ``(N, 4)``."""
-        return self._columns(L.ENCODER_COUNT, 4).astype(np.int64)
+        return self._columns(layout.ENCODER_COUNT, 4).astype(np.int64)
 
     @property
     def wheel_voltages(self) -> FloatArray:
         """Motor voltages of the last tick, ``(N, 4)`` [V] (0 with ideal wheels)."""
-        return self._columns(L.VOLTAGE, 4)
+        return self._columns(layout.VOLTAGE, 4)
 
     @property
     def traction_usage(self) -> FloatArray:
@@ -288,7 +286,7 @@ class CFRSimulator:
         1.0 = at the friction limit. Above 1 the wheel slides (``contact="friction"``) and the
         ground gives only mu N; under ``contact="rolling"`` the wheel rolls anyway.
         """
-        return self._columns(L.PEAK_TRACTION, 4)
+        return self._columns(layout.PEAK_TRACTION, 4)
 
     @property
     def wheel_slip_velocity(self) -> FloatArray:
@@ -297,26 +295,29 @@ class CFRSimulator:
         ``|sigma|`` with ``sigma`` = (along the wheel, across it) of the contact's velocity minus the
         wheel surface's; 0 while the wheel rolls and always 0 under ``SimConfig(contact="rolling")``.
         """
-        along = self._state[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
-        across = self._state[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        along = self._state[:, layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
+        across = self._state[:, layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4]
         return np.hypot(along, across)
 
     @property
     def wheel_slip_velocity_components(self) -> FloatArray:
         """Slip velocity of each contact, ``(N, 4, 2)`` = (along the wheel, across it, left positive) [m/s]."""
-        along = self._state[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
-        across = self._state[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        along = self._state[:, layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
+        across = self._state[:, layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4]
         return np.stack([along, across], axis=-1)
 
     @property
     def wheel_slip_distance(self) -> FloatArray:
         """Distance each wheel's contact has slid over the ground since reset, ``(N, 4)`` [m]."""
-        return self._columns(L.WHEEL_SLIP_DISTANCE, 4)
+        return self._columns(layout.WHEEL_SLIP_DISTANCE, 4)
 
     @property
     def odometry_error(self) -> FloatArray:
         """``|odometry position - true position|`` of O, ``(N,)`` [m]."""
-        return np.hypot(self._state[:, L.ODO_X] - self._state[:, L.X], self._state[:, L.ODO_Y] - self._state[:, L.Y])
+        return np.hypot(
+            self._state[:, layout.ODO_X] - self._state[:, layout.X],
+            self._state[:, layout.ODO_Y] - self._state[:, layout.Y],
+        )
 
     @property
     def chord_mismatch_rate(self) -> FloatArray:
@@ -326,12 +327,12 @@ class CFRSimulator:
         the change of the strip's chord. The kinematic frame drops it each tick with no force and
         no effect on odometry; it is not contact sliding (see :attr:`slip_distance`).
         """
-        return self._columns(L.CHORD_MISMATCH_RATE, 1)[:, 0]
+        return self._columns(layout.CHORD_MISMATCH_RATE, 1)[:, 0]
 
     @property
     def chord_mismatch_distance(self) -> FloatArray:
         """Accumulated ``|chord_mismatch_rate| dt`` plus motion lost at the deflection stop, ``(N,)`` [m]."""
-        return self._columns(L.CHORD_MISMATCH_DISTANCE, 1)[:, 0]
+        return self._columns(layout.CHORD_MISMATCH_DISTANCE, 1)[:, 0]
 
     @property
     def slip_distance(self) -> FloatArray:
@@ -340,7 +341,7 @@ class CFRSimulator:
         Only what the contacts slid over the ground under the friction limit; 0 under
         ``SimConfig(contact="rolling")``. The kinematic mismatch is :attr:`chord_mismatch_distance`.
         """
-        return self._columns(L.SLIP_DISTANCE, 1)[:, 0]
+        return self._columns(layout.SLIP_DISTANCE, 1)[:, 0]
 
     @property
     def energy(self) -> dict[str, FloatArray]:
@@ -358,20 +359,20 @@ class CFRSimulator:
         up to the integration error (tests/test_energy.py).
         """
         s, p = self._state, self._params
-        psi_f, psi_r = s[:, L.DELTA_F], -s[:, L.DELTA_R]
-        strain = 2.0 * p[:, L.STIFFNESS] / p[:, L.LENGTH] * (psi_f**2 - psi_f * psi_r + psi_r**2)
-        r = p[:, L.WHEEL_RADIUS][:, None]
-        omega = s[:, L.WHEEL_SPEED : L.WHEEL_SPEED + 4]
-        along = r * omega + s[:, L.SLIP_ALONG : L.SLIP_ALONG + 4]
-        across = s[:, L.SLIP_ACROSS : L.SLIP_ACROSS + 4]
+        psi_f, psi_r = s[:, layout.DELTA_F], -s[:, layout.DELTA_R]
+        strain = 2.0 * p[:, layout.STIFFNESS] / p[:, layout.LENGTH] * (psi_f**2 - psi_f * psi_r + psi_r**2)
+        r = p[:, layout.WHEEL_RADIUS][:, None]
+        omega = s[:, layout.WHEEL_SPEED : layout.WHEEL_SPEED + 4]
+        along = r * omega + s[:, layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
+        across = s[:, layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4]
         inertia = np.array([robot.wheels.wheel_inertia for robot in self._robots])
-        kinetic = 0.5 * inertia * np.sum(omega**2, axis=1) + 0.5 * p[:, L.QUARTER_MASS] * np.sum(
+        kinetic = 0.5 * inertia * np.sum(omega**2, axis=1) + 0.5 * p[:, layout.QUARTER_MASS] * np.sum(
             along**2 + across**2, axis=1
         )
         return {
-            "motor_work": s[:, L.MOTOR_WORK].copy(),
-            "damping_loss": s[:, L.DAMPING_LOSS].copy(),
-            "friction_loss": s[:, L.FRICTION_LOSS].copy(),
+            "motor_work": s[:, layout.MOTOR_WORK].copy(),
+            "damping_loss": s[:, layout.DAMPING_LOSS].copy(),
+            "friction_loss": s[:, layout.FRICTION_LOSS].copy(),
             "strain_energy": strain,
             "kinetic_energy": kinetic,
         }
@@ -379,7 +380,7 @@ class CFRSimulator:
     @property
     def distance_travelled(self) -> FloatArray:
         """Path length of O since reset, ``(N,)`` [m]."""
-        return self._columns(L.DISTANCE, 1)[:, 0]
+        return self._columns(layout.DISTANCE, 1)[:, 0]
 
     def state_view(self) -> FloatArray:
         """The state rows, read-only and without a copy, for compiled code.

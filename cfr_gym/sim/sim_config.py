@@ -1,10 +1,10 @@
-"""Exact zero-order-hold discretisation of the wheel loops, packed into simulator parameter rows.
+"""The simulator's settings (:class:`SimConfig`) and each robot's parameter row (:func:`pack_params`).
 
-The DSP holds each motor voltage for one tick and reads the encoders once a tick, so the plant
-(driven by a held voltage) and the encoder filter (driven by a held, quantised angle) are
-discretised exactly with a zero-order hold (the matrix exponential of ``scipy.signal.cont2discrete``'s
-``method="zoh"``, written out here so that making an environment does not import ``scipy.signal``),
-not by Euler.
+The row holds the robot's constants with its wheel loops discretised exactly: the DSP holds each
+motor voltage for one tick and reads the encoders once a tick, so the plant (driven by a held
+voltage) and the encoder filter (driven by a held, quantised angle) are discretised with a
+zero-order hold (the matrix exponential of ``scipy.signal.cont2discrete``'s ``method="zoh"``,
+written out here so that making an environment does not import ``scipy.signal``), not by Euler.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.model.motor import motor_model
 from cfr_gym.model.parameters import RobotParams
-from cfr_gym.sim import layout as L
+from cfr_gym.sim import layout
 
 FloatArray = NDArray[np.float64]
 
@@ -88,7 +88,7 @@ class SimConfig:
             raise ValueError(f"SimConfig.deflection_rate_limit must be > 0 rad/s, got {self.deflection_rate_limit!r}")
         if not (isinstance(self.bend_feedback_gain, float | int) and 0.0 <= self.bend_feedback_gain <= 50.0):
             raise ValueError(f"SimConfig.bend_feedback_gain must lie in [0, 50] 1/s, got {self.bend_feedback_gain!r}")
-        available = _numba_threads()
+        available = numba_threads()
         if isinstance(self.threads, bool) or not (isinstance(self.threads, int) and 0 <= self.threads <= available):
             raise ValueError(
                 f"SimConfig.threads must be an integer in [0, {available}] (0: all of numba's {available}), "
@@ -111,11 +111,12 @@ class SimConfig:
             raise ValueError(f"SimConfig.engine must be one of {ENGINES}, got {self.engine!r}")
 
 
-def _numba_threads() -> int:
+def numba_threads() -> int:
     """The most threads numba may use here (``NUMBA_NUM_THREADS``, default the CPU count)."""
     import numba
 
-    return int(numba.config.NUMBA_NUM_THREADS)
+    # numba.config sets its settings from the environment at import (globals()), unseen by its type information
+    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
 def plant_zoh(gain: float, pole: float, dt: float) -> tuple[float, float, float, float]:
@@ -162,53 +163,53 @@ def pack_params(robot: RobotParams, config: SimConfig) -> FloatArray:
     if not wheels.is_calibrated:
         raise ValueError("RobotParams.wheels is not calibrated: use calibrate_wheel_loops() or pctr_robot()")
     assert wheels.plant_gains is not None
-    row = np.zeros(L.PARAM_SIZE)
-    row[L.LENGTH] = frame.length
-    row[L.HALF_TRACK] = frame.half_track
-    row[L.WHEEL_RADIUS] = frame.wheel_radius
-    row[L.STIFFNESS] = frame.bending_stiffness
-    row[L.PSI_MAX] = frame.psi_max
-    row[L.DEFLECTION_STOP] = frame.deflection_stop
-    row[L.QUARTER_MASS] = frame.mass / 4.0
-    row[L.TRACTION_LIMIT] = frame.traction_limit_per_wheel
-    row[L.C_MAX] = frame.c_max
-    row[L.MAX_WHEEL_SPEED] = robot.max_wheel_speed
-    row[L.MAX_SPEED] = robot.max_speed
-    row[L.ENCODER_STEP] = wheels.encoder_step
-    row[L.SUPPLY_VOLTAGE] = wheels.supply_voltage
-    row[L.PSI_RATE_LIMIT] = config.deflection_rate_limit
-    row[L.DT] = config.dt
-    row[L.BEND_GAIN] = config.bend_feedback_gain
+    row = np.zeros(layout.PARAM_SIZE)
+    row[layout.LENGTH] = frame.length
+    row[layout.HALF_TRACK] = frame.half_track
+    row[layout.WHEEL_RADIUS] = frame.wheel_radius
+    row[layout.STIFFNESS] = frame.bending_stiffness
+    row[layout.PSI_MAX] = frame.psi_max
+    row[layout.DEFLECTION_STOP] = frame.deflection_stop
+    row[layout.QUARTER_MASS] = frame.mass / 4.0
+    row[layout.TRACTION_LIMIT] = frame.traction_limit_per_wheel
+    row[layout.C_MAX] = frame.c_max
+    row[layout.MAX_WHEEL_SPEED] = robot.max_wheel_speed
+    row[layout.MAX_SPEED] = robot.max_speed
+    row[layout.ENCODER_STEP] = wheels.encoder_step
+    row[layout.SUPPLY_VOLTAGE] = wheels.supply_voltage
+    row[layout.PSI_RATE_LIMIT] = config.deflection_rate_limit
+    row[layout.DT] = config.dt
+    row[layout.BEND_GAIN] = config.bend_feedback_gain
     fa, fb, fc = speed_sensor_zoh(wheels.filter_cutoff, config.dt)
     motor = motor_model(robot)
     j_w, j_eff = motor.wheel_inertia, motor.effective_inertia
     for w in range(4):
-        base = L.WHEEL_PARAMS + w * L.WHEEL_PARAM_SIZE
+        base = layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE
         pole = wheels.plant_poles[w]
         plant = plant_zoh(wheels.plant_gains[w], pole, config.dt)
-        row[base + L.P_ANGLE_FROM_SPEED : base + L.P_SPEED_FROM_VOLT + 1] = plant
+        row[base + layout.P_ANGLE_FROM_SPEED : base + layout.P_SPEED_FROM_VOLT + 1] = plant
         # the load torque enters the rolling plant J_eff w' = K V - C w + tau as V does, scaled 1/K
         _, _, angle_load, speed_load = plant_zoh(1.0 / j_eff, pole, config.dt)
-        row[base + L.P_ANGLE_FROM_LOAD] = angle_load
-        row[base + L.P_SPEED_FROM_LOAD] = speed_load
+        row[base + layout.P_ANGLE_FROM_LOAD] = angle_load
+        row[base + layout.P_SPEED_FROM_LOAD] = speed_load
         # the wheel alone, J_w w' = K V - C w - r F_x: the same motor, a faster pole C / J_w
         k, c = motor.torque_per_volt[w], motor.damping[w]
         alone = plant_zoh(k / j_w, c / j_w, config.dt)
-        row[base + L.S_ANGLE_FROM_SPEED : base + L.S_SPEED_FROM_VOLT + 1] = alone
+        row[base + layout.S_ANGLE_FROM_SPEED : base + layout.S_SPEED_FROM_VOLT + 1] = alone
         _, _, angle_torque, speed_torque = plant_zoh(1.0 / j_w, c / j_w, config.dt)
-        row[base + L.S_ANGLE_FROM_TORQUE] = angle_torque
-        row[base + L.S_SPEED_FROM_TORQUE] = speed_torque
-        row[base + L.TORQUE_PER_VOLT] = k
-        row[base + L.DAMPING] = c
-        row[base + L.F_A00 : base + L.F_A11 + 1] = fa.ravel()
-        row[base + L.F_B0 : base + L.F_B1 + 1] = fb
-        row[base + L.F_C0 : base + L.F_C1 + 1] = fc
+        row[base + layout.S_ANGLE_FROM_TORQUE] = angle_torque
+        row[base + layout.S_SPEED_FROM_TORQUE] = speed_torque
+        row[base + layout.TORQUE_PER_VOLT] = k
+        row[base + layout.DAMPING] = c
+        row[base + layout.F_A00 : base + layout.F_A11 + 1] = fa.ravel()
+        row[base + layout.F_B0 : base + layout.F_B1 + 1] = fb
+        row[base + layout.F_C0 : base + layout.F_C1 + 1] = fc
         k_c = wheels.k_c_si[w]
-        row[base + L.K_PROPORTIONAL] = k_c
-        row[base + L.K_INTEGRAL] = k_c * wheels.pi_zero
-        row[base + L.ODOMETRY_SCALE] = 1.0
-    row[L.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
-    row[L.CHORD_FEEDFORWARD] = 1.0 if config.chord_feedforward else 0.0
-    row[L.BRAKE_TORQUE] = wheels.holding_brake_torque
+        row[base + layout.K_PROPORTIONAL] = k_c
+        row[base + layout.K_INTEGRAL] = k_c * wheels.pi_zero
+        row[base + layout.ODOMETRY_SCALE] = 1.0
+    row[layout.CONTACT_FRICTION] = 1.0 if config.contact == "friction" else 0.0
+    row[layout.CHORD_FEEDFORWARD] = 1.0 if config.chord_feedforward else 0.0
+    row[layout.BRAKE_TORQUE] = wheels.holding_brake_torque
     row.setflags(write=False)
     return row
