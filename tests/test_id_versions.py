@@ -44,3 +44,10 @@ def test_a_policy_trained_on_an_older_id_keeps_its_record_and_finds_its_task():
     manifest = json.loads((shipped_folder("ppo_parking@0") / "manifest.json").read_text())
     assert manifest["env"] == "CFRParking-v0"  # trained on physics v2: the record is not rewritten
     assert task_of(manifest["env"], older_versions=True).name == "parking"
+
+
+def test_a_family_born_in_this_release_has_no_older_id_to_point_back_to():
+    with pytest.raises(ValueError, match=r"there is no 'CFRTrajectoryTrack-v0': the CFRTrajectoryTrack ids start at v1"):
+        task_of("CFRTrajectoryTrack-v0")
+    with pytest.raises(gym.error.Error, match="CFRTrajectoryTrack"):
+        gym.make("CFRTrajectoryTrack-v0")

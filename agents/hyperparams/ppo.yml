@@ -45,10 +45,11 @@ CFRPathFollow-v1:
 
 # Trajectory tracking: a dense tracking reward, learnable at parking's update intensity; random
 # references so the agent meets every curvature profile (the benchmark's trajectory suite also runs
-# the line, the circle and the figure eight, which it never trained on).
+# the line, the circle and the figure eight, which it never trained on). 5 M steps: a first run to
+# 8 M peaked at 4 M (0.91 of its evaluations tracked) and fell to 0.28 by 8 M (docs/training.md).
 CFRTrajectoryTrack-v1:
   n_envs: 128
-  n_timesteps: 8000000
+  n_timesteps: 5000000
   policy: MlpPolicy
   normalize: true
   env_kwargs:

@@ -1,4 +1,4 @@
-"""Pieces every task kernel shares, compiled inline: the action-change cost and the weighted reward."""
+"""Pieces every task kernel shares: the action-change cost and the weighted reward (compiled inline), the row mask."""
 
 from __future__ import annotations
 
@@ -26,3 +26,10 @@ def weigh_terms(terms: FloatArray, weights: FloatArray, i: int) -> float:
         terms[i, k] *= weights[k]
         total += terms[i, k]
     return total
+
+
+def rows_of(indices: NDArray[np.intp], num_envs: int) -> NDArray[np.bool_]:
+    """The row mask a task kernel takes: True at ``indices`` (the robots to evaluate, e.g. those just reset)."""
+    rows = np.zeros(num_envs, dtype=bool)
+    rows[indices] = True
+    return rows

@@ -25,7 +25,7 @@ from cfr_gym.envs.env_base import (
     env_arguments,
     requested_start,
 )
-from cfr_gym.envs.kernel_tools import action_change, weigh_terms
+from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
 from cfr_gym.envs.observations import document_observation, parking_layout
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
@@ -36,11 +36,18 @@ from cfr_gym.tasks import PARKING
 FloatArray = NDArray[np.float64]
 
 PARKING_TERMS = ("progress", "distance", "goal", "heading", "stop", "traction", "smoothness", "success", "failure")
+#: the kernel's settings vector, by name
+SETTINGS = ("u_max", "step_seconds", "success_position", "success_speed", "success_heading", "arena_half_size",
+            "heading_fade", "distance_scale", "stop_fade")  # fmt: skip
+#: the kernel's error columns, by name
+ERRORS = ("position", "heading", "speed", "odometry")
 
-# indices of the kernel's settings vector
-_U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR, _STOP = range(9)
-# error columns
-ERR_POSITION, ERR_HEADING, ERR_SPEED, ERR_ODOMETRY = range(4)
+# compile-time column numbers for numba, each from its name
+T_PROGRESS, T_DISTANCE, T_GOAL, T_HEADING, T_STOP, T_TRACTION, T_SMOOTH, T_SUCCESS, T_FAILURE = (
+    PARKING_TERMS.index(n) for n in PARKING_TERMS
+)
+_U_MAX, _STEP_S, _TOL_POS, _TOL_SPEED, _TOL_HEADING, _ARENA, _NEAR, _FAR, _STOP = (SETTINGS.index(n) for n in SETTINGS)
+ERR_POSITION, ERR_HEADING, ERR_SPEED, ERR_ODOMETRY = (ERRORS.index(n) for n in ERRORS)
 
 
 #: write offsets of the observation (the previous action comes last, 2 or 4 floats)
@@ -66,10 +73,13 @@ def _parking_kernel(
     success: NDArray[np.bool_],
     failure: NDArray[np.bool_],
     errors: FloatArray,
+    rows: NDArray[np.bool_],
 ) -> None:
-    """Observation, reward terms, success and failure for every robot, after a step."""
+    """Observation, reward terms, success and failure of the robots where ``rows`` is True, after a step."""
     n_act = actions.shape[1]
     for i in range(state.shape[0]):
+        if not rows[i]:
+            continue
         s = state[i]
         gx, gy, gphi = goals[i, 0], goals[i, 1], goals[i, 2]
         cg, sg = math.cos(gphi), math.sin(gphi)
@@ -109,18 +119,18 @@ def _parking_kernel(
         out = max(abs(x), abs(y)) > settings[_ARENA]
         success[i] = ok
         failure[i] = out and not ok
-        terms[i, 0] = (previous_error[i] - e) / (settings[_U_MAX] * settings[_STEP_S])
-        terms[i, 1] = -e / settings[_FAR]
+        terms[i, T_PROGRESS] = (previous_error[i] - e) / (settings[_U_MAX] * settings[_STEP_S])
+        terms[i, T_DISTANCE] = -e / settings[_FAR]
         gx_err = cg * (x - gx) + sg * (y - gy)
         gy_err = -sg * (x - gx) + cg * (y - gy)
         spread = abs(gx_err) + abs(gy_err) + 0.2 * (1.0 - math.cos(heading_error) + abs(math.sin(heading_error)))
-        terms[i, 2] = -math.sqrt(spread + 0.1 * abs(speed) / settings[_U_MAX])
-        terms[i, 3] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
-        terms[i, 4] = -abs(speed) / settings[_U_MAX] * math.exp(-e / settings[_STOP])
-        terms[i, 5] = -readers.peak_traction(s)
-        terms[i, 6] = -action_change(actions, previous_actions, i)
-        terms[i, 7] = 1.0 if ok else 0.0
-        terms[i, 8] = -1.0 if failure[i] else 0.0
+        terms[i, T_GOAL] = -math.sqrt(spread + 0.1 * abs(speed) / settings[_U_MAX])
+        terms[i, T_HEADING] = -abs(heading_error) / math.pi * math.exp(-e / settings[_NEAR])
+        terms[i, T_STOP] = -abs(speed) / settings[_U_MAX] * math.exp(-e / settings[_STOP])
+        terms[i, T_TRACTION] = -readers.peak_traction(s)
+        terms[i, T_SMOOTH] = -action_change(actions, previous_actions, i)
+        terms[i, T_SUCCESS] = 1.0 if ok else 0.0
+        terms[i, T_FAILURE] = -1.0 if failure[i] else 0.0
         reward[i] = weigh_terms(terms, weights, i)
         previous_error[i] = e
 
@@ -191,19 +201,18 @@ class ParkingTask(Task):
         self.obs_dim = self.layout.size
         self.goals = np.tile(np.asarray(settings.goal_pose), (n, 1))
         self.previous_error = np.zeros(n)
-        self._settings_vec = np.array(
-            [
-                batch.scaling.u_max,
-                batch.step_seconds,
-                settings.success_position,
-                settings.success_speed,
-                settings.success_heading,
-                settings.arena_half_size,
-                0.25,  # [m] the heading term fades in within about this distance of the goal
-                3.0,  # [m] scale of the distance term
-                0.05,  # [m] the stop term acts within about this distance of the goal
-            ]
-        )
+        values = {
+            "u_max": batch.scaling.u_max,
+            "step_seconds": batch.step_seconds,
+            "success_position": settings.success_position,
+            "success_speed": settings.success_speed,
+            "success_heading": settings.success_heading,
+            "arena_half_size": settings.arena_half_size,
+            "heading_fade": 0.25,  # [m] the heading term fades in within about this distance of the goal
+            "distance_scale": 3.0,  # [m] scale of the distance term
+            "stop_fade": 0.05,  # [m] the stop term acts within about this distance of the goal
+        }
+        self._settings_vec = np.array([values[name] for name in SETTINGS])
         self._weights_vec = np.array([getattr(weights, t) for t in PARKING_TERMS])
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         self.world_obs = np.zeros((n, self.obs_dim), dtype=np.float32)
@@ -212,6 +221,7 @@ class ParkingTask(Task):
         self.success = np.zeros(n, dtype=bool)
         self.failure = np.zeros(n, dtype=bool)
         self.errors = np.zeros((n, 4))
+        self._all_rows = np.ones(n, dtype=bool)
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self) -> spaces.Space:
@@ -291,6 +301,7 @@ class ParkingTask(Task):
             self.success,
             self.failure,
             self.errors,
+            self._all_rows,
         )
         if self.settings.goal_conditioned:
             obs = self.observation_dict()
@@ -318,6 +329,7 @@ class ParkingTask(Task):
             np.empty_like(self.success),
             np.empty_like(self.failure),
             errors,
+            rows_of(indices, b.num_envs),
         )
         self.obs[indices] = obs[indices]
         self.world_obs[indices] = world[indices]

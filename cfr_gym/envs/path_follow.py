@@ -23,7 +23,7 @@ from cfr_gym.envs.env_base import (
     env_arguments,
     requested_start,
 )
-from cfr_gym.envs.kernel_tools import action_change, weigh_terms
+from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
 from cfr_gym.envs.observations import document_observation, path_layout
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
@@ -42,12 +42,20 @@ END_TOLERANCE = 0.02  # [m] short of the path's end counts as its end
 #: (so a model trained on one path loads against any other)
 MAX_PATH_LENGTH = 100.0
 
-# table columns (cfr_gym.paths.Path.table)
-_S, _X, _Y, _H, _K = range(5)
-# kernel settings
-_U_MAX, _STEP_S, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = range(5)
-# error columns
-ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = range(6)
+#: the path table's columns (cfr_gym.paths.Path.table), by name
+TABLE_COLUMNS = ("s", "x", "y", "heading", "curvature")
+#: the kernel's settings vector, by name
+SETTINGS = ("u_max", "step_seconds", "lateral_limit", "cross_track_scale", "search_window")
+#: the kernel's error columns, by name (reported as the info keys lateral_error, ..., odometry_error)
+ERRORS = ("lateral", "heading", "along", "s", "s_ref", "odometry")
+
+# compile-time column numbers for numba, each from its name
+_S, _X, _Y, _H, _K = (TABLE_COLUMNS.index(n) for n in TABLE_COLUMNS)
+_U_MAX, _STEP_S, _LATERAL_LIMIT, _CROSS_SCALE, _WINDOW = (SETTINGS.index(n) for n in SETTINGS)
+ERR_LATERAL, ERR_HEADING, ERR_ALONG, ERR_S, ERR_S_REF, ERR_ODOMETRY = (ERRORS.index(n) for n in ERRORS)
+T_PROGRESS, T_CROSS_TRACK, T_HEADING, T_SPEED, T_TRACTION, T_SMOOTH, T_SUCCESS, T_FAILURE = (
+    PATH_TERMS.index(n) for n in PATH_TERMS
+)
 
 
 #: write offsets of the observation (the previous action comes last, 2 or 4 floats)
@@ -127,10 +135,13 @@ def _path_kernel(
     failure: NDArray[np.bool_],
     out_of_time: NDArray[np.bool_],
     errors: FloatArray,
+    rows: NDArray[np.bool_],
 ) -> None:
-    """Path errors, observation, reward terms and episode ends of every robot after a step."""
+    """Path errors, observation, reward terms and episode ends of the robots where ``rows`` is True, after a step."""
     n_preview = preview.shape[0]
     for i in range(state.shape[0]):
+        if not rows[i]:
+            continue
         st, table, size = state[i], tables[i], sizes[i]
         s_des = s_des_of[i]
         length = table[size - 1, _S]
@@ -180,14 +191,14 @@ def _path_kernel(
         success[i] = done and not lost
         failure[i] = lost
         out_of_time[i] = elapsed > time_budget[i]
-        terms[i, 0] = min((s_now - s_prev) / (s_des * settings[_STEP_S]), 1.0)  # no gain in outrunning s_des
-        terms[i, 1] = -abs(lateral) / settings[_CROSS_SCALE]
-        terms[i, 2] = -abs(heading_error) / math.pi
-        terms[i, 3] = -abs(u_seen - s_des) / settings[_U_MAX]
-        terms[i, 4] = -readers.peak_traction(st)
-        terms[i, 5] = -action_change(actions, previous_actions, i)
-        terms[i, 6] = 1.0 if success[i] else 0.0
-        terms[i, 7] = -1.0 if failure[i] else 0.0
+        terms[i, T_PROGRESS] = min((s_now - s_prev) / (s_des * settings[_STEP_S]), 1.0)  # no gain in outrunning s_des
+        terms[i, T_CROSS_TRACK] = -abs(lateral) / settings[_CROSS_SCALE]
+        terms[i, T_HEADING] = -abs(heading_error) / math.pi
+        terms[i, T_SPEED] = -abs(u_seen - s_des) / settings[_U_MAX]
+        terms[i, T_TRACTION] = -readers.peak_traction(st)
+        terms[i, T_SMOOTH] = -action_change(actions, previous_actions, i)
+        terms[i, T_SUCCESS] = 1.0 if success[i] else 0.0
+        terms[i, T_FAILURE] = -1.0 if failure[i] else 0.0
         reward[i] = weigh_terms(terms, weights, i)
 
 
@@ -306,7 +317,14 @@ class PathTask(Task):
         self.s_des = np.full(n, settings.s_des_range[0])
         # the nearest point moves at most (1 + lateral / radius) <= 3 times the robot's speed: search that far
         window = 3.0 * batch.robot.max_speed * batch.step_seconds + 0.02
-        self._settings_vec = np.array([batch.scaling.u_max, batch.step_seconds, settings.lateral_limit, 0.1, window])
+        values = {
+            "u_max": batch.scaling.u_max,
+            "step_seconds": batch.step_seconds,
+            "lateral_limit": settings.lateral_limit,
+            "cross_track_scale": 0.1,  # [m] the cross-track term's scale
+            "search_window": window,
+        }
+        self._settings_vec = np.array([values[name] for name in SETTINGS])
         self._weights_vec = np.array([getattr(weights, t) for t in PATH_TERMS])
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         self.term_values = np.zeros((n, len(PATH_TERMS)))
@@ -315,6 +333,7 @@ class PathTask(Task):
         self.failure = np.zeros(n, dtype=bool)
         self.out_of_time = np.zeros(n, dtype=bool)
         self.errors = np.zeros((n, 6))
+        self._all_rows = np.ones(n, dtype=bool)
 
     def _load(self, index: int | NDArray[np.intp], path: Path) -> None:
         """Put ``path`` in row(s) ``index`` of the tables the kernel reads (grown if it is the longest yet)."""
@@ -379,7 +398,7 @@ class PathTask(Task):
         return {"path_length": path.length, "s_start": s0, "start_pose": pose, "s_des": s_des}
 
     # -------------------------------------------------------------------- step
-    def _run(self, actions: FloatArray, previous: FloatArray, **out: Any) -> None:
+    def _run(self, actions: FloatArray, previous: FloatArray, rows: NDArray[np.bool_], **out: Any) -> None:
         b = self.batch
         _path_kernel(
             b.state,
@@ -403,11 +422,12 @@ class PathTask(Task):
             out.get("failure", self.failure),
             out.get("out_of_time", self.out_of_time),
             out.get("errors", self.errors),
+            rows,
         )
 
     def evaluate(self, actions: FloatArray) -> None:
         """Fill the observation, reward and episode-end arrays after a step."""
-        self._run(actions, self.batch.previous_action)
+        self._run(actions, self.batch.previous_action, self._all_rows)
 
     def observe_reset(self, indices: NDArray[np.intp]) -> None:
         """Observations of freshly reset robots ``indices``; other rows untouched."""
@@ -423,7 +443,7 @@ class PathTask(Task):
             "out_of_time": np.empty_like(self.out_of_time),
             "errors": np.empty_like(self.errors),
         }
-        self._run(zeros, zeros, **scratch)
+        self._run(zeros, zeros, rows_of(indices, self.batch.num_envs), **scratch)
         self.obs[indices] = scratch["obs"][indices]
         self.errors[indices] = scratch["errors"][indices]
         self.success[indices] = False

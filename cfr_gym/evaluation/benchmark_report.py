@@ -446,12 +446,14 @@ def score_section(episodes: list[dict[str, Any]]) -> str:
         intervals = iqm_intervals(matrices, reps=2000) if matrices else {}
     except ImportError:
         return "\n".join([*heading, 'Not computed: rliable is not installed (pip install "cfr-gym[plan]").'])
-    classes = {e["policy"]: e.get("motion_class", "-") for e in episodes}
+    # the class of a policy's scored episodes (its episodes of other tasks have none, and must not erase it)
+    classes = {e["policy"]: e["motion_class"] for e in episodes if "motion_class" in e}
     lines = [*heading, "| policy | class | runs x scenarios | IQM (95 % CI) |", "|---|---|---:|---:|"]
     for name, est in intervals.items():
         shape = matrices[name].shape
         lines.append(
-            f"| {name} | {classes[name]} | {shape[0]} x {shape[1]} | {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |"
+            f"| {name} | {classes.get(name, '-')} | {shape[0]} x {shape[1]} "
+            f"| {est.value:.2f} ({est.low:.2f}-{est.high:.2f}) |"
         )
     left_out = incomplete_scores(episodes)
     if left_out:

@@ -23,7 +23,7 @@ from cfr_gym.envs.env_base import (
     env_arguments,
     requested_start,
 )
-from cfr_gym.envs.kernel_tools import action_change, weigh_terms
+from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
 from cfr_gym.envs.observations import ObsEntry, document_observation, with_action
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
@@ -298,6 +298,7 @@ class TrajectoryTask(Task):
         self.failure = np.zeros(n, dtype=bool)
         self.finished = np.zeros(n, dtype=bool)
         self.errors = np.zeros((n, len(ERRORS)))
+        self._all_rows = np.ones(n, dtype=bool)
 
     def _load(self, index: int | NDArray[np.intp], reference: Reference) -> None:
         """Put ``reference`` in row(s) ``index`` of the tables the kernel reads (grown if it is the longest yet)."""
@@ -384,14 +385,12 @@ class TrajectoryTask(Task):
 
     def evaluate(self, actions: FloatArray) -> None:
         """Fill the observation, reward and episode-end arrays after a step."""
-        self._run(actions, self.batch.previous_action, np.ones(self.batch.num_envs, dtype=bool))
+        self._run(actions, self.batch.previous_action, self._all_rows)
 
     def observe_reset(self, indices: NDArray[np.intp]) -> None:
         """Observations of freshly reset robots ``indices``; other rows untouched (the kernel's row mask)."""
-        rows = np.zeros(self.batch.num_envs, dtype=bool)
-        rows[indices] = True
         zeros = np.zeros_like(self.batch.previous_action)
-        self._run(zeros, zeros, rows)
+        self._run(zeros, zeros, rows_of(indices, self.batch.num_envs))
         self.success[indices] = False
         self.failure[indices] = False
         self.finished[indices] = False

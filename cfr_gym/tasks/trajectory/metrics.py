@@ -4,7 +4,8 @@ Converged = settled: the time to converge is the first step from which the posit
 below :data:`CONVERGED` (2 cm) to the end of the episode (a start on the reference that drifts
 off has not converged). The RMS and maximum errors count from that step. An episode that never
 settles reports its time to converge as NaN and its errors over its second half (so a tracker
-that never arrives is still ranked by how far off it stays), and is not tracked.
+that never arrives is still ranked by how far off it stays). Success is the env's own test
+(within 5 cm of the reference when it ends, never lost), as for every task.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def trajectory_metrics(record: EpisodeRecord) -> dict[str, float]:
     converge, start = tracking_window(error, dt)
     tail, heading_tail = error[start:], heading[start:]
     metrics = {
-        "success": float(record.success and math.isfinite(converge)),
+        "success": float(record.success),
         "time_to_converge": converge,
         "rms_position_error": float(np.sqrt(np.mean(tail**2))) if tail.size else math.nan,
         "max_position_error": float(tail.max()) if tail.size else math.nan,
