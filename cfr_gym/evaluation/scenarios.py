@@ -5,8 +5,8 @@ limit and the reset seed. Suites:
 
 * ``thesis``: the chapter VI starts (e0 = 3 m, phi0 in {0, pi/2, pi, 3pi/2}, theta0 in
   {pi/4, 3pi/4, 5pi/4, 7pi/4}) and the thesis's paths (line, sine, 1 m circle at 0.1 m/s).
-* ``standard``: 50 seeded parking starts (1-3 m, any bearing and heading) and paths (line, sine,
-  circle, random) at 0.05, 0.1 and 0.2 m/s from several offsets.
+* ``standard``: 50 seeded parking starts (1-3 m, any bearing and heading), paths (line, sine,
+  circle, random) at 0.05, 0.1 and 0.2 m/s from several offsets, and the trajectory references.
 * ``quick``: a few of each, for CI.
 * ``trajectory``: the trajectory-tracking references (line, circle, figure-eight, random).
 

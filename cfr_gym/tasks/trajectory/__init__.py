@@ -60,7 +60,11 @@ TASK = TaskSpec(
         ("feedforward_tracker", f"{_HERE}.policies:FeedforwardTracker"),
         ("lyapunov_tracker", f"{_HERE}.policies:LyapunovTracker"),
     ),
-    suites=(("trajectory", f"{_HERE}.scenarios:trajectory_suite"), ("quick", f"{_HERE}.scenarios:quick_trajectories")),
+    suites=(
+        ("trajectory", f"{_HERE}.scenarios:trajectory_suite"),
+        ("standard", f"{_HERE}.scenarios:trajectory_suite"),  # so robustness and the standard run include it
+        ("quick", f"{_HERE}.scenarios:quick_trajectories"),
+    ),
     robustness_columns=(("success", "tracked", 1.0, "{:.2f}"), ("rms_position_error", "RMS [mm]", 1000.0, "{:.1f}")),
     pareto=(
         (
