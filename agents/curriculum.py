@@ -34,7 +34,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from cfr_gym.envs.config import is_real
-from cfr_gym.envs.parking import SuccessTolerance
+from cfr_gym.tasks.parking.env import SuccessTolerance
 
 #: the loose stages before the env's own test: (position [m], heading [deg])
 DEFAULT_STAGES: tuple[tuple[float, ...], ...] = ((0.20, 30.0), (0.10, 20.0), (0.05, 15.0))

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.baselines.base import BasePolicy, FloatArray, positive, sin_over
 from cfr_gym.baselines.indiveri import parking_polar
-from cfr_gym.envs.path_follow import PREVIEW_DISTANCES
+from cfr_gym.tasks.path.env import PREVIEW_DISTANCES
 
 _PREVIEW = np.asarray(PREVIEW_DISTANCES)
 

@@ -291,7 +291,7 @@ class MPCPath(_MPCBase):
         return _Solver(self.model_dt, n, b, 2 * n + 1, cost)
 
     def _state_and_reference(self, obs: FloatArray, i: int) -> tuple[FloatArray, FloatArray]:
-        from cfr_gym.envs.path_follow import PREVIEW_DISTANCES
+        from cfr_gym.tasks.path.env import PREVIEW_DISTANCES
 
         d = self.read(obs, "lateral_error")[i]
         sin_h, cos_h = self.read(obs, "sin_heading_error")[i], self.read(obs, "cos_heading_error")[i]

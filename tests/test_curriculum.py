@@ -14,8 +14,8 @@ pytest.importorskip("stable_baselines3")
 
 from cfr_gym.agents.curriculum import CurriculumSchedule, CurriculumSpec, SuccessCurriculum
 from cfr_gym.agents.train import load_config, train
-from cfr_gym.envs.parking import SuccessTolerance
 from cfr_gym.envs.sb3 import make_sb3_vec_env
+from cfr_gym.tasks.parking.env import SuccessTolerance
 
 OWN = SuccessTolerance(0.02, math.radians(10.0), 0.01)
 #: a test every start passes at its first step (the starts lie 1-3 m away, any heading, at rest)

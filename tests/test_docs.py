@@ -27,7 +27,7 @@ def test_the_docs_site_builds_strictly(tmp_path):
     for page in ("index.html", "installing/index.html", "training/index.html", "environments/index.html"):
         assert (tmp_path / "site" / page).is_file(), page
     # the API reference documents the package as it installs: baselines/ is cfr_gym.baselines
-    for page, anchor in (("envs", "cfr_gym.envs.parking.CFRParkingEnv"), ("sim", "cfr_gym.sim.CFRSimulator"),
+    for page, anchor in (("envs", "cfr_gym.tasks.parking.env.CFRParkingEnv"), ("sim", "cfr_gym.sim.CFRSimulator"),
                          ("baselines", "cfr_gym.baselines.IndiveriParking")):  # fmt: skip
         assert f'id="{anchor}"' in (tmp_path / "site" / "api" / page / "index.html").read_text(), anchor
 

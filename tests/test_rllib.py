@@ -13,7 +13,7 @@ rllib = pytest.importorskip(
 )
 ray = pytest.importorskip("ray")
 from cfr_gym.agents.rllib import ppo_config, sampling_rate  # noqa: E402
-from cfr_gym.envs.parking import CFRParkingVectorEnv  # noqa: E402
+from cfr_gym.tasks.parking.env import CFRParkingVectorEnv  # noqa: E402
 
 
 @pytest.fixture(scope="module")

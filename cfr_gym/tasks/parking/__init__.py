@@ -1,6 +1,6 @@
 """Parking: drive to a goal pose and stop there (the thesis's point stabilisation, chapter IV).
 
-The env is :mod:`cfr_gym.envs.parking`, the metrics :func:`cfr_gym.evaluation.metrics.parking_metrics`,
+The env is :mod:`cfr_gym.tasks.parking.env`, the metrics :func:`cfr_gym.evaluation.metrics.parking_metrics`,
 the bound and fair time limit :mod:`cfr_gym.evaluation.fair`.
 """
 
@@ -15,7 +15,7 @@ TASK = TaskSpec(
     title="Parking",
     env_id="CFRParking-v1",
     goal_env_id="CFRParkingGoal-v1",
-    module="cfr_gym.envs.parking",
+    module="cfr_gym.tasks.parking.env",
     env_class="CFRParkingEnv",
     vector_class="CFRParkingVectorEnv",
     goal_env_class="CFRParkingGoalEnv",

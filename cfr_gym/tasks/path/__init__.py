@@ -1,6 +1,6 @@
 """Path following: follow a path at a desired speed (the thesis's path following, chapter IV).
 
-The env is :mod:`cfr_gym.envs.path_follow`, the metrics :func:`cfr_gym.evaluation.metrics.path_metrics`.
+The env is :mod:`cfr_gym.tasks.path.env`, the metrics :func:`cfr_gym.evaluation.metrics.path_metrics`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ TASK = TaskSpec(
     title="Path following",
     env_id="CFRPathFollow-v1",
     goal_env_id=None,
-    module="cfr_gym.envs.path_follow",
+    module="cfr_gym.tasks.path.env",
     env_class="CFRPathFollowEnv",
     vector_class="CFRPathFollowVectorEnv",
     goal_env_class=None,
