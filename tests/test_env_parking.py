@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import cfr_gym  # noqa: F401
-from cfr_gym.envs.config import ParkingRewardWeights
+from cfr_gym.tasks.parking.env import ParkingRewardWeights
 
 
 def test_starts_lie_1_to_3_m_from_the_goal_at_any_bearing_and_heading():

@@ -1,4 +1,7 @@
-"""Typed configuration of the environments: reward weights and randomisation.
+"""Typed configuration shared by the environments: the validation helpers and randomisation.
+
+Each task's reward weights and settings are dataclasses in its env module
+(``cfr_gym/tasks/<name>/env.py``), built from these helpers.
 
 Dataclasses, never untyped nested dicts: a mapping with a key the dataclass does not know raises
 ``ValueError`` naming the key and listing the allowed ones (a silently ignored config key is a
@@ -85,41 +88,6 @@ def check_weights(obj: object) -> None:
         if not is_real(value) or not math.isfinite(value) or value < 0:
             raise ValueError(f"{type(obj).__name__}.{f.name} must be a finite weight >= 0, got {value!r}")
         object.__setattr__(obj, f.name, float(value))
-
-
-@dataclass(frozen=True)
-class ParkingRewardWeights:
-    """Weights of the parking reward terms (each term is documented in ``CFRParkingEnv``)."""
-
-    progress: float = 0.2
-    distance: float = 0.0
-    goal: float = 0.2
-    heading: float = 0.1
-    stop: float = 0.5
-    traction: float = 0.005
-    smoothness: float = 0.005
-    success: float = 100.0
-    failure: float = 10.0
-
-    def __post_init__(self) -> None:
-        check_weights(self)
-
-
-@dataclass(frozen=True)
-class PathRewardWeights:
-    """Weights of the path-following reward terms (each term is documented in ``CFRPathFollowEnv``)."""
-
-    progress: float = 0.1
-    cross_track: float = 0.1
-    heading: float = 0.05
-    speed: float = 0.1
-    traction: float = 0.005
-    smoothness: float = 0.005
-    success: float = 10.0
-    failure: float = 10.0
-
-    def __post_init__(self) -> None:
-        check_weights(self)
 
 
 Range = tuple[float, float]

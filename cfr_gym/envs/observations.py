@@ -1,11 +1,12 @@
 """Named observation layouts: each task's observation written down once.
 
 One :class:`ObservationLayout` per task lists its entries in order with their meaning, unit and
-bounds. From it come the task kernel's write offsets (module-level integers, compile-time
-constants to numba), the ``Box``, the table in the env docstring (and so in
-``docs/environments.md``), and the indices policies read: every env publishes its layout as
-``env.unwrapped.observation_layout``, so a policy asks for ``layout.index("lateral_error")``
-instead of a magic number.
+bounds; each task defines its own in its env module (``cfr_gym/tasks/<name>/env.py``, e.g.
+``parking_layout``) from the pieces here. From it come the task kernel's write offsets
+(module-level integers, compile-time constants to numba), the ``Box``, the table in the env
+docstring (and so in ``docs/environments.md``), and the indices policies read: every env
+publishes its layout as ``env.unwrapped.observation_layout``, so a policy asks for
+``layout.index("lateral_error")`` instead of a magic number.
 """
 
 from __future__ import annotations
@@ -102,50 +103,6 @@ def with_action(entries: Sequence[ObsEntry], task: str, action_dim: int) -> Obse
     """``entries`` followed by the previous action (``action_dim`` floats)."""
     previous = ObsEntry("previous_action", "previous action (4 entries in wheel mode)", "-", "[-1, 1]", action_dim)
     return ObservationLayout(task, [*entries, previous])
-
-
-PARKING_ENTRIES = (
-    ObsEntry("x", "x of O in the goal frame", "m", "±(arena_half_size + 5)"),
-    ObsEntry("y", "y of O in the goal frame", "m", "±(arena_half_size + 5)"),
-    ObsEntry("cos_heading", "cos(phi - phi_goal)", "-", "[-1, 1]"),
-    ObsEntry("sin_heading", "sin(phi - phi_goal)", "-", "[-1, 1]"),
-    ObsEntry("speed", "measured speed u (sensed wheel speeds)", "m/s", "±1.095"),
-    ObsEntry("curvature", "measured curvature c (odometry bend, (16))", "1/m", "±5.79"),
-)
-
-PATH_ENTRIES = (
-    ObsEntry("lateral_error", "signed lateral error (+ = robot left of the path)", "m", "±(lateral_limit + 1)"),
-    ObsEntry("sin_heading_error", "sin(heading error)", "-", "[-1, 1]"),
-    ObsEntry("cos_heading_error", "cos(heading error)", "-", "[-1, 1]"),
-    ObsEntry(
-        "along_error",
-        "along-path error s - s_ref, s_ref = s_start + s_des t (clipped, as documented, to ±2 m)",
-        "m",
-        "±2",
-    ),
-    ObsEntry("arc_length", "arc length s of the path point (paths are at most 100 m long)", "m", "[0, 100]"),
-    ObsEntry("path_curvature", "path curvature at s", "1/m", "±c_max"),
-    ObsEntry(
-        "preview",
-        "preview: path points 0.2 ... 1.0 m ahead, (x, y) in the robot frame",
-        "m",
-        "±(2 + lateral_limit)",
-        10,
-    ),
-    ObsEntry("speed", "measured speed u", "m/s", "±1.095"),
-    ObsEntry("curvature", "measured curvature c", "1/m", "±5.79"),
-    ObsEntry("s_des", "desired path speed s_des", "m/s", "[0, u_max]"),
-)
-
-
-def parking_layout(action_dim: int = 2) -> ObservationLayout:
-    """CFRParking-v1's observation (and the ``observation`` of CFRParkingGoal-v1, in world coordinates)."""
-    return with_action(PARKING_ENTRIES, "parking", action_dim)
-
-
-def path_layout(action_dim: int = 2) -> ObservationLayout:
-    """CFRPathFollow-v1's observation."""
-    return with_action(PATH_ENTRIES, "path", action_dim)
 
 
 def document_observation(docstring: str | None, layout: ObservationLayout) -> str:

@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
-from cfr_gym.envs.config import ParkingRewardWeights, from_mapping, is_real, real_numbers
+from cfr_gym.envs.config import check_weights, from_mapping, is_real, real_numbers
 from cfr_gym.envs.env_base import (
     CFRBaseEnv,
     CFRBaseVectorEnv,
@@ -26,7 +26,7 @@ from cfr_gym.envs.env_base import (
     requested_start,
 )
 from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
-from cfr_gym.envs.observations import document_observation, parking_layout
+from cfr_gym.envs.observations import ObsEntry, ObservationLayout, document_observation, with_action
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
@@ -34,6 +34,21 @@ from cfr_gym.sim import readers
 from cfr_gym.tasks import PARKING
 
 FloatArray = NDArray[np.float64]
+
+PARKING_ENTRIES = (
+    ObsEntry("x", "x of O in the goal frame", "m", "±(arena_half_size + 5)"),
+    ObsEntry("y", "y of O in the goal frame", "m", "±(arena_half_size + 5)"),
+    ObsEntry("cos_heading", "cos(phi - phi_goal)", "-", "[-1, 1]"),
+    ObsEntry("sin_heading", "sin(phi - phi_goal)", "-", "[-1, 1]"),
+    ObsEntry("speed", "measured speed u (sensed wheel speeds)", "m/s", "±1.095"),
+    ObsEntry("curvature", "measured curvature c (odometry bend, (16))", "1/m", "±5.79"),
+)
+
+
+def parking_layout(action_dim: int = 2) -> ObservationLayout:
+    """CFRParking-v1's observation (and the ``observation`` of CFRParkingGoal-v1, in world coordinates)."""
+    return with_action(PARKING_ENTRIES, "parking", action_dim)
+
 
 PARKING_TERMS = ("progress", "distance", "goal", "heading", "stop", "traction", "smoothness", "success", "failure")
 #: the kernel's settings vector, by name
@@ -133,6 +148,24 @@ def _parking_kernel(
         terms[i, T_FAILURE] = -1.0 if failure[i] else 0.0
         reward[i] = weigh_terms(terms, weights, i)
         previous_error[i] = e
+
+
+@dataclass(frozen=True)
+class ParkingRewardWeights:
+    """Weights of the parking reward terms (each term is documented in ``CFRParkingEnv``)."""
+
+    progress: float = 0.2
+    distance: float = 0.0
+    goal: float = 0.2
+    heading: float = 0.1
+    stop: float = 0.5
+    traction: float = 0.005
+    smoothness: float = 0.005
+    success: float = 100.0
+    failure: float = 10.0
+
+    def __post_init__(self) -> None:
+        check_weights(self)
 
 
 @dataclass(frozen=True)

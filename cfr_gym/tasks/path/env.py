@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 from cfr_gym.envs import kernel_tools
-from cfr_gym.envs.config import PathRewardWeights, from_mapping, is_real, real_number, real_numbers
+from cfr_gym.envs.config import check_weights, from_mapping, is_real, real_number, real_numbers
 from cfr_gym.envs.env_base import (
     CFRBaseEnv,
     CFRBaseVectorEnv,
@@ -24,7 +24,7 @@ from cfr_gym.envs.env_base import (
     requested_start,
 )
 from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
-from cfr_gym.envs.observations import document_observation, path_layout
+from cfr_gym.envs.observations import ObsEntry, ObservationLayout, document_observation, with_action
 from cfr_gym.envs.robot_batch import RobotBatch
 from cfr_gym.model import angles
 from cfr_gym.model.angles import wrap_angle_compiled as wrap_angle
@@ -33,6 +33,36 @@ from cfr_gym.sim import readers
 from cfr_gym.tasks import PATH_FOLLOWING
 
 FloatArray = NDArray[np.float64]
+
+PATH_ENTRIES = (
+    ObsEntry("lateral_error", "signed lateral error (+ = robot left of the path)", "m", "±(lateral_limit + 1)"),
+    ObsEntry("sin_heading_error", "sin(heading error)", "-", "[-1, 1]"),
+    ObsEntry("cos_heading_error", "cos(heading error)", "-", "[-1, 1]"),
+    ObsEntry(
+        "along_error",
+        "along-path error s - s_ref, s_ref = s_start + s_des t (clipped, as documented, to ±2 m)",
+        "m",
+        "±2",
+    ),
+    ObsEntry("arc_length", "arc length s of the path point (paths are at most 100 m long)", "m", "[0, 100]"),
+    ObsEntry("path_curvature", "path curvature at s", "1/m", "±c_max"),
+    ObsEntry(
+        "preview",
+        "preview: path points 0.2 ... 1.0 m ahead, (x, y) in the robot frame",
+        "m",
+        "±(2 + lateral_limit)",
+        10,
+    ),
+    ObsEntry("speed", "measured speed u", "m/s", "±1.095"),
+    ObsEntry("curvature", "measured curvature c", "1/m", "±5.79"),
+    ObsEntry("s_des", "desired path speed s_des", "m/s", "[0, u_max]"),
+)
+
+
+def path_layout(action_dim: int = 2) -> ObservationLayout:
+    """CFRPathFollow-v1's observation."""
+    return with_action(PATH_ENTRIES, "path", action_dim)
+
 
 PATH_TERMS = ("progress", "cross_track", "heading", "speed", "traction", "smoothness", "success", "failure")
 PREVIEW_DISTANCES = (0.2, 0.4, 0.6, 0.8, 1.0)  # [m] ahead of the nearest point
@@ -241,6 +271,23 @@ def is_random_path_spec(path: Any) -> bool:
     if isinstance(path, dict) and path.get("type") == "random":
         return not any(key in path for key in ("amplitudes", "wavelengths", "phases"))
     return False
+
+
+@dataclass(frozen=True)
+class PathRewardWeights:
+    """Weights of the path-following reward terms (each term is documented in ``CFRPathFollowEnv``)."""
+
+    progress: float = 0.1
+    cross_track: float = 0.1
+    heading: float = 0.05
+    speed: float = 0.1
+    traction: float = 0.005
+    smoothness: float = 0.005
+    success: float = 10.0
+    failure: float = 10.0
+
+    def __post_init__(self) -> None:
+        check_weights(self)
 
 
 @dataclass(frozen=True)
