@@ -18,9 +18,9 @@ pytest.importorskip("ompl")
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines import MOTION_CLASS, POLICIES
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.metrics import parking_metrics
 from cfr_gym.evaluation.scenarios import standard_suite
 from cfr_gym.paths.bounded_curvature import env_parking_bound, shortest_length
+from cfr_gym.tasks.parking.metrics import parking_metrics
 
 TOLERANCE = 0.03
 

@@ -8,8 +8,8 @@ import pytest
 
 import cfr_gym  # noqa: F401
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.metrics import path_metrics
 from cfr_gym.paths import make_path
+from cfr_gym.tasks.path.metrics import path_metrics
 
 
 class Constant:

@@ -12,8 +12,9 @@ pytest.importorskip("casadi")
 import cfr_gym  # noqa: F401
 from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, ReedsSheppTrack
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.metrics import parking_metrics, path_metrics
 from cfr_gym.paths.bounded_curvature import env_parking_bound
+from cfr_gym.tasks.parking.metrics import parking_metrics
+from cfr_gym.tasks.path.metrics import path_metrics
 
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 

@@ -8,8 +8,8 @@ import cfr_gym  # noqa: F401
 from cfr_gym.baselines import IndiveriParking, SignedPolarParking, SignedPolarPathFollower
 from cfr_gym.baselines.base import SteeredPoint, resolve_steer_point, unicycle_point_offset
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.metrics import converged_rms
 from cfr_gym.sim import SimConfig
+from cfr_gym.tasks.path.metrics import converged_rms
 
 THESIS_LAWS = [IndiveriParking, SignedPolarParking]
 

@@ -1,6 +1,6 @@
 """Evaluation: scenario suites, one episode runner for every policy, metrics, the benchmark and its plots."""
 
-from cfr_gym.evaluation.metrics import aggregate, parking_metrics, path_metrics
+from cfr_gym.evaluation.metrics import aggregate
 from cfr_gym.evaluation.runner import EpisodeRecord, Policy, run_episode
 from cfr_gym.evaluation.scenarios import Scenario, load_scenarios, scenario_from_dict, suite
 
@@ -10,8 +10,6 @@ __all__ = [
     "Scenario",
     "aggregate",
     "load_scenarios",
-    "parking_metrics",
-    "path_metrics",
     "run_episode",
     "scenario_from_dict",
     "suite",

@@ -20,8 +20,8 @@ from cfr_gym.baselines.indiveri import IndiveriParking
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
 from cfr_gym.envs.env_base import CFRBaseEnv
 from cfr_gym.evaluation import EpisodeRecord, run_episode
-from cfr_gym.evaluation.metrics import converged_rms
 from cfr_gym.evaluation.scenarios import polar_start
+from cfr_gym.tasks.path.metrics import converged_rms
 
 #: the figure 17-18 starts: e0 = 3 m, phi0 in {0, pi/2, pi, 3 pi/2}, theta0 in {pi/4, 3pi/4, 5pi/4, 7pi/4}
 THESIS_PHI0 = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2)

@@ -1,6 +1,6 @@
 """Parking: drive to a goal pose and stop there (the thesis's point stabilisation, chapter IV).
 
-The env is :mod:`cfr_gym.tasks.parking.env`, the metrics :func:`cfr_gym.evaluation.metrics.parking_metrics`,
+The env is :mod:`cfr_gym.tasks.parking.env`, the metrics :func:`cfr_gym.tasks.parking.metrics.parking_metrics`,
 the bound and fair time limit :mod:`cfr_gym.evaluation.fair`.
 """
 
@@ -21,7 +21,7 @@ TASK = TaskSpec(
     goal_env_class="CFRParkingGoalEnv",
     goal_vector_class="CFRParkingGoalVectorEnv",
     max_episode_steps=1200,  # 60 s at the default 20 Hz
-    metrics="cfr_gym.evaluation.metrics:parking_metrics",
+    metrics="cfr_gym.tasks.parking.metrics:parking_metrics",
     columns=(
         ("success", "success rate", 1.0, "{:.2f}"),
         ("final_position_error", "final error [cm]", 100.0, "{:.2f}"),

@@ -1,6 +1,6 @@
 """Path following: follow a path at a desired speed (the thesis's path following, chapter IV).
 
-The env is :mod:`cfr_gym.tasks.path.env`, the metrics :func:`cfr_gym.evaluation.metrics.path_metrics`.
+The env is :mod:`cfr_gym.tasks.path.env`, the metrics :func:`cfr_gym.tasks.path.metrics.path_metrics`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ TASK = TaskSpec(
     goal_env_class=None,
     goal_vector_class=None,
     max_episode_steps=2400,  # 120 s at the default 20 Hz; the env also truncates on its own time budget
-    metrics="cfr_gym.evaluation.metrics:path_metrics",
+    metrics="cfr_gym.tasks.path.metrics:path_metrics",
     columns=(
         ("success", "completed", 1.0, "{:.2f}"),
         ("rms_cross_track", "RMS cross-track [mm]", 1000.0, "{:.2f}"),
