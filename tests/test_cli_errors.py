@@ -64,7 +64,7 @@ def test_the_task_choices_and_the_suites_in_the_help_come_from_the_registry(caps
     from cfr_gym.tasks import TASKS, add_task, remove_task
 
     mine = replace(TASKS["parking"], name="mine", env_id="MineOnly-v1", goal_env_id=None,
-                   suites=(("my_suite", "cfr_gym.evaluation.scenarios:quick_parking"),))  # fmt: skip
+                   suites=(("my_suite", "cfr_gym.tasks.parking.scenarios:quick_parking"),))  # fmt: skip
     add_task(mine)
     try:
         parser = build_parser()

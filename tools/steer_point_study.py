@@ -20,9 +20,9 @@ import cfr_gym  # noqa: F401
 from cfr_gym.baselines.indiveri import IndiveriParking
 from cfr_gym.baselines.signed_polar import SignedPolarPathFollower
 from cfr_gym.evaluation import run_episode
-from cfr_gym.evaluation.scenarios import polar_start
 from cfr_gym.evaluation.thesis_report import THESIS_PHI0, THESIS_THETA0
 from cfr_gym.sim import SimConfig
+from cfr_gym.tasks.parking.scenarios import polar_start
 from cfr_gym.tasks.path.metrics import converged_rms
 
 

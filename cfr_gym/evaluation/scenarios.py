@@ -10,8 +10,8 @@ limit and the reset seed. Suites:
 * ``quick``: a few of each, for CI.
 * ``trajectory``: the trajectory-tracking references (line, circle, figure-eight, random).
 
-Each task contributes its part of each suite (``TaskSpec.suites``); a suite is the parts of every
-registered task, in the registry's order.
+Each task contributes its part of each suite (``TaskSpec.suites``, its folder's ``scenarios.py``); a
+suite is the parts of every registered task, in the registry's order.
 
 User files: a JSON (or YAML) list of objects with ``name``, ``env``, ``env_kwargs``,
 ``start_pose``, ``max_seconds`` and ``seed``; paths in ``env_kwargs["path"]`` take the same forms
@@ -28,10 +28,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
-import numpy as np
-
-from cfr_gym.paths import make_path
-from cfr_gym.tasks import PARKING, PATH_FOLLOWING, TASKS, current_env_id, older_id_message, task_of
+from cfr_gym.tasks import TASKS, current_env_id, older_id_message, task_of
 
 
 def scenario_env_ids() -> tuple[str, ...]:
@@ -146,77 +143,6 @@ def load_scenarios(path: str | FilePath) -> list[Scenario]:
     if duplicates:
         raise ValueError(f"scenario file {str(file)!r}: duplicate scenario name(s) {duplicates}")
     return scenarios
-
-
-def polar_start(e0: float, theta0: float, phi0: float) -> tuple[float, float, float]:
-    """Start pose (x [m], y [m], phi [rad]) with the goal (the origin) at polar (e0 [m], theta0 [rad]) from O (12)."""
-    return (-e0 * math.cos(theta0), -e0 * math.sin(theta0), phi0)
-
-
-def thesis_parking() -> list[Scenario]:
-    """The chapter VI parking starts: 3 m out, four bearings by four headings."""
-    scenarios = []
-    for i, phi0 in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
-        for j, theta0 in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
-            name = f"park-phi{2 * i}pi/4-theta{2 * j + 1}pi/4"
-            scenarios.append(Scenario(name, PARKING.env_id, {}, polar_start(3.0, theta0, phi0), None, 0))
-    return scenarios
-
-
-def thesis_paths() -> list[Scenario]:
-    """The chapter VI paths: line, sine and the 1 m circle at 0.1 m/s."""
-    return [
-        Scenario(f"path-{path}", PATH_FOLLOWING.env_id, {"path": path, "s_des": 0.1}, None, 120.0, 0)
-        for path in ("line", "sine", "circle")
-    ]
-
-
-def standard_parking() -> list[Scenario]:
-    """50 seeded parking starts, 1-3 m out, any bearing and heading (version ``SUITE_VERSION``)."""
-    rng = np.random.default_rng(20031201)
-    scenarios = []
-    for k in range(50):
-        distance, bearing, heading = (
-            rng.uniform(1.0, 3.0),
-            rng.uniform(-math.pi, math.pi),
-            rng.uniform(-math.pi, math.pi),
-        )
-        start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
-        scenarios.append(Scenario(f"park-{k:02d}", PARKING.env_id, {}, start, None, k))
-    return scenarios
-
-
-def standard_paths() -> list[Scenario]:
-    """The paths (line, sine, circle, random) at three speeds and three offsets (version ``SUITE_VERSION``)."""
-    scenarios = []
-    for path in ("line", "sine", "circle", "random"):
-        geometry = None if path == "random" else make_path(path)
-        for s_des in (0.05, 0.1, 0.2):
-            for k, offset in enumerate((0.0, 0.15, -0.3)):
-                kwargs: dict[str, Any] = {"path": path, "s_des": s_des}
-                if geometry is None:  # a new path each seed: the offset is the bound of the drawn start
-                    kwargs["start_lateral"] = max(abs(offset), 0.01)
-                    start: tuple[float, float, float] | None = None
-                else:
-                    x, y, phi = geometry.pose_from_errors(0.0, offset, 0.0)
-                    start = (float(x), float(y), float(phi))
-                length = 6.3 if geometry is None else geometry.length
-                seconds = 1.5 * length / s_des + 10.0
-                name = f"path-{path}-{s_des:.2f}-offset{offset:+.2f}"
-                scenarios.append(Scenario(name, PATH_FOLLOWING.env_id, kwargs, start, seconds, 100 + k))
-    return scenarios
-
-
-def quick_parking() -> list[Scenario]:
-    """Two thesis starts, for CI."""
-    thesis = thesis_parking()
-    return [thesis[0], thesis[6]]
-
-
-def quick_paths() -> list[Scenario]:
-    """The thesis's line and circle, for CI."""
-    thesis = thesis_paths()
-    return [thesis[0], thesis[2]]
 
 
 def suite_names() -> list[str]:

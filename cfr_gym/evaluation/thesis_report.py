@@ -20,7 +20,7 @@ from cfr_gym.baselines.indiveri import IndiveriParking
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower, frame_rotation_term
 from cfr_gym.envs.env_base import CFRBaseEnv
 from cfr_gym.evaluation import EpisodeRecord, run_episode
-from cfr_gym.evaluation.scenarios import polar_start
+from cfr_gym.tasks.parking.scenarios import polar_start
 from cfr_gym.tasks.path.metrics import converged_rms
 
 #: the figure 17-18 starts: e0 = 3 m, phi0 in {0, pi/2, pi, 3 pi/2}, theta0 in {pi/4, 3pi/4, 5pi/4, 7pi/4}

@@ -10,18 +10,20 @@ import math
 
 from cfr_gym.tasks.spec import TaskSpec
 
+_HERE = "cfr_gym.tasks.parking"
+
 TASK = TaskSpec(
     name="parking",
     title="Parking",
     env_id="CFRParking-v1",
     goal_env_id="CFRParkingGoal-v1",
-    module="cfr_gym.tasks.parking.env",
+    module=f"{_HERE}.env",
     env_class="CFRParkingEnv",
     vector_class="CFRParkingVectorEnv",
     goal_env_class="CFRParkingGoalEnv",
     goal_vector_class="CFRParkingGoalVectorEnv",
     max_episode_steps=1200,  # 60 s at the default 20 Hz
-    metrics="cfr_gym.tasks.parking.metrics:parking_metrics",
+    metrics=f"{_HERE}.metrics:parking_metrics",
     columns=(
         ("success", "success rate", 1.0, "{:.2f}"),
         ("final_position_error", "final error [cm]", 100.0, "{:.2f}"),
@@ -52,9 +54,9 @@ TASK = TaskSpec(
         ("odometry_error", "distance between the odometry and the true position [m]"),
     ),
     suites=(
-        ("thesis", "cfr_gym.evaluation.scenarios:thesis_parking"),
-        ("standard", "cfr_gym.evaluation.scenarios:standard_parking"),
-        ("quick", "cfr_gym.evaluation.scenarios:quick_parking"),
+        ("thesis", f"{_HERE}.scenarios:thesis_parking"),
+        ("standard", f"{_HERE}.scenarios:standard_parking"),
+        ("quick", f"{_HERE}.scenarios:quick_parking"),
     ),
     robustness_columns=(("success", "success", 1.0, "{:.2f}"), ("time_to_success", "time [s]", 1.0, "{:.1f}")),
     episode_hook="cfr_gym.evaluation.fair:parking_episode_hook",

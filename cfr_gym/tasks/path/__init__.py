@@ -7,18 +7,20 @@ from __future__ import annotations
 
 from cfr_gym.tasks.spec import TaskSpec
 
+_HERE = "cfr_gym.tasks.path"
+
 TASK = TaskSpec(
     name="path",
     title="Path following",
     env_id="CFRPathFollow-v1",
     goal_env_id=None,
-    module="cfr_gym.tasks.path.env",
+    module=f"{_HERE}.env",
     env_class="CFRPathFollowEnv",
     vector_class="CFRPathFollowVectorEnv",
     goal_env_class=None,
     goal_vector_class=None,
     max_episode_steps=2400,  # 120 s at the default 20 Hz; the env also truncates on its own time budget
-    metrics="cfr_gym.tasks.path.metrics:path_metrics",
+    metrics=f"{_HERE}.metrics:path_metrics",
     columns=(
         ("success", "completed", 1.0, "{:.2f}"),
         ("rms_cross_track", "RMS cross-track [mm]", 1000.0, "{:.2f}"),
@@ -47,9 +49,9 @@ TASK = TaskSpec(
         ("s_des", "the episode's desired speed [m/s]"),
     ),
     suites=(
-        ("thesis", "cfr_gym.evaluation.scenarios:thesis_paths"),
-        ("standard", "cfr_gym.evaluation.scenarios:standard_paths"),
-        ("quick", "cfr_gym.evaluation.scenarios:quick_paths"),
+        ("thesis", f"{_HERE}.scenarios:thesis_paths"),
+        ("standard", f"{_HERE}.scenarios:standard_paths"),
+        ("quick", f"{_HERE}.scenarios:quick_paths"),
     ),
     robustness_columns=(("success", "completed", 1.0, "{:.2f}"), ("rms_cross_track", "RMS [mm]", 1000.0, "{:.1f}")),
     pareto=(
