@@ -437,9 +437,6 @@ class ParkingTask(Task):
         return {"goal_pose": tuple(self.goals[index]), "goal_radius": self.settings.success_position}
 
 
-_NOT_TASK_ARGS = ("self", "render_mode", "__class__")
-
-
 def forward_only_space(action_mode: str) -> spaces.Box:
     """The forward-only action space: ``a_u`` in [0, 1] (u in [0, u_max]), ``a_c`` in [-1, 1].
 
@@ -599,8 +596,24 @@ class CFRParkingEnv(AdjustableSuccess, CFRBaseEnv):
         sim_config: Any = None,
         forward_only: bool = False,
     ) -> None:
-        options = {k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS}
-        batch, task = _build(1, goal_conditioned=self.goal_conditioned, **options)
+        arguments = {
+            "control_hz": control_hz,
+            "action_mode": action_mode,
+            "u_max": u_max,
+            "observe_true_pose": observe_true_pose,
+            "robot": robot,
+            "randomisation": randomisation,
+            "reward_weights": reward_weights,
+            "goal_pose": goal_pose,
+            "start_distance": start_distance,
+            "success_position": success_position,
+            "success_speed": success_speed,
+            "success_heading": success_heading,
+            "arena_half_size": arena_half_size,
+            "sim_config": sim_config,
+            "forward_only": forward_only,
+        }
+        batch, task = _build(1, goal_conditioned=self.goal_conditioned, **arguments)
         super().__init__(batch, task, render_mode)
         if task.settings.forward_only:
             self.action_space = forward_only_space(action_mode)

@@ -527,9 +527,6 @@ class PathTask(Task):
         }
 
 
-_NOT_TASK_ARGS = ("self", "render_mode", "__class__")
-
-
 def _build(num_envs: int, **arguments: Any) -> tuple[RobotBatch, PathTask]:
     batch = RobotBatch.from_env_arguments(num_envs, arguments)
     weights = from_mapping(PathRewardWeights, arguments.pop("reward_weights"), "reward_weights")
@@ -628,7 +625,22 @@ class CFRPathFollowEnv(CFRBaseEnv):
         reward_weights: Any = None,
         sim_config: Any = None,
     ) -> None:
-        batch, task = _build(1, **{k: v for k, v in locals().items() if k not in _NOT_TASK_ARGS})
+        arguments = {
+            "path": path,
+            "s_des": s_des,
+            "lateral_limit": lateral_limit,
+            "start_lateral": start_lateral,
+            "start_heading": start_heading,
+            "control_hz": control_hz,
+            "action_mode": action_mode,
+            "u_max": u_max,
+            "observe_true_pose": observe_true_pose,
+            "robot": robot,
+            "randomisation": randomisation,
+            "reward_weights": reward_weights,
+            "sim_config": sim_config,
+        }
+        batch, task = _build(1, **arguments)
         super().__init__(batch, task, render_mode)
 
     @property
