@@ -47,7 +47,9 @@ def test_a_policy_trained_on_an_older_id_keeps_its_record_and_finds_its_task():
 
 
 def test_a_family_born_in_this_release_has_no_older_id_to_point_back_to():
-    with pytest.raises(ValueError, match=r"there is no 'CFRTrajectoryTrack-v0': the CFRTrajectoryTrack ids start at v1"):
+    with pytest.raises(
+        ValueError, match=r"there is no 'CFRTrajectoryTrack-v0': the CFRTrajectoryTrack ids start at v1"
+    ):
         task_of("CFRTrajectoryTrack-v0")
     with pytest.raises(gym.error.Error, match="CFRTrajectoryTrack"):
         gym.make("CFRTrajectoryTrack-v0")
