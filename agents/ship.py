@@ -27,17 +27,37 @@ from cfr_gym.evaluation.array_policy import FAMILY_FILE, FAMILY_FORMAT, SEED_SEP
 from cfr_gym.evaluation.benchmark import run_benchmark, score_section, summarise, summary_markdown
 from cfr_gym.evaluation.policies import parse_policies
 from cfr_gym.evaluation.scenarios import suite
-from cfr_gym.tasks import task_of
+from cfr_gym.tasks import ID_VERSIONS, task_of
+from cfr_gym.tasks.spec import split_version
 
 #: the policy of a run that is shipped: the one EvalCallback rated best on held-out starts, else the last
 POLICY_CHOICES = ("best_policy", "policy")
 #: what the card says of the choice
 CHOICE_TEXT = {
-    "best": "The shipped policy of a run is `best_policy` (the one the training's evaluation on 16 held-out\n"
-    "starts rated best, exported with the normalisation it was evaluated with) when the run has one.",
+    "best": "The shipped policy of a run is `best_policy` (the one the training's evaluation on {episodes} held-out\n"
+    "episodes rated best, exported with the normalisation it was evaluated with) when the run has one.",
     "final": "The shipped policy of a run is its final one (`policy/`, after the last step), not the one its\n"
-    "evaluation on 16 held-out starts rated best: see the notes.",
+    "evaluation on {episodes} held-out episodes rated best: see the notes.",
 }
+
+
+def evaluation_episodes(runs: list[Path]) -> str:
+    """How many episodes each evaluation of the runs held (their ``evaluations.npz``), as text."""
+    counts = set()
+    for run in runs:
+        log = run / "evaluations.npz"
+        if log.is_file():
+            with np.load(log) as data:
+                counts.add(
+                    int(data["successes"].shape[-1]) if "successes" in data.files else int(data["results"].shape[-1])
+                )
+    return " or ".join(str(c) for c in sorted(counts)) or "its"
+
+
+def physics_of(env_id: str) -> str:
+    """The physics an id runs, as the card says it (``cfr_gym.tasks.ID_VERSIONS``)."""
+    version = split_version(env_id)[1]
+    return ID_VERSIONS.get(version if version is not None else 0, "an unknown physics")
 
 
 def chosen_policy(run: Path, choice: str = "best") -> Path:
@@ -178,7 +198,7 @@ def ship(
     card = f"""# {name}
 
 A {manifest["algo"].upper()} agent for `{env_id}` trained with Stable-Baselines3 on the native batched simulator
-(physics v2: friction-limited wheels), {len(by_seed)} training seeds, each shipped as arrays
+({physics_of(env_id)}), {len(by_seed)} training seeds, each shipped as arrays
 (`seed_<n>/policy.npz`, read without unpickling) with a manifest.{motion} The default seed, which
 `load_policy(shipped_path("{name}"))` and `cfr-gym render` use, is {default}; the benchmark runs
 `--policies {name}` over **every** seed and pools their episodes (`{name}@<seed>` runs one).
@@ -193,7 +213,7 @@ A {manifest["algo"].upper()} agent for `{env_id}` trained with Stable-Baselines3
 |---:|---|---:|---:|---|
 {chr(10).join(rows)}
 
-{CHOICE_TEXT[choice]}
+{CHOICE_TEXT[choice].format(episodes=evaluation_episodes(list(configs)))}
 
 ## Learning curves
 

@@ -184,3 +184,14 @@ def test_every_seed_of_each_family_parks_or_follows_on_thesis_scenarios(name):
     assert {e["seed_run"] for e in episodes} == seeds and len(episodes) == 3 * len(seeds)
     failed = [(e["scenario"], e["seed_run"]) for e in episodes if e["metrics"]["success"] != 1.0]
     assert not failed, failed
+
+
+def test_the_trajectory_family_tracks_the_circle_with_the_seeds_that_learned_it():
+    # measured: seeds 0 and 2 track all 17 trajectory references, seed 1 two of them (docs/training.md)
+    scenarios = [s for s in suite("trajectory") if s.name == "track-circle-left"]
+    policies = parse_policies("ppo_trajectory@0,ppo_trajectory@2", [])
+    episodes = run_benchmark(scenarios, policies, workers=1, progress=False)
+    assert len(episodes) == 2
+    for episode in episodes:
+        assert episode["metrics"]["success"] == 1.0, episode["policy"]
+        assert episode["metrics"]["rms_position_error"] < 0.03, episode["policy"]  # 12.5 and 24.7 mm measured
