@@ -162,6 +162,19 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
+def episode_item(env: Any, items: list[Any], index: Any, what: str) -> Any:
+    """Sub-env ``index``'s episode object among ``items`` (its path, its reference), for policies.
+
+    Before the first reset it raises ``gymnasium.error.ResetNeeded``; an index that is not an
+    integer in ``[0, len(items) - 1]`` raises ``ValueError`` naming the range.
+    """
+    if env._needs_reset:
+        raise error.ResetNeeded(f"call reset() before asking for the episode's {what}")
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(items):
+        raise ValueError(f"index must be an integer in [0, {len(items) - 1}], got {index!r}")
+    return items[int(index)]
+
+
 class EpisodeFacts:
     """What each robot's current episode was started with (start pose, goal, path length...), ``(N, ...)`` arrays.
 

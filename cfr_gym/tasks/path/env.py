@@ -8,7 +8,7 @@ from typing import Any
 
 import numba as nb
 import numpy as np
-from gymnasium import error, spaces
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
@@ -21,6 +21,7 @@ from cfr_gym.envs.env_base import (
     check_num_envs,
     document_cost,
     env_arguments,
+    episode_item,
     requested_start,
 )
 from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
@@ -659,12 +660,8 @@ class CFRPathFollowEnv(CFRBaseEnv):
 
 
 def _current_path(env: Any, index: int) -> Path:
-    if env._needs_reset:
-        raise error.ResetNeeded("call reset() before asking for the episode's path")
-    paths = env._task.paths
-    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(paths):
-        raise ValueError(f"index must be an integer in [0, {len(paths) - 1}], got {index!r}")
-    return paths[int(index)]
+    path: Path = episode_item(env, env._task.paths, index, "path")
+    return path
 
 
 CFRPathFollowEnv.__doc__ = document_cost(document_observation(CFRPathFollowEnv.__doc__, path_layout()))

@@ -8,7 +8,7 @@ from typing import Any
 
 import numba as nb
 import numpy as np
-from gymnasium import error, spaces
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
@@ -21,6 +21,7 @@ from cfr_gym.envs.env_base import (
     check_num_envs,
     document_cost,
     env_arguments,
+    episode_item,
     requested_start,
 )
 from cfr_gym.envs.kernel_tools import action_change, rows_of, weigh_terms
@@ -566,12 +567,7 @@ class CFRTrajectoryTrackEnv(CFRBaseEnv):
 
 
 def _current_reference(env: Any, index: int) -> Reference:
-    if env._needs_reset:
-        raise error.ResetNeeded("call reset() before asking for the episode's reference")
-    references = env._task.references
-    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(references):
-        raise ValueError(f"index must be an integer in [0, {len(references) - 1}], got {index!r}")
-    reference: Reference = references[int(index)]
+    reference: Reference = episode_item(env, env._task.references, index, "reference")
     return reference
 
 
