@@ -11,6 +11,7 @@ from cfr_gym.agents import hyperparams_files, hyperparams_path, shipped_path
 from cfr_gym.agents.locate import config_file_path, policy_folder_path
 from cfr_gym.cli import main
 from cfr_gym.evaluation.array_policy import load_policy, shipped_families
+from cfr_gym.tasks import task_of
 
 
 @pytest.fixture
@@ -67,7 +68,8 @@ def test_cfr_gym_agents_lists_every_shipped_agent_and_hyperparameter_file_with_i
     out = capsys.readouterr().out
     for name, family in shipped_families().items():
         (line,) = [row for row in out.splitlines() if row.startswith(name + " ")]
-        assert line.split()[1] == ("path" if name == "ppo_path" else "parking")
+        trained_on = json.loads((family.default_folder / "manifest.json").read_text())["env"]
+        assert line.split()[1] == task_of(trained_on, older_versions=True).name  # the task its seeds were trained on
         assert line.endswith(str(family.folder))
     for name, file in hyperparams_files().items():
         assert f"{name}  " in out and str(file) in out

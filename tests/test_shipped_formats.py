@@ -130,7 +130,7 @@ def test_a_shipped_folder_missing_a_file_is_an_error_naming_it(tmp_path, monkeyp
 def test_every_shipped_agent_is_in_the_default_benchmark_list():
     from cfr_gym.evaluation.policies import default_policy_names
 
-    assert set(SHIPPED) == {"ppo_parking", "ppo_parking_forward", "ppo_path"}
+    assert set(SHIPPED) == {"ppo_parking", "ppo_parking_forward", "ppo_path", "ppo_trajectory"}
     assert set(SHIPPED) <= set(default_policy_names())
 
 
