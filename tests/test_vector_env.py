@@ -290,3 +290,24 @@ def test_the_sb3_adapter_honours_per_env_reset_options():
     for i in range(2):
         np.testing.assert_array_equal(venv.reset_infos[i]["start_pose"], starts[i])
         np.testing.assert_array_equal(venv.reset_infos[i]["true_pose"], starts[i])
+
+
+def test_a_vector_env_whose_arguments_were_refused_is_collected_without_an_error():
+    # Gymnasium's VectorEnv.__del__ closes the env, also one whose __init__ raised half way
+    import gc
+    import sys
+
+    from cfr_gym.tasks.parking.env import CFRParkingVectorEnv
+
+    unraisable = []
+    previous, sys.unraisablehook = sys.unraisablehook, unraisable.append
+    try:
+        with pytest.raises(TypeError, match="colour"):
+            CFRParkingVectorEnv(num_envs=2, colour="red")
+        envs = CFRParkingVectorEnv.__new__(CFRParkingVectorEnv)  # an env whose __init__ never ran
+        envs.close()
+        del envs
+        gc.collect()
+    finally:
+        sys.unraisablehook = previous
+    assert unraisable == []

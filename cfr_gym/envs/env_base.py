@@ -725,8 +725,10 @@ class CFRBaseVectorEnv(PublishedFacts, VectorEnv):
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
+        # Gymnasium closes a vector env from __del__, also one whose __init__ raised before the renderer slot existed
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
             self._renderer = None
 
 
