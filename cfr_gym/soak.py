@@ -2,7 +2,7 @@
 
 For every registered id (``cfr_gym.tasks.all_env_ids()``) it runs, on the native vector env (256
 robots, autoresets included), for ``steps`` env-steps each: a random policy, the task's thesis
-controller (plain ids; the ``soak_runs`` of the task table) and four adversarial policies that
+controller (plain ids; each task spec's ``soak_runs``) and four adversarial policies that
 drive the robot where no sensible policy goes:
 
 * ``full_reverse``: full speed backwards, each sub-env at its own constant curvature;
