@@ -60,7 +60,9 @@ class PolicySpec:
     def build(self, env: Any) -> Any:
         """The policy for ``env``."""
         if self.kind == "baseline":
-            return baseline_classes()[self.target](env)
+            from cfr_gym.baselines import reference_policies
+
+            return reference_policies()[self.target](env)
         if self.kind == "shipped":
             from cfr_gym.evaluation.array_policy import shipped_loader
 
@@ -218,13 +220,6 @@ def load_sb3_model(path: str, label: str, env: Any = None, allow_pickle: bool = 
         check_parameters(model, path)
         return model
     raise ValueError(f"cannot load an SB3 model from {path!r}: " + "; ".join(errors))
-
-
-def baseline_classes() -> dict[str, Any]:
-    """Every reference policy by name (:func:`cfr_gym.baselines.reference_policies`)."""
-    from cfr_gym.baselines import reference_policies
-
-    return reference_policies()
 
 
 def baseline_tasks() -> dict[str, tuple[str, ...]]:

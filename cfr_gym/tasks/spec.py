@@ -98,8 +98,6 @@ class TaskSpec:
         missing = [key for key in self.compact_columns if key not in keys]
         if missing:
             raise ValueError(f"task {self.name!r}: compact_columns {missing} are not among its columns")
-        if self.render_policy and self.thesis_policies and not self.name:
-            raise ValueError("a task needs a name")
 
     @property
     def env_ids(self) -> tuple[str, ...]:

@@ -80,7 +80,12 @@ class Reference:
         object.__setattr__(self, "u", u)
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "start", start)
-        object.__setattr__(self, "_poses", _integrate(u, c, start))
+        poses = _integrate(u, c, start)
+        table = np.column_stack([np.arange(u.size, dtype=np.float64) * SAMPLE_SECONDS, poses, u, c])
+        poses.flags.writeable = False
+        table.flags.writeable = False
+        object.__setattr__(self, "_poses", poses)
+        object.__setattr__(self, "_table", table)
 
     @property
     def duration(self) -> float:
@@ -90,7 +95,7 @@ class Reference:
     @property
     def t(self) -> FloatArray:
         """[s] the sample times."""
-        return np.arange(self.u.size, dtype=np.float64) * SAMPLE_SECONDS
+        return self.table()[:, 0]
 
     @property
     def poses(self) -> FloatArray:
@@ -100,7 +105,8 @@ class Reference:
 
     def table(self) -> FloatArray:
         """``(T, 6)`` rows (t [s], x [m], y [m], phi [rad], u [m/s], c [1/m]), as the env's kernel reads them."""
-        return np.column_stack([self.t, self.poses, self.u, self.c])
+        table: FloatArray = self._table  # type: ignore[attr-defined]
+        return table
 
     def pose_at(self, t: float) -> FloatArray:
         """The reference pose at time ``t`` [s] (linear between samples, held after the end)."""
