@@ -190,16 +190,31 @@ def _ratio(name: str, numerator: SpeedResult, denominator: SpeedResult) -> Speed
     return SpeedResult(name, numerator.rate / denominator.rate, "ratio", repeats, 0.0)
 
 
+def _physics_ceiling(label: str, batch_physics: SpeedResult, single: SpeedResult) -> SpeedResult:
+    """The most the vector env at N = 1,024 can gain over the single env: its physics alone, in env-steps/s.
+
+    Every robot of the batch still runs its 1 kHz ticks, one after another on the default single
+    thread, so the vector env cannot step faster than the simulator at N = 1,024 (robot-substeps/s
+    over the ticks of a 20 Hz step); the ratio of that to the single env bounds the vector env's.
+    """
+    ticks = 1000 // 20  # the envs' default: 1 kHz physics, 20 Hz policy
+    physics = SpeedResult(batch_physics.name, batch_physics.rate / ticks, "env-steps/s", batch_physics.repeats, 0.0)
+    return _ratio(f"{label}: ceiling of that ratio, the physics alone at N=1024 / single env", physics, single)
+
+
 def run_speed_suite(quick: bool = False) -> dict[str, object]:
     """All throughput figures, v1 and v2 side by side, with the machine they were measured on.
 
     Besides the rates: each registered task's single env against highway-env's parking-v0 (when
-    installed), and its vector env (N = 1,024) against its single env, as ratios of env-steps/s.
+    installed), and its vector env (N = 1,024) against its single env, as ratios of env-steps/s,
+    with the ceiling the physics alone puts on the latter (:func:`_physics_ceiling`).
     """
     results = []
+    batch_physics = {}
     for contact in CONTACTS:
         results.append(simulator_rate(1, calls=200 if quick else 2000, contact=contact))
-        results.append(simulator_rate(1024, calls=2 if quick else 20, contact=contact))
+        batch_physics[contact] = simulator_rate(1024, calls=2 if quick else 20, contact=contact)
+        results.append(batch_physics[contact])
     highway = highway_parking_rate(steps=30 if quick else 300)
     ratios = []
     for task in TASKS.values():
@@ -213,6 +228,7 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
             if highway is not None:
                 ratios.append(_ratio(f"{label}: single env / highway-env parking-v0", single, highway))
             ratios.append(_ratio(f"{label}: vector env N=1024 / single env", vector, single))
+            ratios.append(_physics_ceiling(label, batch_physics[contact], single))
     if highway is not None:
         results.append(highway)
     # the kernel's threading: the default (one thread) against all of numba's, alone and beside a learner

@@ -234,14 +234,33 @@ def info_arrays(task: Task, episode: EpisodeFacts) -> dict[str, np.ndarray]:
     reward term as ``reward/<term>`` (0 at a reset).
     """
     facts: dict[str, np.ndarray] = {"is_success": task.success.copy()}
-    for key, values in task.batch.common_info().items():
-        facts[key] = np.array(values)
+    facts.update(task.batch.common_info())  # fresh arrays already
     facts[COST_KEY] = traction_cost(facts["traction_usage"])
     facts.update(task.step_info())
     for key, values in episode.arrays.items():
         facts[key] = values.copy()
     for k, name in enumerate(task.terms):
         facts[REWARD_KEY_PREFIX + name] = task.term_values[:, k].copy()
+    return facts
+
+
+def info_row(task: Task, episode: EpisodeFacts, index: int) -> dict[str, Any]:
+    """Robot ``index``'s info, equal to ``row_of(info_arrays(task, episode), index)`` key for key and bit for bit.
+
+    Built from that robot's rows alone: the single env's path, where copying every ``(N, ...)``
+    array first and then taking one row cost more than the physics of the step.
+    """
+    facts: dict[str, Any] = {"is_success": np.array(task.success[index])}
+    facts.update(task.batch.common_info_row(index))
+    facts[COST_KEY] = np.float64(1.0 if facts["traction_usage"].max() > 1.0 else 0.0)  # traction_cost's test
+    for key, values in task.step_info().items():
+        facts[key] = _plain(values[index])
+    for key, values in episode.arrays.items():
+        value = values[index]
+        facts[key] = value.copy() if isinstance(value, np.ndarray) else _plain(value)
+    terms = task.term_values[index]
+    for k, name in enumerate(task.terms):
+        facts[REWARD_KEY_PREFIX + name] = terms[k]
     return facts
 
 
@@ -407,7 +426,7 @@ class CFRBaseEnv(PublishedFacts, gym.Env):
 
     def _info_of_first(self) -> dict[str, Any]:
         """The info (reset and step alike): numpy scalars and arrays, see docs/environments.md."""
-        return row_of(self._stepper.info(), 0)
+        return info_row(self._task, self._stepper.episode, 0)
 
     @staticmethod
     def _first(obs: Any) -> Any:

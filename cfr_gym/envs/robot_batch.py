@@ -100,6 +100,23 @@ def _first_outside_unit_box(actions: FloatArray) -> tuple[int, int]:
     return -1, -1
 
 
+COMMON_READINGS = (
+    "true_pose",
+    "odometry_pose",
+    "deflection",
+    "measured_speed",
+    "measured_curvature",
+    "traction_usage",
+    "slip_distance",
+    "chord_mismatch_distance",
+    "wheel_slip_velocity",
+    "wheel_slip_distance",
+    "wheel_voltages",
+    "time",
+)
+"""The simulator readings every env reports in its info, under these names."""
+
+
 class RobotBatch:
     """N robots, their commands and their per-episode randomisation.
 
@@ -239,19 +256,10 @@ class RobotBatch:
         return self.sim.state_view()
 
     def common_info(self) -> dict[str, FloatArray]:
-        """Per-step facts every env reports, as ``(N, ...)`` arrays (from the simulator's readings)."""
+        """Per-step facts every env reports, as ``(N, ...)`` arrays: the simulator's :data:`COMMON_READINGS`."""
         sim = self.sim
-        return {
-            "true_pose": sim.true_pose,
-            "odometry_pose": sim.odometry_pose,
-            "deflection": sim.deflection,
-            "measured_speed": sim.measured_speed,
-            "measured_curvature": sim.measured_curvature,
-            "traction_usage": sim.traction_usage,
-            "slip_distance": sim.slip_distance,
-            "chord_mismatch_distance": sim.chord_mismatch_distance,
-            "wheel_slip_velocity": sim.wheel_slip_velocity,
-            "wheel_slip_distance": sim.wheel_slip_distance,
-            "wheel_voltages": sim.wheel_voltages,
-            "time": sim.time,
-        }
+        return {name: getattr(sim, name) for name in COMMON_READINGS}
+
+    def common_info_row(self, index: int) -> dict[str, Any]:
+        """Robot ``index``'s row of :meth:`common_info` (``np.float64`` scalars, fresh arrays), from its row alone."""
+        return self.sim.row_readings(index, COMMON_READINGS)

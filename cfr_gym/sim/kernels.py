@@ -321,29 +321,34 @@ def _advance_robot(
     for w in range(4):
         for k in range(layout.WHEEL_PARAM_SIZE):
             wp[w, k] = p[layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + k]
-    theta = np.empty(4)
-    omega = np.empty(4)
-    count = np.empty(4)
-    xa = np.empty(4)
-    xb = np.empty(4)
-    xi = np.empty(4)
-    volt = np.zeros(4)
-    sensed = np.empty(4)
-    setpoint = np.empty(4)
-    dtheta = np.empty(4)
-    omega_new = np.empty(4)
-    odo_rate = np.empty(4)
-    load = np.empty(4)
     braked = np.zeros(4, dtype=np.bool_)
-    dtheta_roll = np.empty(4)
-    omega_roll = np.empty(4)
-    peak = np.zeros(4)
-    fx = np.empty(4)
-    fy = np.empty(4)
-    sx = np.empty(4)
-    sy = np.empty(4)
-    wslip = np.empty(4)
-    vx = np.empty(4)
+    # the per-wheel working arrays are rows of one allocation: an allocation each cost about a
+    # tenth of the kernel's time at 50 ticks a call
+    scratch = np.empty((22, 4))
+    theta = scratch[0]
+    omega = scratch[1]
+    count = scratch[2]
+    xa = scratch[3]
+    xb = scratch[4]
+    xi = scratch[5]
+    sensed = scratch[6]
+    setpoint = scratch[7]
+    dtheta = scratch[8]
+    omega_new = scratch[9]
+    odo_rate = scratch[10]
+    load = scratch[11]
+    dtheta_roll = scratch[12]
+    omega_roll = scratch[13]
+    fx = scratch[14]
+    fy = scratch[15]
+    sx = scratch[16]
+    sy = scratch[17]
+    wslip = scratch[18]
+    vx = scratch[19]
+    volt = scratch[20]
+    peak = scratch[21]
+    volt[:] = 0.0
+    peak[:] = 0.0
     for w in range(4):
         theta[w] = s[layout.WHEEL_ANGLE + w]
         omega[w] = s[layout.WHEEL_SPEED + w]

@@ -15,6 +15,7 @@ that goes non-finite raises ``FloatingPointError``, so no NaN ever leaves the si
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numba import set_num_threads
@@ -27,6 +28,31 @@ from cfr_gym.sim.sim_config import SimConfig, numba_threads, pack_params
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+
+ROW_READINGS: dict[str, tuple[int, int]] = {
+    "time": (layout.TIME, 0),
+    "true_pose": (layout.X, 3),
+    "deflection": (layout.DELTA_F, 2),
+    "true_speed": (layout.TRUE_SPEED, 0),
+    "odometry_pose": (layout.ODO_X, 3),
+    "odometry_deflection": (layout.ODO_DELTA_F, 2),
+    "measured_speed": (layout.MEASURED_U, 0),
+    "measured_curvature": (layout.MEASURED_C, 0),
+    "wheel_speeds": (layout.WHEEL_SPEED, 4),
+    "sensed_wheel_speeds": (layout.SENSED_SPEED, 4),
+    "wheel_setpoints": (layout.SETPOINT, 4),
+    "wheel_angles": (layout.WHEEL_ANGLE, 4),
+    "wheel_voltages": (layout.VOLTAGE, 4),
+    "traction_usage": (layout.PEAK_TRACTION, 4),
+    "wheel_slip_velocity": (layout.SLIP_ALONG, 4),  # |(along, across)|, computed
+    "wheel_slip_distance": (layout.WHEEL_SLIP_DISTANCE, 4),
+    "chord_mismatch_rate": (layout.CHORD_MISMATCH_RATE, 0),
+    "chord_mismatch_distance": (layout.CHORD_MISMATCH_DISTANCE, 0),
+    "slip_distance": (layout.SLIP_DISTANCE, 0),
+    "distance_travelled": (layout.DISTANCE, 0),
+}
+"""The float readings :meth:`CFRSimulator.row_readings` offers for one robot: (first column, width; 0 = a scalar)."""
 
 
 class CFRSimulator:
@@ -208,6 +234,24 @@ class CFRSimulator:
     def _columns(self, start: int, count: int) -> FloatArray:
         return self._state[:, start : start + count].copy()
 
+    def row_readings(self, index: int, names: tuple[str, ...]) -> dict[str, Any]:
+        """Robot ``index``'s readings ``names``, each equal to ``getattr(self, name)[index]``.
+
+        Scalars come as ``np.float64``, vectors as fresh arrays. This reads one row instead of
+        copying every robot's columns first: the single env builds its info from it each step.
+        Only the readings of :data:`ROW_READINGS` are offered.
+        """
+        row = self._state[index]
+        readings: dict[str, Any] = {}
+        for name in names:
+            if name == "wheel_slip_velocity":
+                along = row[layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
+                readings[name] = np.hypot(along, row[layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4])
+                continue
+            start, count = ROW_READINGS[name]
+            readings[name] = row[start] if count == 0 else row[start : start + count].copy()
+        return readings
+
     @property
     def time(self) -> FloatArray:
         """Simulated time since reset [s], ``(N,)``."""
@@ -356,7 +400,7 @@ class CFRSimulator:
           ``m_q |v|^2 / 2`` now.
 
         From rest, ``motor_work = strain_energy + kinetic_energy + damping_loss + friction_loss``
-        up to the integration error (tests/test_energy.py).
+        up to the integration error (tests/sim/test_energy.py).
         """
         s, p = self._state, self._params
         psi_f, psi_r = s[:, layout.DELTA_F], -s[:, layout.DELTA_R]
