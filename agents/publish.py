@@ -41,7 +41,7 @@ Beside the safe `policy.npz`, this folder publishes the same policy as:
 
 - `policy.onnx`: raw observation in (`observation`, shape `(batch, obs_dim)`), clipped deterministic
   action out (`action`); the observation normalisation is inside the graph. Run it with
-  `onnxruntime`; `tests/test_shipped_formats.py` matches it to `policy.npz` within 1e-5.
+  `onnxruntime`; `tests/evaluation/test_shipped_formats.py` matches it to `policy.npz` within 1e-5.
 - `sb3/ppo/{env}_1/{env}.zip` and `sb3/ppo/{env}_1/{env}/vecnormalize.pkl`: an SB3 `PPO` and its
   `VecNormalize` statistics, for `PPO.load` / `VecNormalize.load` or
   `python -m rl_zoo3.enjoy --algo ppo --env {env} --gym-packages cfr_gym -f <this folder>/sb3 --exp-id 1`.

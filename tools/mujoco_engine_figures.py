@@ -10,7 +10,7 @@
   and averaged over the substeps of each 1 ms tick, for the engine's contacts and for 1 ms
   contacts (4 substeps);
 * ``runs``: the pose gap between the engines after a straight drive and a turn (the figures
-  ``tests/test_mujoco_engine.py`` asserts).
+  ``tests/sim/test_mujoco_engine.py`` asserts).
 
 Needs the ``mujoco`` extra.
 """
@@ -75,7 +75,7 @@ def chatter(seconds: float = 2.0) -> None:
         )
 
 
-#: the short runs of tests/test_mujoco_engine.py: (label, (u [m/s], c [1/m]), duration [s])
+#: the short runs of tests/sim/test_mujoco_engine.py: (label, (u [m/s], c [1/m]), duration [s])
 RUNS = (("straight 0.3 m/s", (0.3, 0.0), 2.0), ("turn 0.2 m/s, c = 1 1/m", (0.2, 1.0), 2.0))
 
 

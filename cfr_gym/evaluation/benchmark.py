@@ -34,7 +34,7 @@ scenario and policy it ran, which ``--resume`` matches), ``policy_sha256`` (the 
 what the run runs (:func:`run_description`); ``--resume`` refuses another run (:class:`ResultsFolder`).
 
 The benchmark is four modules, each importing only those below it (no circle:
-``tests/test_benchmark_modules.py``): :mod:`~cfr_gym.evaluation.benchmark_jobs` (the jobs, planning,
+``tests/evaluation/test_benchmark_modules.py``): :mod:`~cfr_gym.evaluation.benchmark_jobs` (the jobs, planning,
 one episode: :func:`run_job`), :mod:`~cfr_gym.evaluation.benchmark_backends` (this process or a
 process pool, Ctrl-C, :class:`Progress`) and :mod:`~cfr_gym.evaluation.ray_backend` (Ray tasks),
 :mod:`~cfr_gym.evaluation.benchmark_report` (the results folder, ``results.json``, the tables and

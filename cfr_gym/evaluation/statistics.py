@@ -22,7 +22,7 @@ distributions (performance profiles).
 
 The IQM and its intervals, which the benchmark's table prints, are computed here with NumPy alone,
 draw for draw as rliable 1.2 does (its stratified bootstrap on NumPy's global generator, the
-percentile interval): the same numbers, equal to the last bit (``tests/test_statistics.py``),
+percentile interval): the same numbers, equal to the last bit (``tests/evaluation/test_statistics.py``),
 without rliable's dependencies (arch, statsmodels, seaborn, pandas < 3). The probability of
 improvement and the performance profiles call rliable itself (the ``plan`` extra).
 """

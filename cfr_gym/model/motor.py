@@ -22,7 +22,7 @@ so each contact is an independent ``m/4`` along and across its wheel):
 whose voltage channel is the calibrated plant of chapter V (the thesis's step tests drove straight,
 where ``B_x = 0``), so ``K = b J_eff`` and ``C = p J_eff`` follow from the calibrated ``b, p``. The
 beam's load torque ``r_w B_x`` is the plant's second input (physics v3): a wheel holding a bend
-needs voltage, and bending the frame costs motor work (tests/test_energy.py). ``B_x`` gathers the
+needs voltage, and bending the frame costs motor work (tests/sim/test_energy.py). ``B_x`` gathers the
 beam's end loads (9), (10) on the contact (the couple of its axle's end moment and the along-wheel
 part of the transverse force) and the strip's axial tension, the multiplier that keeps the chord
 the strip's (``cfr_gym.sim.kernels``).

@@ -2,7 +2,7 @@
 
 It serves twice: as the engine of :class:`MujocoSimulator`, which the envs run in place of the
 fast kernel (``cfr_gym.sim.CFRSimulator``) when ``SimConfig(engine="mujoco")``, and as the
-reference the fast kernel is checked against (``tests/test_engine_agreement.py``,
+reference the fast kernel is checked against (``tests/sim/test_engine_agreement.py``,
 ``tools/engine_agreement.py``). MuJoCo is the ``mujoco`` extra (``pip install "cfr-gym[mujoco]"``),
 imported only when a MuJoCo robot is built.
 

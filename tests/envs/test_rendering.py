@@ -28,7 +28,7 @@ def _load_rendering():
     try:
         return importlib.import_module("cfr_gym.envs.rendering")
     except ModuleNotFoundError:
-        path = Path(__file__).resolve().parents[1] / "cfr_gym" / "envs" / "rendering.py"
+        path = Path(__file__).resolve().parents[2] / "cfr_gym" / "envs" / "rendering.py"
         spec = importlib.util.spec_from_file_location("cfr_gym_envs_rendering", path)
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)

@@ -178,7 +178,7 @@ def test_the_environment_docs_equal_the_docstrings():
 
     from cfr_gym.envs.docs import environments_markdown
 
-    committed = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
+    committed = (Path(__file__).resolve().parents[2] / "docs" / "environments.md").read_text()
     assert committed == environments_markdown(), "regenerate: python -m cfr_gym.envs.docs > docs/environments.md"
 
 

@@ -117,7 +117,7 @@ def test_mpc_follows_the_line_from_an_offset():
     record = run_episode(env, policy, seed=0, options={"start_pose": [0.0, 0.15, 0.0]}, max_steps=600)
     metrics = path_metrics(record, s_des=0.1)
     assert metrics["time_to_converge"] < 10.0
-    # the bound the project states for the classical peers (pure pursuit, tests/test_baselines_path.py);
+    # the bound the project states for the classical peers (pure pursuit, tests/baselines/test_baselines_path.py);
     # measured 15 mm: less accurate than the thesis law's 0.4 mm (docs/benchmark.md)
     assert metrics["rms_cross_track"] < 0.02
     assert np.mean(policy.solve_seconds) < 0.5

@@ -6,7 +6,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EVALUATION = ROOT / "cfr_gym" / "evaluation"
 PACKAGE = "cfr_gym.evaluation"
 #: the benchmark's modules, from the bottom up: each may import only those before it

@@ -10,7 +10,7 @@ from numba.core import event
 
 from cfr_gym.sim.compile_notice import COMPILE_NOTICE, CompileNotice, is_cached_cfr_gym_kernel
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 HEAVY_MODULES = (
     "scipy.signal",

@@ -285,7 +285,7 @@ def test_the_energy_books_close_on_mujoco():
     motors' C omega^2 losses (and a little creep), as on the fast engine.
 
     Measured (2 s): 8.514 J of work on both engines, MuJoCo's books closing within 0.01 %; the
-    tolerance is the 1 % the fast engine's books are held to (tests/test_energy.py).
+    tolerance is the 1 % the fast engine's books are held to (tests/sim/test_energy.py).
     """
     robot = pctr_robot()
     sim = MujocoSimulator(1, robot)

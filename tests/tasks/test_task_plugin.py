@@ -1,6 +1,6 @@
 """A task registered from outside the package is taken by every part that loops over tasks, with no edit.
 
-The beacon task (``tests/plugins/beacon_task.py``) has a trivial NumPy kernel; registered with
+The beacon task (``tests/tasks/plugins/beacon_task.py``) has a trivial NumPy kernel; registered with
 ``cfr_gym.register_task``, it gets its ids and both env classes, and the conformance checks over
 every id, the benchmark, ``evaluate``, ``soak``, ``speed`` and the docs generator take it.
 """
@@ -52,11 +52,11 @@ def test_a_task_name_or_id_cannot_be_taken_twice(beacon):
 
 def test_the_checks_over_every_id_take_a_registered_task_with_no_edit(tmp_path):
     # the conformance modules, collected with the beacon task registered first (tests/conftest.py)
-    files = ["tests/test_envs_common.py", "tests/test_vector_env.py", "tests/test_clients.py"]
+    files = ["tests/envs/test_envs_common.py", "tests/envs/test_vector_env.py", "tests/envs/test_clients.py"]
     command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", f"--basetemp={tmp_path}", "-k", "Beacon"]
     done = subprocess.run(
         [*command, *files],
-        cwd=Path(__file__).parents[1],
+        cwd=Path(__file__).parents[2],
         env={**os.environ, "CFR_GYM_TEST_PLUGIN_TASKS": "1"},
         capture_output=True,
         text=True,
