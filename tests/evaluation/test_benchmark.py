@@ -98,6 +98,7 @@ def quick_run(tmp_path_factory):
 EPISODE_METRICS = {
     "parking": {"final_position_error", "time_to_success", "reversals", "time_above_friction", "time_ratio", "score"},
     "path": {"rms_cross_track", "cvar90_cross_track", "time_to_converge", "speed_tracking_error", "completion"},
+    "trajectory": {"rms_position_error", "time_to_converge", "speed_tracking_error", "curvature_tracking_error"},
 }
 
 

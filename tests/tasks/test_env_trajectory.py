@@ -166,6 +166,16 @@ def test_the_feedforward_tracker_is_open_loop_in_position():
     assert abs(cross[0]) == pytest.approx(0.05, abs=1e-9)
 
 
+@pytest.mark.parametrize("shape", ["circle", "figure_eight"])
+def test_the_feedforward_tracker_tracks_the_speed_and_curvature_it_is_built_for(shape):
+    """The thesis's (45) tracks (u_t, c_t): within 5 % of the reference's 0.15 m/s and 1 1/m, start on it."""
+    env = gym.make(ENV_ID, reference=shape)
+    metrics = trajectory_metrics(run_episode(env, FeedforwardTracker(env), options={"start_pose": [0.0, 0.0, 0.0]}))
+    assert metrics["speed_tracking_error"] < 0.05 * 0.15
+    assert metrics["curvature_tracking_error"] < 0.05 * 1.0
+    assert metrics["rms_position_error"] > 0.02  # and still drifts off in position: it has no position feedback
+
+
 def test_the_reference_policies_run_on_the_vector_env():
     envs = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", reference="random")
     policy = LyapunovTracker(envs)

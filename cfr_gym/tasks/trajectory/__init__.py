@@ -32,6 +32,8 @@ TASK = TaskSpec(
         ("rms_heading_error", "heading RMS [deg]", 57.29577951308232, "{:.2f}"),
         ("time_to_converge", "converge [s]", 1.0, "{:.1f}"),
         ("final_position_error", "final [mm]", 1000.0, "{:.2f}"),
+        ("speed_tracking_error", "u - u_r RMS [mm/s]", 1000.0, "{:.1f}"),
+        ("curvature_tracking_error", "c - c_r RMS [1/m]", 1.0, "{:.3f}"),
         ("max_traction_usage", "max traction", 1.0, "{:.2f}"),
         ("time_above_friction", "above mu N [s]", 1.0, "{:.1f}"),
         ("slip_distance", "contact slide [mm]", 1000.0, "{:.1f}"),

@@ -5,7 +5,9 @@ below :data:`CONVERGED` (2 cm) to the end of the episode (a start on the referen
 off has not converged). The RMS and maximum errors count from that step. An episode that never
 settles reports its time to converge as NaN and its errors over its second half (so a tracker
 that never arrives is still ranked by how far off it stays). Success is the env's own test
-(within 5 cm of the reference when it ends, never lost), as for every task.
+(within 5 cm of the reference when it ends, never lost), as for every task. The speed and
+curvature tracking errors [m/s, 1/m] compare what the robot measures with the reference's
+feedforward over the whole episode: tracking (u_t, c_t) is what the thesis's (45) is built for.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ def tracking_window(position_error: np.ndarray, step_seconds: float) -> tuple[fl
     return float(first * step_seconds), first
 
 
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+
 def trajectory_metrics(record: EpisodeRecord) -> dict[str, float]:
     """Metrics of a CFRTrajectoryTrack-v1 episode (see the module docstring)."""
     info, dt = record.info, record.step_seconds
@@ -44,9 +50,10 @@ def trajectory_metrics(record: EpisodeRecord) -> dict[str, float]:
         "max_position_error": float(tail.max()) if tail.size else math.nan,
         "rms_heading_error": float(np.sqrt(np.mean(heading_tail**2))) if heading_tail.size else math.nan,
         "final_position_error": float(error[-1]) if error.size else math.nan,
-        "speed_tracking_error": float(np.sqrt(np.mean((info["measured_speed"][1:] - info["reference_speed"][1:]) ** 2)))
-        if error.size
-        else math.nan,
+        # what the thesis's (45) promises to track: the feedforward u_r, c_r (RMS of the measured
+        # minus the reference, over the whole episode)
+        "speed_tracking_error": _rms(info["measured_speed"][1:] - info["reference_speed"][1:]),
+        "curvature_tracking_error": _rms(info["measured_curvature"][1:] - info["reference_curvature"][1:]),
     }
     metrics.update(common_metrics(record))
     metrics.update(friction_metrics(record))
