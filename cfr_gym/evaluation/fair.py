@@ -7,6 +7,9 @@
 * Each episode is compared with the bound of its class (:mod:`cfr_gym.paths.bounded_curvature`):
   ``time_ratio = time to goal / minimum time``, ``length_ratio = path length / shortest length``,
   ``score = minimum time / time to goal`` (0 on failure, see :mod:`cfr_gym.evaluation.statistics`).
+* Beside the bound, the scenario's **achievable limit** (:mod:`cfr_gym.evaluation.achievable`): a
+  locally optimal time with the robot's speed, acceleration and bending-rate limits, from rest to
+  rest; ``time_over_achievable = time to goal / achievable time``. It is a reference, not a bound.
 * The episode runs to the fair time limit of the scenario for its class, not a fixed 60 s.
 * Friction: ``time_above_friction`` [s] is the time any wheel asked more than mu N (traction
   usage > 1), ``longest_above_friction`` [s] its longest unbroken stretch. The envs report the
@@ -144,11 +147,26 @@ class ParkingEpisodeHook(EpisodeHook):
     goal: Any = (0.0, 0.0, 0.0)
 
     def metrics(self, record: EpisodeRecord, metrics: dict[str, float]) -> dict[str, float]:
-        """``friction_metrics`` then ``bound_metrics`` of the episode (in that order)."""
+        """``friction_metrics``, ``bound_metrics``, then ``achievable_metrics`` of the episode (in that order)."""
         added = friction_metrics(record)
         in_goal = start_in_success_region(self.env, self.start, self.goal)
         added.update(bound_metrics({**metrics, **added}, self.bound, in_goal))
+        if self.bound is not None and not in_goal:
+            added.update(achievable_metrics(metrics, self.env, self.start, self.goal, self.bound.motion_class))
         return added
+
+
+def achievable_metrics(
+    metrics: dict[str, float], env: Any, start: Any, goal: Any, motion_class: str
+) -> dict[str, float]:
+    """``achievable_time`` [s], the scenario's achievable limit (:mod:`cfr_gym.evaluation.achievable`), and
+    ``time_over_achievable``, the time to goal over it (NaN on failure, or without the limit)."""
+    from cfr_gym.evaluation.achievable import RobotLimits, cached_achievable_time
+
+    achievable = cached_achievable_time(start, goal, RobotLimits.of_env(env), motion_class)
+    success = bool(metrics["success"])
+    ratio = metrics["time_to_success"] / achievable if success and achievable > 0 else math.nan
+    return {"achievable_time": achievable, "time_over_achievable": ratio}
 
 
 def parking_episode_hook(scenario: Any, env: Any, policy_spec: Any, policy: Any) -> ParkingEpisodeHook:

@@ -35,6 +35,8 @@ TASK = TaskSpec(
         # against the bound of the policy's motion class (cfr_gym.evaluation.fair)
         ("time_ratio", "time / bound", 1.0, "{:.2f}"),
         ("length_ratio", "path / bound", 1.0, "{:.2f}"),
+        # against the achievable limit (cfr_gym.evaluation.achievable): a locally optimal time, not a bound
+        ("time_over_achievable", "time / achievable", 1.0, "{:.2f}"),
         ("score", "score", 1.0, "{:.2f}"),
         ("slip_distance", "contact slide [mm]", 1000.0, "{:.1f}"),
         ("time_above_friction", "above mu N [s]", 1.0, "{:.1f}"),
