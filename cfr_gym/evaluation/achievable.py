@@ -225,7 +225,7 @@ def drive_peak_traction(trajectory: AchievableTrajectory, start: Any, limits: Ro
 
     env = gym.make("CFRParking-v1", max_episode_steps=10**6)
     env.reset(seed=0, options={"start_pose": [float(v) for v in start]})
-    step = env.unwrapped.step_seconds
+    step = float(env.get_wrapper_attr("step_seconds"))
     nodes = np.linspace(0.0, trajectory.result.time, trajectory.states.shape[0])
     peak = 0.0
     for t in np.arange(0.0, trajectory.result.time + 1.0, step):
