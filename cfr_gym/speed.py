@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from cfr_gym.envs.robot_batch import PHYSICS_HZ
 from cfr_gym.sim import CFRSimulator, SimConfig
 from cfr_gym.tasks import TASKS
 
@@ -190,14 +191,15 @@ def _ratio(name: str, numerator: SpeedResult, denominator: SpeedResult) -> Speed
     return SpeedResult(name, numerator.rate / denominator.rate, "ratio", repeats, 0.0)
 
 
-def _physics_ceiling(label: str, batch_physics: SpeedResult, single: SpeedResult) -> SpeedResult:
+def _physics_ceiling(label: str, batch_physics: SpeedResult, single: SpeedResult, control_hz: int) -> SpeedResult:
     """The most the vector env at N = 1,024 can gain over the single env: its physics alone, in env-steps/s.
 
     Every robot of the batch still runs its 1 kHz ticks, one after another on the default single
     thread, so the vector env cannot step faster than the simulator at N = 1,024 (robot-substeps/s
-    over the ticks of a 20 Hz step); the ratio of that to the single env bounds the vector env's.
+    over the ticks of one ``control_hz`` step); the ratio of that to the single env bounds the
+    vector env's.
     """
-    ticks = 1000 // 20  # the envs' default: 1 kHz physics, 20 Hz policy
+    ticks = PHYSICS_HZ // control_hz
     physics = SpeedResult(batch_physics.name, batch_physics.rate / ticks, "env-steps/s", batch_physics.repeats, 0.0)
     return _ratio(f"{label}: ceiling of that ratio, the physics alone at N=1024 / single env", physics, single)
 
@@ -228,7 +230,8 @@ def run_speed_suite(quick: bool = False) -> dict[str, object]:
             if highway is not None:
                 ratios.append(_ratio(f"{label}: single env / highway-env parking-v0", single, highway))
             ratios.append(_ratio(f"{label}: vector env N=1024 / single env", vector, single))
-            ratios.append(_physics_ceiling(label, batch_physics[contact], single))
+            control_hz = int(kwargs.get("control_hz", 20))  # the envs' default policy rate
+            ratios.append(_physics_ceiling(label, batch_physics[contact], single, control_hz))
     if highway is not None:
         results.append(highway)
     # the kernel's threading: the default (one thread) against all of numba's, alone and beside a learner

@@ -241,9 +241,13 @@ class CFRSimulator:
         copying every robot's columns first: the single env builds its info from it each step.
         Only the readings of :data:`ROW_READINGS` are offered.
         """
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < self.num_robots:
+            raise IndexError(f"index must be an integer in [0, {self.num_robots}), got {index!r}")
         row = self._state[index]
         readings: dict[str, Any] = {}
         for name in names:
+            if name not in ROW_READINGS:
+                raise ValueError(f"no reading {name!r}: row_readings offers {', '.join(ROW_READINGS)}")
             if name == "wheel_slip_velocity":
                 along = row[layout.SLIP_ALONG : layout.SLIP_ALONG + 4]
                 readings[name] = np.hypot(along, row[layout.SLIP_ACROSS : layout.SLIP_ACROSS + 4])

@@ -40,10 +40,13 @@ def test_every_info_reading_is_offered_by_rows():
     assert set(COMMON_READINGS) <= set(ROW_READINGS)
 
 
-def test_an_unknown_reading_is_refused_by_name():
-    sim = CFRSimulator(1)
-    with pytest.raises(KeyError, match="no_such_reading"):
+def test_an_unknown_reading_or_robot_is_refused_by_name():
+    sim = CFRSimulator(2)
+    with pytest.raises(ValueError, match="no reading 'no_such_reading': row_readings offers time, true_pose"):
         sim.row_readings(0, ("no_such_reading",))
+    for index in (2, -1, 1.0, True):
+        with pytest.raises(IndexError, match=r"index must be an integer in \[0, 2\)"):
+            sim.row_readings(index, ("time",))
 
 
 @pytest.mark.parametrize("env_id", list(all_env_ids()))
