@@ -322,8 +322,8 @@ def _advance_robot(
         for k in range(layout.WHEEL_PARAM_SIZE):
             wp[w, k] = p[layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + k]
     braked = np.zeros(4, dtype=np.bool_)
-    # the per-wheel working arrays are rows of one allocation: an allocation each cost about a
-    # tenth of the kernel's time at 50 ticks a call
+    # the per-wheel working arrays are rows of one allocation: an allocation each cost a tenth or
+    # more of the kernel's time at 50 ticks a call
     scratch = np.empty((22, 4))
     theta = scratch[0]
     omega = scratch[1]
