@@ -13,6 +13,8 @@ actions in the env's action space.
 | ``stanley`` | :class:`Stanley` | CFRPathFollow-v1 |
 | ``dubins_track`` | :class:`DubinsTrack`, plan the Dubins path, track it (forward class) | CFRParking-v1 |
 | ``reeds_shepp_track`` | :class:`ReedsSheppTrack`, plan the Reeds-Shepp path, track it (reversing) | CFRParking-v1 |
+| ``minimum_time_track`` | :class:`MinimumTimeTrack`, minimum-time plan, tracked in time (forward) | CFRParking-v1 |
+| ``minimum_time_track_reversing`` | :class:`MinimumTimeTrackReversing`, the same (reversing) | CFRParking-v1 |
 | ``mpc_parking`` | :class:`MPCParking`, nonlinear MPC, CasADi + IPOPT (forward class) | CFRParking-v1 |
 | ``mpc_parking_reversing`` | :class:`MPCParking` with ``motion_class="reversing"`` | CFRParking-v1 |
 | ``mpc_path`` | :class:`MPCPath`, nonlinear MPC path following | CFRPathFollow-v1 |
@@ -29,6 +31,7 @@ from typing import Any
 from cfr_gym.baselines.base import BasePolicy, DynamicExtension, EnvFacts, ZeroPolicy, env_facts
 from cfr_gym.baselines.classical import AicardiParking, PurePursuit, Stanley
 from cfr_gym.baselines.indiveri import IndiveriParking
+from cfr_gym.baselines.minimum_time_track import MinimumTimeTrack, MinimumTimeTrackReversing
 from cfr_gym.baselines.mpc import MPCParking, MPCParkingReversing, MPCPath
 from cfr_gym.baselines.plan_track import DubinsTrack, PlanTrackParking, ReedsSheppTrack
 from cfr_gym.baselines.signed_polar import SignedPolarParking, SignedPolarPathFollower
@@ -42,6 +45,8 @@ PARKING_POLICIES.update(
     {
         "dubins_track": DubinsTrack,
         "reeds_shepp_track": ReedsSheppTrack,
+        "minimum_time_track": MinimumTimeTrack,
+        "minimum_time_track_reversing": MinimumTimeTrackReversing,
         "mpc_parking": MPCParking,
         "mpc_parking_reversing": MPCParkingReversing,
     }
@@ -56,6 +61,8 @@ MOTION_CLASS = {
     "signed_polar_parking": "reversing",
     "dubins_track": "forward",
     "reeds_shepp_track": "reversing",
+    "minimum_time_track": "forward",
+    "minimum_time_track_reversing": "reversing",
     "mpc_parking": "forward",
     "mpc_parking_reversing": "reversing",
     "zero": "forward",  # u = 0 lies in [0, u_max]
@@ -104,6 +111,8 @@ __all__ = [
     "MPCParking",
     "MPCParkingReversing",
     "MPCPath",
+    "MinimumTimeTrack",
+    "MinimumTimeTrackReversing",
     "PlanTrackParking",
     "PurePursuit",
     "ReedsSheppTrack",

@@ -47,58 +47,18 @@ from typing import Any
 
 import numpy as np
 
-from cfr_gym.paths.bounded_curvature import check_motion_class, sample_path, shortest_length
+from cfr_gym.paths.bounded_curvature import check_motion_class, shortest_length
+from cfr_gym.paths.minimum_time import INTERVALS, RobotLimits, goal_frame
+from cfr_gym.paths.minimum_time import solve_in_envelope as solve_minimum_time
+
+__all__ = ["INTERVALS", "RobotLimits", "goal_frame"]  # re-exported: the solver's limits and grid
 
 CACHE_FILE = Path(__file__).with_name("achievable_times.json")
-INTERVALS = 80
-"""Shooting intervals of the time grid (the time step is ``T / INTERVALS``)."""
 TRACTION_TARGET = 0.95
 """The most of mu N an accepted trajectory may ask of any wheel, driven open loop on the loaded robot."""
 ENVELOPE_STEP = 0.9
 """Each re-solve's envelope is this times the last one's."""
 ENVELOPE_TRIES = 12
-
-
-@dataclass(frozen=True)
-class RobotLimits:
-    """The limits the achievable time respects.
-
-    Attributes:
-        u_max: [m/s] the speed bound (the env's action scaling).
-        length: [m] the frame strip's length ``l`` (16).
-        psi_max: [rad] the largest commanded deflection (so ``c_max = 2 psi_max / (l cos psi_max)``).
-        psi_rate: [rad/s] the fastest change of the deflection.
-        accel: [m/s^2] the largest change of speed per second.
-    """
-
-    u_max: float = 0.3
-    length: float = 0.5
-    psi_max: float = 0.6
-    psi_rate: float = 1.5  # SimConfig.deflection_rate_limit's default (a test holds them equal)
-    accel: float = 2.0
-
-    def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if isinstance(value, bool) or not isinstance(value, int | float) or not (0.0 < value < math.inf):
-                raise ValueError(f"RobotLimits.{name} must be a finite number > 0, got {value!r}")
-        if self.psi_max >= math.pi / 2:
-            raise ValueError(f"RobotLimits.psi_max must lie in (0, pi/2) rad, got {self.psi_max!r}")
-
-    @property
-    def c_max(self) -> float:
-        """[1/m] the largest equivalent curvature (16), at ``psi_max``."""
-        return 2.0 * self.psi_max / (self.length * math.cos(self.psi_max))
-
-    @classmethod
-    def of_env(cls, env: Any) -> RobotLimits:
-        """The limits of a parking env: its published action scaling and robot parameters.
-
-        The deflection rate and the acceleration are the default firmware's and loops' (the env
-        does not publish its simulator settings).
-        """
-        unwrapped = env.unwrapped if hasattr(env, "unwrapped") else env
-        frame = unwrapped.robot_params.frame
-        return cls(float(unwrapped.action_scaling.u_max), float(frame.length), float(frame.psi_max))
 
 
 @dataclass(frozen=True)
@@ -121,44 +81,13 @@ class AchievableTime:
     envelope: float = 1.0
 
 
-def _goal_frame(start: Any, goal: Any) -> tuple[float, float, float]:
-    """The start pose seen from the goal (the goal at the origin, heading 0)."""
-    sx, sy, sphi = (float(v) for v in start)
-    gx, gy, gphi = (float(v) for v in goal)
-    c, s = math.cos(gphi), math.sin(gphi)
-    dx, dy = sx - gx, sy - gy
-    return c * dx + s * dy, -s * dx + c * dy, math.remainder(sphi - gphi, math.tau)
-
-
-def _psi_of_curvature(c: np.ndarray, length: float, psi_max: float) -> np.ndarray:
-    """Deflection [rad] with ``2 psi / (l cos psi) = c``, by Newton (18), clipped to ``psi_max``."""
-    y = np.abs(c) * 0.5 * length
-    psi = np.minimum(y, psi_max)
-    for _ in range(30):
-        psi = psi - (psi - y * np.cos(psi)) / (1.0 + y * np.sin(psi))
-    return np.sign(c) * np.minimum(psi, psi_max)
-
-
-def _initial_guess(
-    start: tuple[float, float, float], limits: RobotLimits, motion_class: str
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """States ``(5, N + 1)``, controls ``(2, N)`` and time [s] along the class's shortest path."""
-    path = sample_path(start, (0.0, 0.0, 0.0), 1.0 / limits.c_max, motion_class, 0.005)
-    arc, poses = path.arc, path.poses
-    length = max(float(arc[-1]), 1e-6)
-    nodes = np.linspace(0.0, length, INTERVALS + 1)
-    heading = np.unwrap(poses[:, 2])
-    x, y, phi = (np.interp(nodes, arc, column) for column in (poses[:, 0], poses[:, 1], heading))
-    direction = np.interp(nodes, arc, path.direction)
-    step = np.gradient(phi, nodes, edge_order=1)
-    curvature = direction * step  # the curvature the robot drives: phi' = u c with u = direction * speed
-    speed = 0.8 * limits.u_max * direction
-    speed[0] = speed[-1] = 0.0
-    psi = _psi_of_curvature(curvature, limits.length, limits.psi_max)
-    psi[0] = 0.0
-    states = np.vstack([x, y, phi, speed, psi])
-    time = 1.3 * length / limits.u_max + 1.0
-    return states, np.zeros((2, INTERVALS)), time
+def solve_in_envelope(
+    local: tuple[float, float, float], limits: RobotLimits, motion_class: str, envelope: float = 1.0
+) -> AchievableTrajectory:
+    """:func:`cfr_gym.paths.minimum_time.solve_in_envelope` as an :class:`AchievableTrajectory` (traction unchecked)."""
+    solved = solve_minimum_time(local, limits, motion_class, envelope)
+    result = AchievableTime(solved.time, solved.lower_bound, solved.motion_class, envelope=solved.envelope)
+    return AchievableTrajectory(result, solved.states, solved.controls)
 
 
 @dataclass(frozen=True)
@@ -198,7 +127,7 @@ def solve_achievable_trajectory(start: Any, goal: Any, limits: RobotLimits, moti
     when IPOPT finds no feasible trajectory or no envelope keeps it inside grip.
     """
     motion_class = check_motion_class(motion_class)
-    local = _goal_frame(start, goal)
+    local = goal_frame(start, goal)
     bound = shortest_length(local, (0.0, 0.0, 0.0), 1.0 / limits.c_max, motion_class) / limits.u_max
     if bound <= 1e-9:
         raise ValueError(f"start {tuple(start)} is the goal {tuple(goal)}: there is nothing to drive")
@@ -239,66 +168,6 @@ def drive_peak_traction(trajectory: AchievableTrajectory, start: Any, limits: Ro
             break
     env.close()
     return peak
-
-
-def solve_in_envelope(
-    local: tuple[float, float, float], limits: RobotLimits, motion_class: str, envelope: float = 1.0
-) -> AchievableTrajectory:
-    """One IPOPT solve from ``local`` (the start in the goal's frame) inside the traction envelope
-    ``envelope`` in (0, 1] (see :func:`solve_achievable_trajectory`; 1: the limits alone), traction unchecked."""
-    import casadi as ca
-
-    if not (0.0 < envelope <= 1.0):
-        raise ValueError(f"envelope must lie in (0, 1], got {envelope!r}")
-    bound = shortest_length(local, (0.0, 0.0, 0.0), 1.0 / limits.c_max, motion_class) / limits.u_max
-    guess_x, guess_u, guess_t = _initial_guess(local, limits, motion_class)
-
-    opti = ca.Opti()
-    states = opti.variable(5, INTERVALS + 1)
-    controls = opti.variable(2, INTERVALS)
-    total = opti.variable()
-    dt = total / INTERVALS
-
-    def rate(z: Any, v: Any) -> Any:
-        curvature = 2.0 * z[4] / (limits.length * ca.cos(z[4]))
-        return ca.vertcat(z[3] * ca.cos(z[2]), z[3] * ca.sin(z[2]), z[3] * curvature, v[0], v[1])
-
-    for k in range(INTERVALS):
-        z, v = states[:, k], controls[:, k]
-        k1 = rate(z, v)
-        k2 = rate(z + 0.5 * dt * k1, v)
-        k3 = rate(z + 0.5 * dt * k2, v)
-        k4 = rate(z + dt * k3, v)
-        opti.subject_to(states[:, k + 1] == z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-    final_heading = float(guess_x[2, -1])  # the winding the shortest path ends with (0 or a whole turn)
-    opti.subject_to(states[:, 0] == ca.DM([local[0], local[1], local[2], 0.0, 0.0]))
-    # at rest with the frame straight, as it started: stopping in a full bend asks the braked wheels
-    # up to twice mu N on the loaded robot
-    opti.subject_to(states[:, INTERVALS] == ca.DM([0.0, 0.0, round(final_heading / math.tau) * math.tau, 0.0, 0.0]))
-    low_speed = 0.0 if motion_class == "forward" else -limits.u_max
-    opti.subject_to(opti.bounded(low_speed, states[3, :], limits.u_max))
-    opti.subject_to(opti.bounded(-limits.psi_max, states[4, :], limits.psi_max))
-    opti.subject_to(opti.bounded(-envelope * limits.accel, controls[0, :], envelope * limits.accel))
-    opti.subject_to(opti.bounded(-limits.psi_rate, controls[1, :], limits.psi_rate))
-    if envelope < 1.0:  # the traction envelope: neither full speed nor full acceleration in a full bend
-        turning = envelope * limits.u_max * limits.psi_max
-        opti.subject_to(opti.bounded(-turning, states[3, :] * states[4, :], turning))
-        pushing = envelope * limits.accel * limits.psi_max
-        opti.subject_to(opti.bounded(-pushing, controls[0, :] * states[4, :INTERVALS], pushing))
-    opti.subject_to(opti.bounded(0.1 * bound, total, 20.0 * bound + 20.0))
-    opti.minimize(total)
-    opti.set_initial(states, guess_x)
-    opti.set_initial(controls, guess_u)
-    opti.set_initial(total, guess_t)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-9, "sb": "yes"})
-    try:
-        solution = opti.solve()
-    except RuntimeError as error:
-        raise RuntimeError(
-            f"no feasible trajectory found from {local} in the goal frame ({motion_class}): {error}"
-        ) from None
-    result = AchievableTime(float(solution.value(total)), float(bound), motion_class, envelope=envelope)
-    return AchievableTrajectory(result, np.asarray(solution.value(states)).T, np.asarray(solution.value(controls)).T)
 
 
 def cache_key(start: Any, goal: Any, limits: RobotLimits, motion_class: str) -> str:
