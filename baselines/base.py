@@ -195,6 +195,14 @@ def positive(name: str, value: float) -> float:
     return float(value)
 
 
+def fraction(name: str, value: float) -> float:
+    """``value`` as a float in (0, 1]; anything else raises ``ValueError`` naming it."""
+    value = positive(name, value)
+    if value > 1.0:
+        raise ValueError(f"{name} must lie in (0, 1], got {value!r}")
+    return value
+
+
 class DynamicExtension:
     """The dynamic extension (42)-(43): continuous commands from any initial speed and curvature.
 

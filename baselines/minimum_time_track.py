@@ -34,10 +34,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, FloatArray, positive
+from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, positive
+from cfr_gym.paths.bounded_curvature import check_motion_class
 from cfr_gym.paths.minimum_time import RobotLimits, solve_in_envelope
-
-MOTION_CLASSES = ("forward", "reversing")
 
 
 class MinimumTimeTrack(BasePolicy):
@@ -64,13 +63,8 @@ class MinimumTimeTrack(BasePolicy):
         min_speed: float = 0.02,
     ) -> None:
         super().__init__(env)
-        if motion_class not in MOTION_CLASSES:
-            raise ValueError(f"motion_class must be one of {MOTION_CLASSES}, got {motion_class!r}")
-        self.motion_class = motion_class
-        envelope = positive("envelope", envelope)
-        if envelope > 1.0:
-            raise ValueError(f"envelope must lie in (0, 1], got {envelope!r}")
-        self.envelope = envelope
+        self.motion_class = check_motion_class(motion_class)
+        self.envelope = fraction("envelope", envelope)
         self.k_x, self.k_y, self.k_phi = positive("k_x", k_x), positive("k_y", k_y), positive("k_phi", k_phi)
         self.min_speed = positive("min_speed", min_speed)
         self.limits = RobotLimits.of_robot(self.facts.scaling.u_max, self.facts.robot.frame)

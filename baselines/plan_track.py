@@ -25,11 +25,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, FloatArray, positive
+from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, positive
 from cfr_gym.baselines.signed_polar import _heading_rate, signed_polar
 from cfr_gym.model.angles import wrap_angle as wrap
-
-MOTION_CLASSES = ("forward", "reversing")
+from cfr_gym.paths.bounded_curvature import check_motion_class
 
 
 @dataclass
@@ -148,13 +147,8 @@ class PlanTrackParking(BasePolicy):
         runway: float = 0.0,
     ) -> None:
         super().__init__(env)
-        if motion_class not in MOTION_CLASSES:
-            raise ValueError(f"motion_class must be one of {MOTION_CLASSES}, got {motion_class!r}")
-        self.motion_class = motion_class
-        margin = positive("curvature_margin", curvature_margin)
-        if margin > 1.0:
-            raise ValueError(f"curvature_margin must lie in (0, 1], got {curvature_margin!r}")
-        self.curvature_margin = margin
+        self.motion_class = check_motion_class(motion_class)
+        self.curvature_margin = fraction("curvature_margin", curvature_margin)
         self.u_max = self.speed_limit(self.facts.scaling.u_max if u_max is None else u_max)
         self.k1, self.k2, self.k3 = positive("k1", k1), positive("k2", k2), positive("k3", k3)
         if not 2.0 * self.k1 < self.k2 < self.k1 * (1.0 + self.k3):
