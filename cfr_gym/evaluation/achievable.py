@@ -3,20 +3,11 @@
 The lower bound of :mod:`cfr_gym.paths.bounded_curvature` (the shortest Dubins / Reeds-Shepp path
 at ``u_max``) ignores that the robot starts and ends at rest, that its wheel loops take time to
 change its speed, and that its frame bends at a finite rate: it drives every arc at ``c_max``
-from its first instant. This module solves, offline, the minimum-time problem with those limits,
-
-.. math::
-    x' = u \\cos\\phi, \\quad y' = u \\sin\\phi, \\quad \\phi' = u\\, c(\\psi), \\quad
-    c(\\psi) = \\frac{2\\psi}{l \\cos\\psi} \\ (16), (18), \\quad u' = a, \\quad \\psi' = w,
-
-    |u| \\le u_{max} \\ (u \\ge 0 \\text{ forward}), \\quad |\\psi| \\le \\psi_{max}, \\quad
-    |a| \\le a_{max}, \\quad |w| \\le \\dot\\psi_{max},
-
-from the start at rest with a straight frame to the goal pose at rest with a straight frame, by
-direct multiple shooting (RK4, CasADi and IPOPT), warm-started from the class's shortest path.
-It is **a feasible, locally optimal time, not a bound**: another local optimum may be faster. It
-is never below the lower bound: every trajectory it accepts is a path of curvature at most
-``c_max`` driven at most at ``u_max``.
+from its first instant. This module gives each scenario the minimum-time trajectory under those
+limits (:mod:`cfr_gym.paths.minimum_time`: the model, the limits and the solver), from rest with a
+straight frame to the goal at rest with a straight frame. It is **a feasible, locally optimal
+time, not a bound**: another local optimum may be faster. It is never below the lower bound:
+every trajectory it accepts is a path of curvature at most ``c_max`` driven at most at ``u_max``.
 
 The limits are what the default robot does: ``dpsi/dt <= 1.5 rad/s`` is the set-point
 generator's deflection rate limit (``SimConfig.deflection_rate_limit``); ``a_max = 2 m/s^2`` is

@@ -72,8 +72,7 @@ class RobotLimits:
         does not publish its simulator settings).
         """
         unwrapped = env.unwrapped if hasattr(env, "unwrapped") else env
-        frame = unwrapped.robot_params.frame
-        return cls(float(unwrapped.action_scaling.u_max), float(frame.length), float(frame.psi_max))
+        return cls.of_robot(unwrapped.action_scaling.u_max, unwrapped.robot_params.frame)
 
     @classmethod
     def of_robot(cls, u_max: float, frame: Any) -> RobotLimits:
