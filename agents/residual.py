@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from cfr_gym.baselines import reference_policies, reference_policy_tasks
 from cfr_gym.envs.config import is_real
-from cfr_gym.evaluation.residual_policy import MAX_SCALE
+from cfr_gym.evaluation.residual_policy import MAX_SCALE, CorrectionFade, check_fade_distance
 from cfr_gym.tasks import TASKS, TaskSpec
 
 
@@ -85,6 +85,10 @@ class ResidualPolicyWrapper(gym.Wrapper):
             indexes them); the base action is the last ``action_dim`` entries.
         base_kwargs: keyword arguments of the reference policy (its gains), e.g.
             ``{"k_u": 1.0}``; None for its defaults.
+        fade_distance: [m] parking only: the correction fades out near the goal, the env receiving
+            ``clip(a_base + fade * scale * a_residual, ...)`` with ``fade = min(1, (e / d)^2)`` at the
+            goal distance ``e`` the agent sees (:class:`cfr_gym.evaluation.residual_policy.CorrectionFade`),
+            so the law's own final approach and stop are kept; None (default): no fade.
 
     Attributes:
         base_policy: the reference policy (SB3's ``predict``).
@@ -98,6 +102,7 @@ class ResidualPolicyWrapper(gym.Wrapper):
         scale: float = 0.3,
         observe_base_action: bool = True,
         base_kwargs: Mapping[str, Any] | None = None,
+        fade_distance: float | None = None,
     ) -> None:
         super().__init__(env)
         task = task_of_env(env)
@@ -130,19 +135,25 @@ class ResidualPolicyWrapper(gym.Wrapper):
                 dtype=np.float32,
             )
         self.base_action = np.zeros(inner_space.shape, dtype=np.float32)
+        self.fade = CorrectionFade(getattr(env.unwrapped, "observation_layout", None), fade_distance)
+        self.fade_distance = self.fade.fade_distance
+        self._share = 1.0  # the fade at the observation the next action answers
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self.base_policy.reset(info)
         self.base_action = self._propose(obs, episode_start=True)
+        self._share = self.fade(obs)
         return self._observe(obs), info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         residual = self._check_residual(action)
         # float64 sum, then the env's float32 action: a zero residual leaves a_base's float32 value unchanged
-        applied = np.clip(self.base_action.astype(np.float64) + self.scale * residual, self._low, self._high)
+        correction = self._share * self.scale * residual
+        applied = np.clip(self.base_action.astype(np.float64) + correction, self._low, self._high)
         obs, reward, terminated, truncated, info = self.env.step(applied.astype(np.float32))
         self.base_action = self._propose(obs, episode_start=False)
+        self._share = self.fade(obs)
         return self._observe(obs), reward, terminated, truncated, info
 
     def _propose(self, obs: Any, episode_start: bool) -> NDArray[np.float32]:
@@ -178,10 +189,17 @@ class ResidualPolicyWrapper(gym.Wrapper):
 
 
 def make_residual_vec_env(
-    env_id: str, n_envs: int, seed: int | None, base: str, scale: float, **env_kwargs: Any
+    env_id: str,
+    n_envs: int,
+    seed: int | None,
+    base: str,
+    scale: float,
+    fade_distance: float | None = None,
+    **env_kwargs: Any,
 ) -> Any:
     """SB3's ``DummyVecEnv`` of ``n_envs`` envs of ``env_id``, each in a :class:`ResidualPolicyWrapper` over
-    ``base``, under a ``VecMonitor`` that logs ``is_success`` (as ``make_sb3_vec_env``'s does).
+    ``base`` (``scale``, ``fade_distance``), under a ``VecMonitor`` that logs ``is_success`` (as
+    ``make_sb3_vec_env``'s does).
 
     One env per wrapper, not the native batched env: the law is stepped per env, and with partial
     resets a batch would have to step it for some envs only.
@@ -189,10 +207,11 @@ def make_residual_vec_env(
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     check_scale(scale)
+    check_fade_distance(fade_distance)
 
     def one(rank: int) -> Any:
         def build() -> gym.Env:
-            return ResidualPolicyWrapper(gym.make(env_id, **env_kwargs), base=base, scale=scale)
+            return ResidualPolicyWrapper(gym.make(env_id, **env_kwargs), base, scale, fade_distance=fade_distance)
 
         return build
 

@@ -519,6 +519,7 @@ def train(
     progress_stream: TextIO | None = None,
     residual: str | None = None,
     residual_scale: float = 0.3,
+    residual_fade: float | None = None,
     cost_budget: float | None = None,
     cost_learning_rate: float = 0.05,
     _resume: ResumeRecord | None = None,
@@ -530,6 +531,8 @@ def train(
     of a policy from scratch; the envs are then single envs in SB3's ``DummyVecEnv`` (the law runs
     per env), and ``policy/`` loads as the whole controller (base law plus correction). The actor
     is frozen for the first ``critic_warmup_steps`` while the critic learns the law's returns.
+    ``residual_fade`` [m] (parking): the correction fades out inside that distance of the goal,
+    the law keeping its own final approach (:mod:`cfr_gym.evaluation.residual_policy`).
 
     ``cost_budget`` (PPO): train under the constraint ``mean episode cost <= cost_budget`` (the
     summed ``info["cost"]``, steps above mu N; at 20 Hz 20 is 1 s) by a Lagrange multiplier
@@ -588,15 +591,21 @@ def train(
             config, int(config.env_kwargs.get("max_episode_steps", task_of(env_id).max_episode_steps))
         )
     torch.set_num_threads(1)  # the simulator is batched already; one thread per run trains fastest on 2 cores
+    if residual_fade is not None and residual is None:
+        raise ValueError("residual_fade fades the correction of a residual run: give residual (the base law) too")
     if residual is not None:
         from cfr_gym.agents.residual import make_residual_vec_env
 
         if her:
             raise ValueError("--residual corrects a law on the Box-observation env: it does not combine with --her")
-        residual_record = {"base": residual, "scale": float(residual_scale), "observe_base_action": True}
-        venv = make_residual_vec_env(env_id, config.n_envs, seed, residual, residual_scale, **config.env_arguments())
+        residual_record: dict[str, Any] | None = {"base": residual, "scale": float(residual_scale),
+                                                  "observe_base_action": True}  # fmt: skip
+        if residual_fade is not None:  # only where set: a record without it keeps its old hash
+            residual_record = {**residual_record, "fade_distance": float(residual_fade)}
+        venv = make_residual_vec_env(env_id, config.n_envs, seed, residual, residual_scale, residual_fade,
+                                     **config.env_arguments())  # fmt: skip
         eval_env = make_residual_vec_env(env_id, min(eval_episodes, 16), seed + EVAL_SEED_OFFSET, residual,
-                                         residual_scale, **config.env_arguments())  # fmt: skip
+                                         residual_scale, residual_fade, **config.env_arguments())  # fmt: skip
     else:
         residual_record = None
         venv = make_sb3_vec_env(env_id, config.n_envs, seed=seed, **config.env_arguments())
@@ -918,6 +927,7 @@ def resume_training(
                  progress_every=progress_every, progress_stream=progress_stream,
                  residual=None if record.residual is None else record.residual["base"],
                  residual_scale=0.3 if record.residual is None else record.residual["scale"],
+                 residual_fade=None if record.residual is None else record.residual.get("fade_distance"),
                  cost_budget=record.cost_budget, cost_learning_rate=record.cost_learning_rate,
                  _resume=record)  # fmt: skip
 

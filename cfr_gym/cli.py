@@ -154,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "policy from scratch; RUN/policy/ is then the whole controller")  # fmt: skip
     train.add_argument("--residual-scale", type=_at_least(0.0, float, strict=True), default=None, metavar="S",
                        help="with --residual: the correction's scale in (0, 2] (default 0.3)")  # fmt: skip
+    train.add_argument("--residual-fade", type=_at_least(0.0, float, strict=True), default=None, metavar="M",
+                       help="with --residual, parking: the correction fades out within M metres of the goal "
+                            "(as (e/M)^2), leaving the law its own final approach (default: no fade)")  # fmt: skip
     train.add_argument("--cost-budget", type=_at_least(0.0, float), default=None, metavar="STEPS",
                        help="PPO under the constraint mean episode cost <= STEPS (summed info['cost']: steps above "
                             "mu N; 20 is 1 s at 20 Hz), by a Lagrange multiplier")  # fmt: skip

@@ -294,7 +294,8 @@ def _residual_policy(actor: ArrayPolicy, manifest: dict[str, Any], manifest_file
     extra = int(np.prod(env.action_space.shape)) if record["observe_base_action"] else 0
     if space is None or getattr(space, "spaces", None) is not None or tuple(space.shape) != (actor.obs_dim - extra,):
         raise ValueError(f"residual policy expects {actor.obs_dim - extra} observations, the env gives {space}")
-    return ResidualPolicy(env, actor, record["base"], record["scale"], record["observe_base_action"])
+    return ResidualPolicy(env, actor, record["base"], record["scale"], record["observe_base_action"],
+                          record.get("fade_distance"))  # fmt: skip
 
 
 def check_observation_space(policy: ArrayPolicy, space: Any) -> None:

@@ -15,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 from cfr_gym.agents.curriculum import CurriculumSchedule, CurriculumSpec, SuccessCurriculum
 from cfr_gym.agents.train import load_config, train
 from cfr_gym.envs.sb3 import make_sb3_vec_env
-from cfr_gym.tasks.parking.env import SuccessTolerance
+from cfr_gym.tasks.parking.env import StartRegion, SuccessTolerance
 
 OWN = SuccessTolerance(0.02, math.radians(10.0), 0.01)
 #: a test every start passes at its first step (the starts lie 1-3 m away, any heading, at rest)
@@ -160,6 +160,78 @@ def test_a_bad_curriculum_spec_is_refused_naming_the_field(kwargs, message):
     with pytest.raises(ValueError) as err:
         CurriculumSpec(**kwargs)
     assert message in str(err.value)
+
+
+# --------------------------------------------------------------------------- a start curriculum
+OWN_REGION = StartRegion((1.0, 3.0), 1.0)
+START_STAGES = [
+    {"position": 0.2, "heading": 30.0, "speed": 0.05, "start_distance": [0.4, 1.0], "start_spread": 0.1},
+    [0.1, 20.0],  # no region: the env's own
+]
+
+
+def test_config_stages_with_start_regions_read_into_one_region_per_stage():
+    wider = {"position": 0.05, "heading": 15.0, "start_distance": [1.0, 3.0], "start_spread": 0.5}
+    spec = CurriculumSpec.from_config({"stages": [START_STAGES[0], wider]})
+    assert spec.starts == ((0.4, 1.0, 0.1), (1.0, 3.0, 0.5))
+    assert spec.tolerances(OWN)[-1] == OWN and len(spec.tolerances(OWN)) == 3
+    assert spec.regions(OWN, OWN_REGION) == [StartRegion((0.4, 1.0), 0.1), StartRegion((1.0, 3.0), 0.5), OWN_REGION]
+    assert CurriculumSpec.from_config(spec.record()) == spec  # the run folder's record reads back
+
+
+def test_a_last_stage_at_the_envs_test_but_a_narrow_region_still_ends_in_the_envs_own_region():
+    spec = CurriculumSpec(((0.02, 10.0),), starts=((0.4, 1.0, 0.1),))
+    assert spec.tolerances(OWN) == [OWN, OWN]
+    assert spec.regions(OWN, OWN_REGION) == [StartRegion((0.4, 1.0), 0.1), OWN_REGION]
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start_spread": 0.1}]},
+         "start_spread needs start_distance [low, high] (m) too"),
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start_distance": 1.0}]},
+         "start_distance must be [low, high] (m), got 1.0"),
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start": [1, 2]}]}, "key(s) ['start'] unknown"),
+        ({"stages": [{"position": 0.2}]}, "key(s) ['heading'] missing"),
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start_distance": [1.0, 0.5]}]},
+         "start distance must be (low, high) with low <= high"),
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start_distance": [0.5, 1.0], "start_spread": 1.2}]},
+         "start spread must lie in (0, 1], got 1.2"),
+        ({"stages": [{"position": 0.2, "heading": 30.0, "start_distance": [0.5, 1.0], "start_spread": 0.5},
+                     {"position": 0.1, "heading": 20.0, "start_distance": [0.5, 1.0], "start_spread": 0.2}]},
+         "stage 1 start spread 0.2 is narrower than the stage before's (0.5): a start curriculum only widens"),
+        ({"stages": START_STAGES[::-1]}, "stage 1 start spread 0.1 is narrower than the stage before's (1)"),
+    ],
+)  # fmt: skip
+def test_a_bad_start_region_in_a_config_is_refused_naming_the_stage(value, message):
+    with pytest.raises(ValueError) as err:
+        CurriculumSpec.from_config(value)
+    assert message in str(err.value)
+
+
+def test_the_callback_sets_the_training_envs_start_region_and_the_eval_env_keeps_its_own():
+    from stable_baselines3 import PPO
+
+    venv = make_sb3_vec_env("CFRParking-v1", 2, seed=0, max_episode_steps=20)
+    eval_env = make_sb3_vec_env("CFRParking-v1", 2, seed=1, max_episode_steps=20)
+    spec = CurriculumSpec.from_config({"stages": START_STAGES, "window": 10_000})
+    curriculum = SuccessCurriculum(spec)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu").learn(64, callback=curriculum)
+    assert venv.get_attr("start_region")[0] == StartRegion((0.4, 1.0), 0.1)
+    assert eval_env.get_attr("start_region")[0] == OWN_REGION
+    assert curriculum.history[0]["start_distance_m"] == [0.4, 1.0] and curriculum.history[0]["start_spread"] == 0.1
+    schedule = curriculum.schedule
+    assert schedule is not None and schedule.regions == [StartRegion((0.4, 1.0), 0.1), OWN_REGION, OWN_REGION]
+
+
+def test_a_stage_change_moves_the_starts_of_the_next_episodes():
+    schedule = CurriculumSchedule(
+        [SuccessTolerance(3.5, math.pi, 1.0), OWN], 1, 1.0, [StartRegion((0.4, 1.0), 0.1), OWN_REGION]
+    )
+    assert schedule.region == StartRegion((0.4, 1.0), 0.1)
+    assert schedule.record([True], 100) and schedule.region == OWN_REGION
+    assert schedule.history[1]["start_distance_m"] == [1.0, 3.0] and schedule.history[1]["start_spread"] == 1.0
 
 
 # ----------------------------------------------------------------------------- in training

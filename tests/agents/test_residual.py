@@ -1,6 +1,7 @@
 """Residual learning over a reference law: the wrapper reproduces the law with a zero correction."""
 
 import importlib.util
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -92,6 +93,27 @@ def test_the_env_receives_the_base_action_plus_the_scaled_residual():
     env.step(residual)
     expected = np.clip(base + 0.3 * residual.astype(np.float64), -1.0, 1.0).astype(np.float32)
     np.testing.assert_array_equal(recorder.received[-1], expected)
+
+
+def test_with_a_fade_distance_the_correction_shrinks_as_the_square_of_the_goal_distance():
+    recorder = ActionRecorder(gym.make("CFRParking-v1"))
+    env = ResidualPolicyWrapper(recorder, base="indiveri", scale=0.3, fade_distance=0.5)
+    residual = np.array([-0.5, 0.25], dtype=np.float32)
+    for start, share in (([0.1, 0.0, 0.0], (0.1 / 0.5) ** 2), ([0.0, -0.25, 0.0], 0.25), ([2.0, 0.0, 0.0], 1.0)):
+        obs, _ = env.reset(seed=2, options={"start_pose": start})
+        assert math.hypot(obs[0], obs[1]) == pytest.approx(math.hypot(start[0], start[1]), abs=1e-6)  # at rest
+        base = env.base_action.astype(np.float64)
+        env.step(residual)
+        expected = np.clip(base + share * 0.3 * residual.astype(np.float64), -1.0, 1.0).astype(np.float32)
+        np.testing.assert_allclose(recorder.received[-1], expected, rtol=0, atol=2e-7)
+
+
+def test_the_fade_belongs_to_parking_and_a_bad_distance_is_refused_naming_the_range():
+    with pytest.raises(ValueError, match="fade_distance fades the correction near the parking goal"):
+        ResidualPolicyWrapper(gym.make("CFRPathFollow-v1"), base="signed_polar", fade_distance=0.3)
+    for bad in (0.0, -0.3, 6.0, float("nan"), True, "0.3"):
+        with pytest.raises(ValueError, match=r"fade_distance must be a number in \(0, 5\] m or None"):
+            ResidualPolicyWrapper(gym.make("CFRParking-v1"), base="indiveri", fade_distance=bad)
 
 
 def test_the_sum_is_clipped_to_the_envs_action_bounds_and_the_forward_only_speed_floor():

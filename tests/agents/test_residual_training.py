@@ -66,6 +66,25 @@ def test_a_zero_correction_is_the_base_law_bit_for_bit():
     np.testing.assert_array_equal(residual.actions, law.actions)
 
 
+def test_a_faded_run_records_its_fade_and_its_folder_acts_as_the_faded_wrapper(tmp_path):
+    config = tmp_path / "tiny.yml"
+    config.write_text(yaml.safe_dump({"CFRParking-v1": SECTION}))
+    run = train("CFRParking-v1", "ppo", config_file=config, out_dir=tmp_path / "runs", residual="indiveri",
+                residual_scale=0.5, residual_fade=0.4, eval_every=64, eval_episodes=1, progress_bar=False)  # fmt: skip
+    manifest = json.loads((run / "policy" / "manifest.json").read_text())
+    assert manifest["residual"] == {"base": "indiveri", "scale": 0.5, "observe_base_action": True,
+                                    "fade_distance": 0.4}  # fmt: skip
+    env = gym.make("CFRParking-v1", max_episode_steps=40)
+    policy = load_policy(run / "policy", env)
+    assert policy.fade.fade_distance == 0.4
+    wrapped = ResidualPolicyWrapper(gym.make("CFRParking-v1", max_episode_steps=40), base="indiveri", scale=0.5,
+                                    fade_distance=0.4)  # fmt: skip
+    start = {"start_pose": [0.5, 0.2, 0.3]}  # inside and out of the fade as the law drives in
+    through_wrapper = run_episode(wrapped, policy.actor, seed=5, options=start)
+    plain = run_episode(env, policy, seed=5, options=start)
+    np.testing.assert_array_equal(plain.info["true_pose"], through_wrapper.info["true_pose"])
+
+
 def test_the_benchmark_takes_the_folder_as_label_equals_path(residual_run):
     (spec,) = parse_policies(f"res={residual_run / 'policy'}", [])
     assert spec.kind == "folder" and spec.tasks == ("parking",)
@@ -97,6 +116,11 @@ def test_a_residual_folder_needs_an_env_of_its_task(residual_run):
         (["--residual-scale", "0.2"], "--residual-scale scales the correction of --residual BASE: give --residual too"),
         (["--cost-learning-rate", "0.1"], "--cost-learning-rate is the dual step of --cost-budget: give --cost-budget"),
         (["--residual-scale", "0"], "argument --residual-scale: must be > 0.0, got 0"),
+        (
+            ["--residual-fade", "0.3"],
+            "--residual-fade fades the correction of --residual BASE near the goal: give --residual too",
+        ),
+        (["--residual", "indiveri", "--residual-fade", "9"], "fade_distance must be a number in (0, 5] m or None"),
         (["--cost-budget", "-1"], "argument --cost-budget: must be >= 0.0, got -1"),
     ],
 )

@@ -142,3 +142,67 @@ def test_goal_conditioned_reward_is_vectorised_and_matches_the_step_reward():
     achieved[1:, 0] += np.array([0.01, 0.05, 0.5, 2.0])
     np.testing.assert_array_equal(compute(achieved, np.repeat(obs["desired_goal"][None], 5, 0), [{}] * 5),
                                   [0.0, 0.0, -1.0, -1.0, -1.0])  # fmt: skip
+
+
+# ------------------------------------------------------------------- the start region (a start curriculum)
+def starts_of(env, n=300):
+    return np.array([env.reset()[1]["start_pose"] for _ in range(n)])
+
+
+def test_a_narrow_start_region_starts_behind_the_goal_facing_its_heading():
+    env = gym.make("CFRParking-v1", goal_pose=(1.0, -0.5, math.pi / 2))
+    env.reset(seed=0)
+    env.unwrapped.set_start_region((0.4, 1.0), spread=0.1)
+    starts = starts_of(env)
+    dx, dy = starts[:, 0] - 1.0, starts[:, 1] + 0.5
+    distance = np.hypot(dx, dy)
+    off_behind = np.abs(np.angle(np.exp(1j * (np.arctan2(dy, dx) - (math.pi / 2 + math.pi)))))
+    assert distance.min() >= 0.4 and distance.max() <= 1.0
+    assert off_behind.max() <= 0.1 * math.pi + 1e-12 and dy.max() < 0  # all below the goal, which faces +y
+    heading_off = np.abs(np.angle(np.exp(1j * (starts[:, 2] - math.pi / 2))))
+    assert heading_off.max() <= 0.1 * math.pi + 1e-12 and heading_off.max() > 0.05 * math.pi  # spread, not a point
+    assert env.unwrapped.start_region.distance == (0.4, 1.0) and env.unwrapped.start_region.spread == 0.1
+
+
+def test_the_full_spread_is_the_envs_own_draw_bit_for_bit():
+    own, widened = gym.make("CFRParking-v1"), gym.make("CFRParking-v1")
+    widened.unwrapped.set_start_region((0.4, 1.0), spread=0.3)
+    widened.unwrapped.set_start_region((1.0, 3.0), spread=1.0)
+    for env in (own, widened):
+        env.reset(seed=7)
+    np.testing.assert_array_equal(starts_of(own, 20), starts_of(widened, 20))
+
+
+def test_a_half_spread_never_starts_ahead_of_the_goal_or_facing_backwards():
+    env = gym.make("CFRParking-v1")
+    env.reset(seed=1)
+    env.unwrapped.set_start_region((1.0, 3.0), spread=0.5)
+    starts = starts_of(env)
+    assert starts[:, 0].max() <= 1e-9  # the goal faces +x: behind it is x <= 0
+    assert np.abs(starts[:, 2]).max() <= math.pi / 2 + 1e-12
+    assert starts[:, 0].min() < -2.5 and np.abs(starts[:, 1]).max() > 2.5  # the half-plane is covered
+
+
+@pytest.mark.parametrize(
+    ("distance", "spread", "message"),
+    [
+        ((0.4, 1.0), 0.0, "start spread must lie in (0, 1] (1: any bearing and heading), got 0.0"),
+        ((0.4, 1.0), 1.5, "start spread must lie in (0, 1]"),
+        ((1.0, 0.4), 0.5, "start_distance must be (low, high) with 0 < low <= high [m], got (1.0, 0.4)"),
+        ((1.0, 6.0), 0.5, "arena_half_size must exceed |goal| + the largest start distance = 6 m"),
+    ],
+)
+def test_a_bad_start_region_is_refused_and_the_region_in_force_is_kept(distance, spread, message):
+    env = gym.make("CFRParking-v1")
+    with pytest.raises(ValueError) as err:
+        env.unwrapped.set_start_region(distance, spread)
+    assert message in str(err.value)
+    assert env.unwrapped.start_region.distance == (1.0, 3.0) and env.unwrapped.start_region.spread == 1.0
+
+
+def test_the_vector_env_sets_the_start_region_of_every_robot():
+    envs = gym.make_vec("CFRParking-v1", num_envs=8, vectorization_mode="vector_entry_point")
+    envs.unwrapped.set_start_region((0.4, 0.6), spread=0.1)
+    _, info = envs.reset(seed=0)
+    distance = np.hypot(info["start_pose"][:, 0], info["start_pose"][:, 1])
+    assert distance.min() >= 0.4 and distance.max() <= 0.6 and info["start_pose"][:, 0].max() < 0

@@ -220,6 +220,21 @@ class SuccessTolerance:
     speed: float
 
 
+@dataclass(frozen=True)
+class StartRegion:
+    """Where episodes start: O at ``distance`` (low, high) [m] from the goal, and how far round it.
+
+    ``spread`` in (0, 1] widens the start from "behind the goal, facing its heading" to anywhere:
+    the bearing of O from the goal lies within ``spread`` x 180 deg of straight behind it, and the
+    heading within ``spread`` x 180 deg of the goal's. At ``spread`` 1 (the env's own) both are
+    uniform on the circle. A start curriculum (reverse curriculum generation: Florensa et al.
+    2017) begins near and behind the goal and widens to the env's own region.
+    """
+
+    distance: tuple[float, float]
+    spread: float = 1.0
+
+
 class ParkingTask(Task):
     """Parking, batch-first: goals, starts, observation, reward, success (see ``CFRParkingEnv``)."""
 
@@ -255,6 +270,7 @@ class ParkingTask(Task):
         self.failure = np.zeros(n, dtype=bool)
         self.errors = np.zeros((n, 4))
         self._all_rows = np.ones(n, dtype=bool)
+        self.start_spread = 1.0  # see StartRegion
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self) -> spaces.Space:
@@ -289,13 +305,31 @@ class ParkingTask(Task):
 
     # ------------------------------------------------------------------- reset
     def draw_start(self, rng: np.random.Generator) -> FloatArray:
-        """A start pose of O: 1-3 m from the goal at a uniform bearing, any heading."""
+        """A start pose of O in the start region (:class:`StartRegion`; the env's own: 1-3 m from the
+        goal at a uniform bearing, any heading)."""
         low, high = self.settings.start_distance
         distance = rng.uniform(low, high)
         bearing = rng.uniform(-math.pi, math.pi)
         heading = rng.uniform(-math.pi, math.pi)
-        gx, gy, _ = self.settings.goal_pose
+        gx, gy, goal_heading = self.settings.goal_pose
+        if self.start_spread < 1.0:  # behind the goal, facing its heading, within spread x 180 deg of both
+            bearing = goal_heading + math.pi + self.start_spread * bearing
+            heading = math.remainder(goal_heading + self.start_spread * heading, 2.0 * math.pi)
         return np.array([gx + distance * math.cos(bearing), gy + distance * math.sin(bearing), heading])
+
+    @property
+    def start_region(self) -> StartRegion:
+        """The start region in force (see :meth:`set_start_region`)."""
+        return StartRegion(self.settings.start_distance, self.start_spread)
+
+    def set_start_region(self, distance: Any, spread: float) -> None:
+        """Draw the next starts at ``distance`` (low, high) [m] from the goal within ``spread`` (0, 1]
+        of the whole circle round it (:class:`StartRegion`); checked as the constructor's
+        ``start_distance`` is (the arena must still hold the farthest start)."""
+        if not (is_real(spread) and 0.0 < float(spread) <= 1.0):
+            raise ValueError(f"start spread must lie in (0, 1] (1: any bearing and heading), got {spread!r}")
+        self.settings = replace(self.settings, start_distance=distance)
+        self.start_spread = float(spread)
 
     def check_start(self, pose: FloatArray) -> None:
         """A user start pose must lie inside the arena."""
@@ -492,6 +526,18 @@ class AdjustableSuccess:
         """
         current = self._task.success_tolerance
         self._task.set_success_tolerance(position, heading, current.speed if speed is None else speed)
+
+    @property
+    def start_region(self) -> StartRegion:
+        """Where the next episodes start: distance (low, high) [m] from the goal and spread (0, 1]."""
+        return self._task.start_region
+
+    def set_start_region(self, distance: Any, spread: float = 1.0) -> None:
+        """Start the next episodes (each reset without a ``start_pose``) at ``distance`` (low, high) [m]
+        from the goal, within ``spread`` in (0, 1] of the circle behind it (:class:`StartRegion`; 1:
+        any bearing, any heading, the env's own). ``ValueError`` naming the value for a bad one.
+        For a start curriculum: the evaluation env, built apart, keeps its own region."""
+        self._task.set_start_region(distance, spread)
 
 
 class CFRParkingEnv(AdjustableSuccess, CFRBaseEnv):
