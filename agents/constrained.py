@@ -9,6 +9,13 @@ moves the multiplier lambda by dual ascent:
 
 so lambda grows while the episodes cost more than the budget and shrinks to 0 when they cost less.
 
+With ``per_step=True`` (:class:`LagrangianCallback`) the constraint is on the rate instead,
+``E[cost per step] <= budget`` with the budget a fraction in [0, 1] (0.01: 1 % of the time above
+mu N), and the dual step uses the mean cost of every step of the rollout. That is the figure the
+benchmark reports ("above mu N" as a share of the episode), and it does not grow with the
+episode's length: an episode that runs to its time limit near the goal pays per step, not more
+per episode.
+
     multiplier = LagrangeMultiplier(budget=10.0)
     venv = CostPenaltyVecEnv(make_sb3_vec_env("CFRParking-v1", n_envs=8), multiplier)
     model = PPO("MlpPolicy", venv).learn(200_000, callback=LagrangianCallback(venv))
@@ -88,6 +95,8 @@ class CostPenaltyVecEnv(VecEnvWrapper):
         self.multiplier = multiplier
         self._running = np.zeros(self.num_envs)
         self._finished: list[float] = []
+        self._step_cost_sum = 0.0
+        self._step_count = 0
 
     def reset(self) -> VecEnvObs:
         self._running[:] = 0.0
@@ -101,6 +110,8 @@ class CostPenaltyVecEnv(VecEnvWrapper):
                 raise ValueError(f"sub-env {i}'s step info has no {COST_KEY!r}: CostPenaltyVecEnv needs a cfr-gym env")
             costs[i] = float(info[COST_KEY])
         self._running += costs
+        self._step_cost_sum += float(costs.sum())
+        self._step_count += self.num_envs
         for done in np.flatnonzero(dones):
             infos[done][EPISODE_COST_KEY] = float(self._running[done])
             self._finished.append(float(self._running[done]))
@@ -113,32 +124,52 @@ class CostPenaltyVecEnv(VecEnvWrapper):
         finished, self._finished = self._finished, []
         return finished
 
+    def pop_step_cost_rate(self) -> float | None:
+        """The mean cost per step (of every sub-env) since the last call; None if no step ran."""
+        if self._step_count == 0:
+            return None
+        rate = self._step_cost_sum / self._step_count
+        self._step_cost_sum, self._step_count = 0.0, 0
+        return rate
+
 
 class LagrangianCallback(BaseCallback):
     """Updates the multiplier of a :class:`CostPenaltyVecEnv` after each rollout, from its finished episodes.
 
     A rollout in which no episode finished leaves lambda as it is. Logs ``constraint/lambda`` and,
-    after an update, ``constraint/episode_cost`` (the mean it used). Meant for on-policy algorithms
+    after an update, ``constraint/episode_cost`` (the mean it used). With ``per_step=True`` the
+    update uses the rollout's mean cost per step (the multiplier's budget is then a rate in
+    [0, 1]) and logs ``constraint/step_cost``. Meant for on-policy algorithms
     (PPO, A2C), whose rollouts are collected under one lambda: an off-policy replay buffer would
     keep rewards penalised with old multipliers.
 
     Args:
         penalty_env: the wrapper the model trains on (or one inside the model's env).
+        per_step: constrain the mean cost per step (a rate) instead of the mean episode cost.
     """
 
-    def __init__(self, penalty_env: CostPenaltyVecEnv, verbose: int = 0) -> None:
+    def __init__(self, penalty_env: CostPenaltyVecEnv, verbose: int = 0, per_step: bool = False) -> None:
         if not isinstance(penalty_env, CostPenaltyVecEnv):
             raise ValueError(f"penalty_env must be a CostPenaltyVecEnv, got {type(penalty_env).__name__}")
+        if per_step and penalty_env.multiplier.budget > 1.0:
+            raise ValueError(f"a per-step cost budget is a fraction of the steps in [0, 1], got "
+                             f"{penalty_env.multiplier.budget!r}")  # fmt: skip
         super().__init__(verbose)
         self.penalty_env = penalty_env
+        self.per_step = per_step
 
     def _on_step(self) -> bool:
         return True
 
     def _on_rollout_end(self) -> None:
         costs = self.penalty_env.pop_episode_costs()
+        rate = self.penalty_env.pop_step_cost_rate()
         multiplier = self.penalty_env.multiplier
-        if costs:
+        if self.per_step:
+            if rate is not None:
+                multiplier.update(rate)
+                self.logger.record("constraint/step_cost", rate)
+        elif costs:
             mean = float(np.mean(costs))
             multiplier.update(mean)
             self.logger.record("constraint/episode_cost", mean)

@@ -522,6 +522,7 @@ def train(
     residual_fade: float | None = None,
     cost_budget: float | None = None,
     cost_learning_rate: float = 0.05,
+    cost_per: str = "episode",
     _resume: ResumeRecord | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
@@ -537,7 +538,8 @@ def train(
     ``cost_budget`` (PPO): train under the constraint ``mean episode cost <= cost_budget`` (the
     summed ``info["cost"]``, steps above mu N; at 20 Hz 20 is 1 s) by a Lagrange multiplier
     (:mod:`cfr_gym.agents.constrained`, dual step ``cost_learning_rate``); ``config.yml`` records
-    the multiplier's history.
+    the multiplier's history. ``cost_per="step"``: the constraint is ``mean cost per step <=
+    cost_budget`` instead, the budget a fraction of the steps in [0, 1] (0.01: 1 % of the time above mu N).
 
     A run stopped with Ctrl-C is saved and marked (``config.yml`` says ``interrupted: true``);
     :func:`resume_training` continues it to its planned steps (``cfr-gym train --resume RUN``).
@@ -612,6 +614,10 @@ def train(
         eval_env = make_sb3_vec_env(env_id, min(eval_episodes, 16), seed=seed + EVAL_SEED_OFFSET,
                                     **config.env_arguments())  # fmt: skip
     penalty = None
+    if cost_per not in COST_PER:
+        raise ValueError(f"cost_per must be one of {COST_PER}, got {cost_per!r}")
+    if cost_per == "step" and cost_budget is not None and not 0.0 <= cost_budget <= 1.0:
+        raise ValueError(f"a per-step cost budget is a fraction of the steps in [0, 1], got {cost_budget!r}")
     if cost_budget is not None:
         from cfr_gym.agents.constrained import CostPenaltyVecEnv, LagrangeMultiplier
 
@@ -638,7 +644,7 @@ def train(
     if penalty is not None:
         from cfr_gym.agents.constrained import LagrangianCallback
 
-        callbacks.append(LagrangianCallback(penalty))
+        callbacks.append(LagrangianCallback(penalty, per_step=cost_per == "step"))
     if residual is not None:
         from cfr_gym.agents.warm_start import critic_warmup
 
@@ -728,8 +734,8 @@ def train(
         resolved["critic_warmup_steps"] = critic_warmup_steps
     if penalty is not None:
         multiplier = penalty.multiplier
-        resolved["cost_constraint"] = {"budget": multiplier.budget, "learning_rate": multiplier.learning_rate,
-                                       "multiplier": multiplier.value,
+        resolved["cost_constraint"] = {"budget": multiplier.budget, "per": cost_per,
+                                       "learning_rate": multiplier.learning_rate, "multiplier": multiplier.value,
                                        "history": [list(h) for h in multiplier.history]}  # fmt: skip
     if _resume is not None:
         resolved["resumed_from_steps"] = [*_resume.resumed_from_steps, _resume.done]
@@ -764,6 +770,10 @@ def train(
 RESUME_FILE = "resume.json"
 """What an interrupted run needs to continue (written beside ``model.zip`` at Ctrl-C)."""
 RESUME_VERSION = 1
+#: fields a record written before they existed may lack (the dataclass gives their default)
+OPTIONAL_RESUME_FIELDS = ("cost_per",)
+#: what a cost budget is per: the mean episode cost (steps above mu N) or the mean cost per step (a rate)
+COST_PER = ("episode", "step")
 
 
 @dataclass
@@ -799,6 +809,7 @@ class ResumeRecord:
     cost_budget: float | None
     cost_learning_rate: float
     cost_multiplier: float | None
+    cost_per: str = "episode"
 
     @staticmethod
     def write(run: Path, config_file: Any, config: TrainConfig, seed: int, requested: int, planned: int, model: Any,
@@ -831,6 +842,7 @@ class ResumeRecord:
             "cost_budget": (resolved.get("cost_constraint") or {}).get("budget"),
             "cost_learning_rate": (resolved.get("cost_constraint") or {}).get("learning_rate", 0.05),
             "cost_multiplier": (resolved.get("cost_constraint") or {}).get("multiplier"),
+            "cost_per": (resolved.get("cost_constraint") or {}).get("per", "episode"),
         }
         (run / RESUME_FILE).write_text(json.dumps(record, indent=2) + "\n")
 
@@ -856,10 +868,10 @@ class ResumeRecord:
             if not (folder / name).is_file():
                 raise ValueError(f"--resume {str(run)!r}: {name} is missing")
         names = [f.name for f in fields(cls) if f.name != "run"]
-        missing = [n for n in names if n not in data]
+        missing = [n for n in names if n not in data and n not in OPTIONAL_RESUME_FIELDS]
         if missing:
             raise ValueError(f"{file}: field(s) {missing} missing")
-        record = cls(run=folder, **{n: data[n] for n in names})
+        record = cls(run=folder, **{n: data[n] for n in names if n in data})
         if not isinstance(record.done, int) or not isinstance(record.planned, int) or not 0 <= record.done:
             raise ValueError(f"{file}: 'done' and 'planned' must be whole numbers of steps")
         if record.done >= record.planned:
@@ -928,7 +940,7 @@ def resume_training(
                  residual=None if record.residual is None else record.residual["base"],
                  residual_scale=0.3 if record.residual is None else record.residual["scale"],
                  residual_fade=None if record.residual is None else record.residual.get("fade_distance"),
-                 cost_budget=record.cost_budget, cost_learning_rate=record.cost_learning_rate,
+                 cost_budget=record.cost_budget, cost_learning_rate=record.cost_learning_rate, cost_per=record.cost_per,
                  _resume=record)  # fmt: skip
 
 

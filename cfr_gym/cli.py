@@ -159,9 +159,13 @@ def build_parser() -> argparse.ArgumentParser:
                             "(as (e/M)^2), leaving the law its own final approach (default: no fade)")  # fmt: skip
     train.add_argument("--cost-budget", type=_at_least(0.0, float), default=None, metavar="STEPS",
                        help="PPO under the constraint mean episode cost <= STEPS (summed info['cost']: steps above "
-                            "mu N; 20 is 1 s at 20 Hz), by a Lagrange multiplier")  # fmt: skip
+                            "mu N; 20 is 1 s at 20 Hz; with --cost-per step a fraction of the steps), by a Lagrange "
+                            "multiplier")  # fmt: skip
     train.add_argument("--cost-learning-rate", type=_at_least(0.0, float, strict=True), default=None, metavar="RATE",
                        help="with --cost-budget: the multiplier's dual step per rollout (default 0.05)")  # fmt: skip
+    train.add_argument("--cost-per", choices=("episode", "step"), default=None,
+                       help="with --cost-budget: a budget per episode (steps above mu N, the default) or per step "
+                            "(the fraction of the time above mu N, in [0, 1])")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",
                        help="parking: train against a loose success test that tightens to the env's own "
                             "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "

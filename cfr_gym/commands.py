@@ -185,7 +185,7 @@ def train_command(args: argparse.Namespace) -> int:
 #: the options that set what a run trains: --resume takes them from the run it continues
 RUN_SETTINGS = ("env", "algo", "her", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
                 "eval_episodes", "residual", "residual_scale", "residual_fade", "cost_budget",
-                "cost_learning_rate")  # fmt: skip
+                "cost_learning_rate", "cost_per")  # fmt: skip
 
 
 def _train_resume(args: argparse.Namespace) -> int:
@@ -208,12 +208,13 @@ def _train_resume(args: argparse.Namespace) -> int:
 
 #: ``train``'s optional arguments the command line passes on when given
 TRAIN_OPTIONS = ("progress_every", "eval_every", "eval_episodes", "residual", "residual_scale", "residual_fade",
-                 "cost_budget", "cost_learning_rate")  # fmt: skip
+                 "cost_budget", "cost_learning_rate", "cost_per")  # fmt: skip
 #: options that only modify another: (option, the one it needs, what it does to it)
 DEPENDENT_OPTIONS = (
     ("residual_scale", "residual", "scales the correction of --residual BASE"),
     ("residual_fade", "residual", "fades the correction of --residual BASE near the goal"),
     ("cost_learning_rate", "cost_budget", "is the dual step of --cost-budget"),
+    ("cost_per", "cost_budget", "says what the budget of --cost-budget is per"),
 )
 
 

@@ -25,8 +25,13 @@ CFRParking-v1:
       - {position: 0.1, heading: 20.0, speed: 0.02, start_distance: [0.4, 1.0], start_spread: 0.1}
       - {position: 0.05, heading: 15.0, speed: 0.01, start_distance: [0.5, 1.5], start_spread: 0.2}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [0.5, 1.5], start_spread: 0.2}
-      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.35}
+      # then the starts widen a little at a time: one jump to 1-3 m at spread 0.35 left a first run at
+      # 0 % for 3.8 M steps
+      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [0.75, 2.0], start_spread: 0.25}
+      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 2.5], start_spread: 0.3}
+      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.4}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.5}
+      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.6}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.7}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.85}
   env_kwargs:
@@ -37,7 +42,8 @@ CFRParking-v1:
   batch_size: 2048
   n_epochs: 10
   learning_rate: 0.0003
-  gamma: 0.995
+  # a long horizon: a robot facing away drives a loop of about 9 s before it nears the goal
+  gamma: 0.999
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0

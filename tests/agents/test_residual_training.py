@@ -38,6 +38,7 @@ def test_a_residual_run_records_its_law_scale_and_constraint(residual_run):
     config = yaml.safe_load((residual_run / "config.yml").read_text())
     assert config["residual"] == manifest["residual"]
     assert config["cost_constraint"]["budget"] == 1.0 and config["cost_constraint"]["multiplier"] >= 0.0
+    assert config["cost_constraint"]["per"] == "episode"
     assert len(np.load(residual_run / "evaluations.npz")["timesteps"]) >= 1  # evaluated through the same wrappers
 
 
@@ -122,6 +123,8 @@ def test_a_residual_folder_needs_an_env_of_its_task(residual_run):
         ),
         (["--residual", "indiveri", "--residual-fade", "9"], "fade_distance must be a number in (0, 5] m or None"),
         (["--cost-budget", "-1"], "argument --cost-budget: must be >= 0.0, got -1"),
+        (["--cost-per", "step"], "--cost-per says what the budget of --cost-budget is per: give --cost-budget too"),
+        (["--cost-budget", "3", "--cost-per", "step"], "a per-step cost budget is a fraction of the steps in [0, 1]"),
     ],
 )
 def test_residual_and_cost_options_are_refused_in_one_line_before_anything_runs(tmp_path, capsys, argv, message):

@@ -193,3 +193,30 @@ def test_ppo_trains_with_the_lagrangian_and_the_multiplier_follows_the_episode_c
     assert first_cost > 0.0  # the untrained policy slides on the slippery floor
     assert first_lambda == pytest.approx(0.01 * first_cost)
     assert multiplier.value == pytest.approx(0.01 * sum(cost for cost, _ in multiplier.history))
+
+
+def test_the_penalty_wrapper_reports_the_mean_cost_per_step_of_every_sub_env():
+    venv = CostPenaltyVecEnv(DummyVecEnv([EveryOtherStepCosts, EveryOtherStepCosts]), LagrangeMultiplier(budget=0.5))
+    assert venv.pop_step_cost_rate() is None  # no step yet
+    venv.reset()
+    for _ in range(3):
+        venv.step(np.zeros((2, 1), dtype=np.float32))
+    assert venv.pop_step_cost_rate() == pytest.approx(4 / 6)  # steps 1 and 3 cost, of 3 steps, in both envs
+    venv.step(np.zeros((2, 1), dtype=np.float32))
+    assert venv.pop_step_cost_rate() == 0.0  # the window restarts at each call: step 4 costs nothing
+
+
+def test_a_per_step_constraint_moves_lambda_by_the_rollouts_cost_rate_not_its_episode_costs():
+    # the cost rate is a half (every other step) whatever the episode length: a budget of 0.1 of the steps
+    multiplier = LagrangeMultiplier(budget=0.1, learning_rate=1.0)
+    venv = CostPenaltyVecEnv(DummyVecEnv([EveryOtherStepCosts]), multiplier)
+    model = sb3.PPO("MlpPolicy", venv, n_steps=8, batch_size=8, n_epochs=1, seed=0, device="cpu")
+    model.learn(16, callback=LagrangianCallback(venv, per_step=True))
+    assert [cost for cost, _ in multiplier.history] == [0.5, 0.5]
+    assert multiplier.value == pytest.approx(2 * (0.5 - 0.1))
+
+
+def test_a_per_step_budget_above_one_is_refused():
+    venv = CostPenaltyVecEnv(DummyVecEnv([EveryOtherStepCosts]), LagrangeMultiplier(budget=2.0))
+    with pytest.raises(ValueError, match=r"a per-step cost budget is a fraction of the steps in \[0, 1\], got 2.0"):
+        LagrangianCallback(venv, per_step=True)
