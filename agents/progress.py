@@ -96,8 +96,10 @@ class TrainingProgress(BaseCallback):
             tol = schedule.tolerance
             rate = schedule.success_rate
             within = "" if rate is None else f": success {rate:.2f} over its last {schedule.window_episodes} episodes"
+            region = getattr(schedule, "region", None)
+            starts = "" if region is None else f", starts {region.distance[0]:g}-{region.distance[1]:g} m"
             out["stage"] = (f"curriculum stage {schedule.stage}/{len(schedule.tolerances) - 1} "
-                            f"({tol.position:g} m, {math.degrees(tol.heading):g} deg){within}")  # fmt: skip
+                            f"({tol.position:g} m, {math.degrees(tol.heading):g} deg{starts}){within}")  # fmt: skip
         return out
 
     def line(self, now: float) -> str:

@@ -58,8 +58,7 @@ class CorrectionFade:
         self.fade_distance = check_fade_distance(fade_distance)
         self._x = self._y = 0
         if self.fade_distance is not None:
-            names = list(getattr(layout, "names", ()))
-            if "x" not in names or "y" not in names:
+            if getattr(layout, "task", None) != "parking":  # only parking's x, y are the goal-frame position
                 raise ValueError("fade_distance fades the correction near the parking goal: it needs a parking env "
                                  "(its observation's goal-frame x, y)")  # fmt: skip
             self._x, self._y = layout.index("x"), layout.index("y")

@@ -106,3 +106,15 @@ def test_without_an_evaluation_the_learning_curve_is_skipped_with_a_word(tmp_pat
                 progress_bar=False)  # fmt: skip
     assert not (run / "learning_curve.png").exists()
     assert "learning_curve.png skipped: run " in capsys.readouterr().err
+
+
+def test_the_line_names_the_curriculum_stage_and_its_start_region():
+    from cfr_gym.agents.curriculum import CurriculumSpec, SuccessCurriculum
+
+    stream = io.StringIO()
+    spec = CurriculumSpec.from_config({"stages": [
+        {"position": 0.2, "heading": 30.0, "start_distance": [0.4, 1.0], "start_spread": 0.1}]})  # fmt: skip
+    curriculum = SuccessCurriculum(spec)
+    progress = TrainingProgress(64, every_seconds=0.0, stream=stream, curriculum=curriculum)
+    tiny_ppo().learn(64, callback=[curriculum, progress])
+    assert "curriculum stage 0/1 (0.2 m, 30 deg, starts 0.4-1 m)" in stream.getvalue().splitlines()[-1]
