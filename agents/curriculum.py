@@ -221,13 +221,15 @@ def _config_stages(stages: list[Any]) -> tuple[tuple[Any, ...], list[tuple[float
             raise ValueError(f"curriculum stage {k}: key(s) {unknown or missing} "
                              f"{'unknown' if unknown else 'missing'}; allowed: {list(STAGE_KEYS)}")  # fmt: skip
         tests.append(tuple(stage[key] for key in ("position", "heading", "speed") if key in stage))
-        has_region = "start_distance" in stage or "start_spread" in stage
-        if has_region and "start_distance" not in stage:
-            raise ValueError(f"curriculum stage {k}: start_spread needs start_distance [low, high] (m) too")
-        distance = stage.get("start_distance")
-        if has_region and (isinstance(distance, str) or not isinstance(distance, Sequence) or len(distance) != 2):
+        if "start_distance" not in stage:
+            if "start_spread" in stage:
+                raise ValueError(f"curriculum stage {k}: start_spread needs start_distance [low, high] (m) too")
+            starts.append(None)
+            continue
+        distance = stage["start_distance"]
+        if isinstance(distance, str) or not isinstance(distance, Sequence) or len(distance) != 2:
             raise ValueError(f"curriculum stage {k}: start_distance must be [low, high] (m), got {distance!r}")
-        starts.append((distance[0], distance[1], stage.get("start_spread", 1.0)) if has_region else None)
+        starts.append((distance[0], distance[1], stage.get("start_spread", 1.0)))
     return tuple(tests), starts
 
 

@@ -600,10 +600,10 @@ def train(
 
         if her:
             raise ValueError("--residual corrects a law on the Box-observation env: it does not combine with --her")
-        residual_record: dict[str, Any] | None = {"base": residual, "scale": float(residual_scale),
-                                                  "observe_base_action": True}  # fmt: skip
+        residual_spec: dict[str, Any] = {"base": residual, "scale": float(residual_scale), "observe_base_action": True}
         if residual_fade is not None:  # only where set: a record without it keeps its old hash
-            residual_record = {**residual_record, "fade_distance": float(residual_fade)}
+            residual_spec["fade_distance"] = float(residual_fade)
+        residual_record: dict[str, Any] | None = residual_spec
         venv = make_residual_vec_env(env_id, config.n_envs, seed, residual, residual_scale, residual_fade,
                                      **config.env_arguments())  # fmt: skip
         eval_env = make_residual_vec_env(env_id, min(eval_episodes, 16), seed + EVAL_SEED_OFFSET, residual,
