@@ -17,6 +17,7 @@ import ast
 import importlib.util
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field, fields
@@ -40,6 +41,11 @@ if TYPE_CHECKING:
 
 HYPERPARAMS = hyperparams_dir()
 ALGOS = ("ppo", "sac", "td3", "tqc")  # tqc: sb3-contrib (the train extra installs it)
+#: what ``jax=True`` trains on SBX (SB3's API on JAX, the ``jax`` extra): the off-policy algorithms, whose
+#: one-update-per-step loop SBX's jitted updates run 2-10 times faster here; PPO runs faster on torch
+JAX_ALGOS = ("sac", "td3", "tqc")
+#: one XLA thread unless the user says otherwise: the simulator and the learner share the cores
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 #: keys of an rl-zoo section that are not algorithm arguments
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
 #: section keys of cfr-gym's own (rl-zoo3 would pass them to the algorithm: a file using them trains with cfr-gym)
@@ -392,7 +398,21 @@ def her_learning_starts(config: TrainConfig, episode_steps: int) -> int:
     return starts
 
 
-def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | None) -> Any:
+def _check_jax_run(algo: str, init_from: Any, residual: Any, resume: Any) -> None:
+    """``ValueError`` for what an SBX run cannot do, naming it, before anything is built."""
+    if algo not in JAX_ALGOS:
+        raise ValueError(f"--jax trains SBX's off-policy algorithms {list(JAX_ALGOS)}, got {algo!r}: PPO runs "
+                         "faster on torch here (docs/training.md)")  # fmt: skip
+    if resume is not None:
+        raise ValueError("a --jax run cannot be resumed: SBX's model.zip loads only by unpickling it")
+    for given, what in ((init_from, "--init-from"), (residual, "--residual")):
+        if given is not None:
+            raise ValueError(f"{what} starts from torch weights: it does not combine with --jax")
+    if importlib.util.find_spec("sbx") is None:
+        raise ValueError('--jax needs sbx-rl, which is not installed: pip install "cfr-gym[jax]"')
+
+
+def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | None, jax: bool = False) -> Any:
     import numpy as np
     import stable_baselines3 as sb3
     from stable_baselines3.common.noise import NormalActionNoise
@@ -406,6 +426,12 @@ def _make_model(config: TrainConfig, venv: Any, seed: int, tensorboard: str | No
         dim = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), config.noise_std * np.ones(dim))
     algo_cls: type[BaseAlgorithm]
+    if jax:
+        os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)  # read when JAX first starts
+        import sbx
+
+        algo_cls = getattr(sbx, config.algo.upper())
+        return algo_cls(config.policy, venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **kwargs)
     if config.algo == "tqc":
         from sb3_contrib import TQC
 
@@ -523,6 +549,7 @@ def train(
     cost_budget: float | None = None,
     cost_learning_rate: float = 0.05,
     cost_per: str = "episode",
+    jax: bool = False,
     _resume: ResumeRecord | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id``; returns the run folder (a new one: see :func:`next_run_folder`).
@@ -540,6 +567,12 @@ def train(
     (:mod:`cfr_gym.agents.constrained`, dual step ``cost_learning_rate``); ``config.yml`` records
     the multiplier's history. ``cost_per="step"``: the constraint is ``mean cost per step <=
     cost_budget`` instead, the budget a fraction of the steps in [0, 1] (0.01: 1 % of the time above mu N).
+
+    ``jax`` (``sac``, ``td3``, ``tqc``): train with SBX, SB3's API on JAX (``pip install
+    "cfr-gym[jax]"``), instead of SB3's torch; the same configs, curriculum, HER, evaluation and
+    exported policy folder. Its jitted updates pay off with ``train_freq`` = ``gradient_steps`` > 1
+    (docs/training.md). Not with ``init_from``, ``residual`` or a resume (a torch warm start; SBX's
+    ``model.zip`` loads only by unpickling).
 
     A run stopped with Ctrl-C is saved and marked (``config.yml`` says ``interrupted: true``);
     :func:`resume_training` continues it to its planned steps (``cfr-gym train --resume RUN``).
@@ -574,6 +607,8 @@ def train(
 
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
+    if jax:
+        _check_jax_run(algo, init_from, residual, _resume)
     if her:
         if algo == "ppo":
             raise ValueError("HER needs an off-policy algorithm: use --algo sac, td3 or tqc")
@@ -634,7 +669,7 @@ def train(
                    **config.normalize_kwargs}  # fmt: skip
         venv = VecNormalize(venv, **options)
         eval_env = VecNormalize(eval_env, **{**options, "norm_reward": False}, training=False)
-    model = _make_model(config, venv, seed, None)  # everything that can refuse the config runs before the folder
+    model = _make_model(config, venv, seed, None, jax)  # everything that can refuse the config runs before the folder
     if config.initial_action_mean is not None:
         set_initial_action_mean(model, config.initial_action_mean)
     if _resume is not None:
@@ -732,6 +767,7 @@ def train(
     if residual_record is not None:
         resolved["residual"] = residual_record
         resolved["critic_warmup_steps"] = critic_warmup_steps
+    resolved["library"] = "sbx" if jax else "stable-baselines3"
     if penalty is not None:
         multiplier = penalty.multiplier
         resolved["cost_constraint"] = {"budget": multiplier.budget, "per": cost_per,
@@ -758,6 +794,8 @@ def train(
     (run / "summary.json").write_text(json.dumps(summary))
     _write_learning_curve(run, env_id, algo, seed, clock.cpu_seconds, schedule, quiet=interrupted)
     record = run / RESUME_FILE
+    if interrupted and jax:
+        raise TrainingInterrupted(run, int(model.num_timesteps), planned, resumable=False)
     if interrupted:
         ResumeRecord.write(run, config_file, config, seed, requested, planned, model, eval_episodes, eval_every,
                            spec, schedule, resolved, summary, critic_warmup_steps, init_from)  # fmt: skip
@@ -971,6 +1009,6 @@ class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C during ``cfr-gym train``: the model so far was saved in ``run`` (``config.yml`` says
     ``interrupted: true``) after ``done`` of ``planned`` environment steps."""
 
-    def __init__(self, run: Path, done: int, planned: int) -> None:
+    def __init__(self, run: Path, done: int, planned: int, resumable: bool = True) -> None:
         super().__init__(f"interrupted after {done} of {planned} steps; saved in {run}")
-        self.run, self.done, self.planned = run, done, planned
+        self.run, self.done, self.planned, self.resumable = run, done, planned, resumable

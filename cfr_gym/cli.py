@@ -166,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--cost-per", choices=("episode", "step"), default=None,
                        help="with --cost-budget: a budget per episode (steps above mu N, the default) or per step "
                             "(the fraction of the time above mu N, in [0, 1])")  # fmt: skip
+    train.add_argument("--jax", action="store_true",
+                       help="sac, td3, tqc: train with SBX (SB3's API on JAX; pip install \"cfr-gym[jax]\") "
+                            "instead of SB3's torch (docs/training.md)")  # fmt: skip
     train.add_argument("--curriculum", action="store_true",
                        help="parking: train against a loose success test that tightens to the env's own "
                             "(the config's curriculum: settings, else 0.20 m/30 deg, 0.10/20, 0.05/15, then "

@@ -174,16 +174,16 @@ def train_command(args: argparse.Namespace) -> int:
                     her=args.her, out_dir=args.out, progress_bar=not args.no_progress,
                     init_from=args.init_from, **_train_options(args))  # fmt: skip
     except TrainingInterrupted as stop:
+        goes_on = f"cfr-gym train --resume {stop.run} goes on" if stop.resumable else "a --jax run cannot be resumed"
         print(f"\ninterrupted after {stop.done} of {stop.planned} steps: the model so far is saved in {stop.run} "
-              f"(config.yml says interrupted: true; cfr-gym train --resume {stop.run} goes on)",
-              file=sys.stderr)  # fmt: skip
+              f"(config.yml says interrupted: true; {goes_on})", file=sys.stderr)  # fmt: skip
         return 130
     print(f"run folder: {run}")
     return 0
 
 
 #: the options that set what a run trains: --resume takes them from the run it continues
-RUN_SETTINGS = ("env", "algo", "her", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
+RUN_SETTINGS = ("env", "algo", "her", "jax", "timesteps", "seeds", "config", "init_from", "curriculum", "eval_every",
                 "eval_episodes", "residual", "residual_scale", "residual_fade", "cost_budget",
                 "cost_learning_rate", "cost_per")  # fmt: skip
 
@@ -228,6 +228,8 @@ def _train_options(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, option) is not None and getattr(args, needed) is None:
             raise UsageError(f"{_flag(option)} {what}: give {_flag(needed)} too")
     options: dict[str, Any] = {"curriculum": True} if args.curriculum else {}
+    if args.jax:
+        options["jax"] = True
     options.update({name: getattr(args, name) for name in TRAIN_OPTIONS if getattr(args, name) is not None})
     return options
 
