@@ -91,7 +91,7 @@ def export_policy(
     return root
 
 
-Actor = tuple[dict[str, np.ndarray], int, str, str]
+Actor = tuple[dict[str, Any], int, str, str]
 
 
 def _torch_actor(model: Any, algo: str) -> Actor:
@@ -116,7 +116,7 @@ def _torch_actor(model: Any, algo: str) -> Actor:
     activation = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}.get(act)
     if activation is None:
         raise ValueError(f"activation {act.__name__} is not supported (Tanh, ReLU)")
-    arrays = {}
+    arrays: dict[str, Any] = {}
     for i, m in enumerate(modules):
         arrays[f"w{i}"] = m.weight.detach().cpu().numpy().astype(np.float64)
         arrays[f"b{i}"] = m.bias.detach().cpu().numpy().astype(np.float64)
@@ -136,7 +136,7 @@ def _sbx_actor(model: Any, algo: str) -> Actor:
     params = model.policy.actor_state.params["params"]
     # flax names the Dense layers in call order: the hidden ones, then the mean (SAC / TQC: then the log std)
     layers = len(actor.net_arch) + 1
-    arrays = {}
+    arrays: dict[str, Any] = {}
     for i in range(layers):
         dense = params[f"Dense_{i}"]
         arrays[f"w{i}"] = np.asarray(dense["kernel"], dtype=np.float64).T
