@@ -1,18 +1,23 @@
-"""`cfr-gym train --jax`: SBX (SB3's API on JAX) trains the off-policy algorithms, exported as any policy folder."""
+"""`cfr-gym train --jax`: SBX (SB3's API on JAX) trains the off-policy algorithms, exported as any policy folder.
 
+The runs go in a subprocess each: JAX starts threads, and a test process that has imported it
+would fork the later tests' workers beside them (Python warns that this can deadlock).
+"""
+
+import importlib.util
 import json
+import subprocess
+import sys
+import textwrap
 
-import gymnasium as gym
-import numpy as np
 import pytest
 import yaml
 
 pytest.importorskip("stable_baselines3")
-pytest.importorskip("sbx")
+if importlib.util.find_spec("sbx") is None:
+    pytest.skip('SBX is not installed (pip install "cfr-gym[jax]")', allow_module_level=True)
 
-import cfr_gym  # noqa: F401
 from cfr_gym.agents.train import train
-from cfr_gym.evaluation.array_policy import load_policy
 
 #: a few hundred steps of a small network: the wiring, not the learning
 SECTION = {"n_envs": 1, "n_timesteps": 300, "policy": "MlpPolicy", "normalize": False, "learning_starts": 100,
@@ -21,48 +26,56 @@ SECTION = {"n_envs": 1, "n_timesteps": 300, "policy": "MlpPolicy", "normalize": 
 HER_SECTION = {**SECTION, "policy": "MultiInputPolicy", "replay_buffer_class": "HerReplayBuffer",
                "replay_buffer_kwargs": "dict(n_sampled_goal=2, goal_selection_strategy='future')"}  # fmt: skip
 
+#: train on SBX, then drive the env with the JAX model and compare the exported folder's action at each step
+RUN_AND_COMPARE = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    import gymnasium as gym, numpy as np, sbx
+    from cfr_gym.agents.train import train
+    from cfr_gym.evaluation.array_policy import load_policy
 
-def jax_run(tmp_path, algo, env_id="CFRParking-v1", section=SECTION, **options):
-    config = tmp_path / f"{algo}.yml"
-    config.write_text(yaml.safe_dump({env_id: section}))
-    return train("CFRParking-v1", algo, config_file=config, out_dir=tmp_path / "runs", eval_every=200,
-                 eval_episodes=1, progress_bar=False, jax=True, **options)  # fmt: skip
-
-
-def sbx_model(run, algo, env):
-    import sbx
-
-    return getattr(sbx, algo.upper()).load(str(run / "model.zip"), env=env)  # our own file, written by the test
-
-
-def assert_folder_acts_as_the_model(run, algo, env_id):
+    folder, algo, env_id, her = Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4] == "her"
+    run = train("CFRParking-v1", algo, config_file=folder / "config.yml", out_dir=folder / "runs", eval_every=200,
+                eval_episodes=1, progress_bar=False, jax=True, her=her, curriculum=True if her else None)
     env = gym.make(env_id)
     policy = load_policy(run / "policy", env)
-    model = sbx_model(run, algo, env)
+    model = getattr(sbx, algo.upper()).load(str(run / "model.zip"), env=env)  # the file this script just wrote
     obs, _ = env.reset(seed=3)
+    difference = 0.0
     for _ in range(20):
         ours, _ = policy.predict(obs, deterministic=True)
         theirs, _ = model.predict(obs, deterministic=True)
-        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-5)  # float64 arrays against float32 JAX
+        difference = max(difference, float(np.max(np.abs(np.asarray(ours) - np.asarray(theirs)))))
         obs, *_ = env.step(theirs)
+    print(json.dumps({"run": str(run), "difference": difference}))
+""")
+
+
+def jax_run(tmp_path, algo, env_id="CFRParking-v1", section=SECTION, her=False):
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({env_id: section}))
+    argv = [sys.executable, "-c", RUN_AND_COMPARE, str(tmp_path), algo, env_id, "her" if her else "-"]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    return result["run"], result["difference"]
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "tqc"])
 def test_an_sbx_run_exports_a_policy_folder_that_acts_as_the_jax_model(tmp_path, algo):
-    run = jax_run(tmp_path, algo)
-    manifest = json.loads((run / "policy" / "manifest.json").read_text())
+    run, difference = jax_run(tmp_path, algo)
+    assert difference <= 1e-5  # float64 arrays against float32 JAX, step for step along the model's own run
+    manifest = json.loads((tmp_path / run / "policy" / "manifest.json").read_text())
     assert manifest["algo"] == algo and manifest["squash"] == "tanh" and manifest["activation"] == "relu"
-    assert yaml.safe_load((run / "config.yml").read_text())["library"] == "sbx"
-    assert_folder_acts_as_the_model(run, algo, "CFRParking-v1")
+    assert yaml.safe_load((tmp_path / run / "config.yml").read_text())["library"] == "sbx"
 
 
 def test_sbx_sac_with_her_and_the_curriculum_trains_on_the_goal_form(tmp_path):
-    run = jax_run(tmp_path, "sac", "CFRParkingGoal-v1", HER_SECTION, her=True, curriculum=True)
-    manifest = json.loads((run / "policy" / "manifest.json").read_text())
+    run, difference = jax_run(tmp_path, "sac", "CFRParkingGoal-v1", HER_SECTION, her=True)
+    assert difference <= 1e-5
+    manifest = json.loads((tmp_path / run / "policy" / "manifest.json").read_text())
     assert manifest["env"] == "CFRParkingGoal-v1"
     assert manifest["observation_keys"] == ["achieved_goal", "desired_goal", "observation"]
-    assert yaml.safe_load((run / "config.yml").read_text())["curriculum"]["history"][0]["stage"] == 0
-    assert_folder_acts_as_the_model(run, "sac", "CFRParkingGoal-v1")
+    assert yaml.safe_load((tmp_path / run / "config.yml").read_text())["curriculum"]["history"][0]["stage"] == 0
 
 
 @pytest.mark.parametrize(
