@@ -25,13 +25,10 @@ CFRParking-v1:
       - {position: 0.1, heading: 20.0, speed: 0.02, start_distance: [0.4, 1.0], start_spread: 0.1}
       - {position: 0.05, heading: 15.0, speed: 0.01, start_distance: [0.5, 1.5], start_spread: 0.2}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [0.5, 1.5], start_spread: 0.2}
-      # then the starts widen a little at a time: one jump to 1-3 m at spread 0.35 left a first run at
-      # 0 % for 3.8 M steps
-      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [0.75, 2.0], start_spread: 0.25}
-      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 2.5], start_spread: 0.3}
-      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.4}
+      # then the starts widen (with gamma 0.995 instead of 0.999 a run sat at 0 % in this stage for 3.8 M
+      # steps; six smaller steps here instead of four did no better: docs/training.md)
+      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.35}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.5}
-      - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.6}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.7}
       - {position: 0.02, heading: 10.0, speed: 0.01, start_distance: [1.0, 3.0], start_spread: 0.85}
   env_kwargs:
