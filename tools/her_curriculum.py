@@ -1,15 +1,16 @@
 """SAC + HER with the success and start curriculum on CFRParkingGoal-v1, on SBX (SB3's API on JAX).
 
-    python tools/her_curriculum.py [--seed 0] [--steps 100000] [--net 256] [--out her_curriculum.json]
+    python tools/her_curriculum.py [--seed 0] [--steps 100000] [--out her_curriculum.json]
 
-Needs ``sbx-rl`` (the ``examples`` extra). SB3's own SAC + HER runs about 50 env-steps per
-CPU-second here (one gradient step of a 256-256 network per env-step, torch's per-call cost
-dominating); SBX's jitted updates with ``train_freq`` = ``gradient_steps`` = 8 run about 100 per
-CPU-second at 256-256 and 500 at 64-64, so 100,000 steps fit in minutes.
+Needs ``sbx-rl`` (the ``jax`` extra). SB3's own SAC + HER ran 48 env-steps/s here (one gradient
+step of a 256-256 network per env-step, torch's per-call cost dominating); SBX's jitted updates
+with ``train_freq`` = ``gradient_steps`` = 8 ran 98 per CPU-second at 256-256 and 517 at 64-64
+(docs/training.md), so 100,000 steps take about 20 minutes of one core.
 
-Training episodes are cut at 400 steps (20 s) so that HER sees more episode ends; the curriculum
-starts near and behind the goal with a loose test and ends on the env's own test in the env's
-own start region (``cfr_gym.agents.curriculum``; HER relabels against the test in force). Every
+The settings are ``agents/hyperparams/sac_her_jax.yml``'s: training episodes cut at 400 steps
+(20 s) so that HER sees more episode ends; a curriculum that starts near and behind the goal with
+a loose test and ends on the env's own test in the env's own start region
+(``cfr_gym.agents.curriculum``; HER relabels against the test in force). Every
 10,000 steps the deterministic policy is evaluated on 32 held-back starts of the plain
 ``CFRParkingGoal-v1`` (the env's own test and start region, its registered 60 s limit). Prints a
 JSON line per evaluation and writes them, with the curriculum's stage history, to ``--out``.
@@ -23,14 +24,8 @@ import os
 import time
 from typing import Any
 
-#: the curriculum: (position m, heading deg, speed m/s) tests and start regions, the env's own after the last
-STAGES = [
-    {"position": 0.2, "heading": 30.0, "speed": 0.05, "start_distance": [0.3, 0.8], "start_spread": 0.1},
-    {"position": 0.1, "heading": 20.0, "speed": 0.02, "start_distance": [0.3, 1.0], "start_spread": 0.2},
-    {"position": 0.05, "heading": 15.0, "speed": 0.01, "start_distance": [0.5, 1.5], "start_spread": 0.35},
-    {"position": 0.02, "heading": 10.0, "speed": 0.01, "start_distance": [0.5, 2.0], "start_spread": 0.5},
-    {"position": 0.02, "heading": 10.0, "speed": 0.01, "start_distance": [1.0, 3.0], "start_spread": 0.75},
-]
+#: the settings: SAC + HER and the curriculum of the packaged file (also what `cfr-gym train --jax` takes)
+CONFIG = "sac_her_jax.yml"
 EVAL_EVERY = 10_000  # env-steps
 EVAL_STARTS = 32
 EVAL_SEED = 10_000
@@ -40,7 +35,6 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=100_000)
-    parser.add_argument("--net", type=int, default=256, help="units in each of the two hidden layers")
     parser.add_argument("--out", default="her_curriculum.json")
     args = parser.parse_args()
     # one XLA thread: the simulator and the learner share two cores
@@ -52,16 +46,15 @@ def main() -> None:
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
     import cfr_gym  # noqa: F401  (registers the ids)
-    from cfr_gym.agents.curriculum import CurriculumSpec, SuccessCurriculum
+    from cfr_gym.agents.curriculum import SuccessCurriculum
+    from cfr_gym.agents.train import load_config
     from cfr_gym.envs.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("CFRParkingGoal-v1", 1, seed=args.seed, max_episode_steps=400)
-    model = SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-                learning_starts=1000, batch_size=256, train_freq=8, gradient_steps=8, learning_rate=1e-3,
-                gamma=0.98, tau=0.05, buffer_size=1_000_000, policy_kwargs={"net_arch": [args.net, args.net]},
-                seed=args.seed, verbose=0)  # fmt: skip
-    curriculum = SuccessCurriculum(CurriculumSpec.from_config({"window": 30, "threshold": 0.6, "stages": STAGES}))
+    config = load_config("CFRParkingGoal-v1", "sac", CONFIG)
+    kwargs = {**config.algo_kwargs, "replay_buffer_class": HerReplayBuffer}
+    venv = make_sb3_vec_env("CFRParkingGoal-v1", config.n_envs, seed=args.seed, **config.env_arguments())
+    model = SAC(config.policy, venv, seed=args.seed, verbose=0, **kwargs)
+    curriculum = SuccessCurriculum(config.curriculum)
     evaluation_env = gym.make("CFRParkingGoal-v1")
 
     def success_rate() -> float:
