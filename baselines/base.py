@@ -279,6 +279,10 @@ class BasePolicy:
         """The angle [rad] an observation gives as its sine and cosine entries."""
         return np.arctan2(self.read(obs, sin_name), self.read(obs, cos_name))
 
+    def goal_frame_pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """A parking observation's pose of O in the goal frame: ``(x [m], y [m], phi [rad])`` of every row."""
+        return self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
+
     @property
     def dt(self) -> float:
         """[s] one env step."""

@@ -86,9 +86,7 @@ class AicardiParking(BasePolicy):
         self.u_max = self.speed_limit(u_max)
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        e, theta, alpha = parking_polar(
-            self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
-        )
+        e, theta, alpha = parking_polar(*self.goal_frame_pose(obs))
         u = np.clip(self.gamma * np.cos(alpha) * e, -self.u_max, self.u_max)
         omega = self.k * alpha + self.gamma * np.cos(alpha) * sin_over(alpha) * (alpha + self.h * theta)
         c = omega / np.where(np.abs(u) < 1e-6, np.copysign(1e-6, u), u)

@@ -131,7 +131,7 @@ class IndiveriParking(BasePolicy):
 
     def desired(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(u_d, c_d, e)`` of (34) and (26) from goal-frame observations, before the guards."""
-        x, y, phi = self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
+        x, y, phi = self.goal_frame_pose(obs)
         x, y = self.steered.position(x, y, phi, self.read(obs, "curvature"))
         e, theta, alpha = parking_polar(x, y, phi)
         u_d = np.minimum(self.k1 * e, self.u_max)

@@ -78,11 +78,8 @@ class MinimumTimeTrack(BasePolicy):
         self.clock = np.zeros(n)
         self.planned_time = np.full(n, math.nan)
 
-    def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
-
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
-        x, y, phi = self._pose(obs)
+        x, y, phi = self.goal_frame_pose(obs)
         for i in np.flatnonzero(mask):
             self.clock[i] = 0.0
             plan = self._plan((float(x[i]), float(y[i]), float(phi[i])))
@@ -105,7 +102,7 @@ class MinimumTimeTrack(BasePolicy):
         return None
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        x, y, phi = self._pose(obs)
+        x, y, phi = self.goal_frame_pose(obs)
         u = np.zeros(self.num_envs)
         c = np.zeros(self.num_envs)
         for i in range(self.num_envs):

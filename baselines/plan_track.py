@@ -199,11 +199,8 @@ class PlanTrackParking(BasePolicy):
         self.planned_length = np.zeros(n)
         self.replans = np.zeros(n, dtype=int)
 
-    def _pose(self, obs: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return self.read(obs, "x"), self.read(obs, "y"), self.heading(obs, "sin_heading", "cos_heading")
-
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
-        x, y, phi = self._pose(obs)
+        x, y, phi = self.goal_frame_pose(obs)
         for i in np.flatnonzero(mask):
             self.replans[i] = 0
             self._plan(int(i), float(x[i]), float(y[i]), float(phi[i]))
@@ -235,7 +232,7 @@ class PlanTrackParking(BasePolicy):
         self.stopped[i] = not self.plans[i]
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
-        x, y, phi = self._pose(obs)
+        x, y, phi = self.goal_frame_pose(obs)
         u = np.zeros(self.num_envs)
         c = np.zeros(self.num_envs)
         for i in range(self.num_envs):
