@@ -147,11 +147,11 @@ def _fits(policy: Any, env: Any) -> bool:
 
 
 def solve_time_of(policy: Any) -> dict[str, float]:
-    """A policy's mean solve time per step [ms] when it records one (``solve_seconds``, the MPC)."""
+    """A policy's median and longest solve time per step [ms] when it records them (``solve_seconds``, the MPC)."""
     seconds = getattr(policy, "solve_seconds", None)
     if not seconds:
         return {}
-    return {"solve_ms": 1000.0 * float(np.mean(seconds)), "solve_ms_max": 1000.0 * float(np.max(seconds))}
+    return {"solve_ms": 1000.0 * float(np.median(seconds)), "solve_ms_max": 1000.0 * float(np.max(seconds))}
 
 
 def run_job(job: Job) -> dict[str, Any] | None:

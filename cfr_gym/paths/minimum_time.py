@@ -134,14 +134,33 @@ def _psi_of_curvature(c: np.ndarray, length: float, psi_max: float) -> np.ndarra
     return np.sign(c) * np.minimum(psi, psi_max)
 
 
-def _initial_guess(
-    start: tuple[float, float, float], limits: RobotLimits, motion_class: str
+def model_rate(z: Any, v: Any, length: float) -> Any:
+    """The model's time derivative (CasADi or NumPy): state ``z`` = (x [m], y [m], phi [rad], u [m/s],
+    psi [rad]), control ``v`` = (u' [m/s^2], psi' [rad/s]), frame length ``length`` [m]; (16), (18)."""
+    import casadi as ca
+
+    curvature = 2.0 * z[4] / (length * ca.cos(z[4]))
+    return ca.vertcat(z[3] * ca.cos(z[2]), z[3] * ca.sin(z[2]), z[3] * curvature, v[0], v[1])
+
+
+def rk4_step(z: Any, v: Any, step: Any, length: float) -> Any:
+    """The state after ``step`` [s] with the control ``v`` held: one RK4 step of :func:`model_rate`."""
+    k1 = model_rate(z, v, length)
+    k2 = model_rate(z + 0.5 * step * k1, v, length)
+    k3 = model_rate(z + 0.5 * step * k2, v, length)
+    k4 = model_rate(z + step * k3, v, length)
+    return z + step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def initial_guess(
+    start: tuple[float, float, float], limits: RobotLimits, motion_class: str, intervals: int = INTERVALS
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """States ``(5, N + 1)``, controls ``(2, N)`` and time [s] along the class's shortest path."""
+    """States ``(5, intervals + 1)``, controls ``(2, intervals)`` and time [s] along the class's shortest
+    path from ``start`` (goal frame) to the goal: the solver's warm start."""
     path = sample_path(start, (0.0, 0.0, 0.0), 1.0 / limits.c_max, motion_class, 0.005)
     arc, poses = path.arc, path.poses
     length = max(float(arc[-1]), 1e-6)
-    nodes = np.linspace(0.0, length, INTERVALS + 1)
+    nodes = np.linspace(0.0, length, intervals + 1)
     heading = np.unwrap(poses[:, 2])
     x, y, phi = (np.interp(nodes, arc, column) for column in (poses[:, 0], poses[:, 1], heading))
     direction = np.interp(nodes, arc, path.direction)
@@ -153,7 +172,7 @@ def _initial_guess(
     psi[0] = 0.0
     states = np.vstack([x, y, phi, speed, psi])
     time = 1.3 * length / limits.u_max + 1.0
-    return states, np.zeros((2, INTERVALS)), time
+    return states, np.zeros((2, intervals)), time
 
 
 def solve_in_envelope(
@@ -173,7 +192,7 @@ def solve_in_envelope(
     bound = shortest_length(local, (0.0, 0.0, 0.0), 1.0 / limits.c_max, motion_class) / limits.u_max
     if bound <= 1e-9:
         raise ValueError(f"start {tuple(local)} is the goal: there is nothing to drive")
-    guess_x, guess_u, guess_t = _initial_guess(local, limits, motion_class)
+    guess_x, guess_u, guess_t = initial_guess(local, limits, motion_class)
 
     opti = ca.Opti()
     states = opti.variable(5, INTERVALS + 1)
@@ -181,17 +200,8 @@ def solve_in_envelope(
     total = opti.variable()
     dt = total / INTERVALS
 
-    def rate(z: Any, v: Any) -> Any:
-        curvature = 2.0 * z[4] / (limits.length * ca.cos(z[4]))
-        return ca.vertcat(z[3] * ca.cos(z[2]), z[3] * ca.sin(z[2]), z[3] * curvature, v[0], v[1])
-
     for k in range(INTERVALS):
-        z, v = states[:, k], controls[:, k]
-        k1 = rate(z, v)
-        k2 = rate(z + 0.5 * dt * k1, v)
-        k3 = rate(z + 0.5 * dt * k2, v)
-        k4 = rate(z + dt * k3, v)
-        opti.subject_to(states[:, k + 1] == z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        opti.subject_to(states[:, k + 1] == rk4_step(states[:, k], controls[:, k], dt, limits.length))
     final_heading = float(guess_x[2, -1])  # the winding the shortest path ends with (0 or a whole turn)
     opti.subject_to(states[:, 0] == ca.DM([local[0], local[1], local[2], 0.0, 0.0]))
     # at rest with the frame straight, as it started: stopping in a full bend asks the braked wheels

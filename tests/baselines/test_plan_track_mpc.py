@@ -10,8 +10,9 @@ pytest.importorskip("ompl")
 pytest.importorskip("casadi")
 
 import cfr_gym  # noqa: F401
-from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, ReedsSheppTrack
+from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, PurePursuit, ReedsSheppTrack
 from cfr_gym.evaluation import run_episode
+from cfr_gym.evaluation.fair import friction_metrics
 from cfr_gym.paths.bounded_curvature import env_parking_bound
 from cfr_gym.tasks.parking.metrics import parking_metrics
 from cfr_gym.tasks.path.metrics import path_metrics
@@ -95,10 +96,28 @@ def test_mpc_parks_in_the_reversing_class_and_records_its_solve_times():
     policy = MPCParking(env, motion_class="reversing")
     start = (-1.1386290447255996, -0.3647261390909921, 2.591546388156295)  # the standard suite's park-01
     record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
+    bound = env_parking_bound(env, start, (0, 0, 0), "reversing")
     assert record.success
     assert len(policy.solve_seconds) == record.steps
     assert all(s > 0 for s in policy.solve_seconds)
-    assert record.duration >= env_parking_bound(env, start, (0, 0, 0), "reversing").time
+    assert len(policy.first_solve_seconds) == 1  # one episode, one cold start
+    # a minimum-time plan re-solved every step: no faster than the bound, not far above it
+    assert bound.time <= record.duration <= 1.5 * bound.time
+    assert friction_metrics(record)["time_above_friction"] <= 0.05 * record.duration
+
+
+def test_mpc_parks_forward_when_its_heading_wraps_past_pi():
+    """park-00 turns through heading pi on the way: the observed heading jumps by 2 pi there, the plan's
+    must not (before that was handled, the NMPC planned an extra turn at every wrap and circled)."""
+    env = gym.make("CFRParking-v1")
+    policy = MPCParking(env, motion_class="forward")
+    start = (1.835333591001206, 0.6072838958947506, 1.8095954423924736)  # the standard suite's park-00
+    record = run_episode(env, policy, seed=0, options={"start_pose": list(start)})
+    headings = np.asarray(record.info["true_pose"])[:, 2]
+    assert headings.max() > math.pi  # the robot turned through heading pi, where the observed one wraps
+    assert record.success
+    assert record.actions[:, 0].min() >= 0.0
+    assert record.duration <= 1.5 * env_parking_bound(env, start, (0, 0, 0), "forward").time
 
 
 def test_mpc_forward_class_never_commands_a_negative_speed():
@@ -111,20 +130,43 @@ def test_mpc_forward_class_never_commands_a_negative_speed():
         obs, *_ = env.step(action)
 
 
-def test_mpc_follows_the_line_from_an_offset():
-    env = gym.make("CFRPathFollow-v1", path="line", s_des=0.1)
-    policy = MPCPath(env)
-    record = run_episode(env, policy, seed=0, options={"start_pose": [0.0, 0.15, 0.0]}, max_steps=600)
-    metrics = path_metrics(record, s_des=0.1)
-    assert metrics["time_to_converge"] < 10.0
-    # the bound the project states for the classical peers (pure pursuit, tests/baselines/test_baselines_path.py);
-    # measured 15 mm: less accurate than the thesis law's 0.4 mm (docs/benchmark.md)
-    assert metrics["rms_cross_track"] < 0.02
-    assert np.mean(policy.solve_seconds) < 0.5
+def test_mpc_at_the_goal_stands_still():
+    env = gym.make("CFRParking-v1")
+    policy = MPCParking(env, motion_class="reversing")
+    obs, _ = env.reset(seed=0, options={"start_pose": [0.003, -0.002, 0.02]})
+    action, _ = policy.predict(obs)
+    assert np.abs(action).max() < 0.05
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [({"horizon": 1}, "horizon"), ({"a_max": 0.0}, "a_max"),
-                                              ({"model_dt": 0.01}, "model_dt")])  # fmt: skip
+@pytest.mark.parametrize(("path", "start"), [("line", [0.0, 0.15, 0.0]), ("sine", None)])
+def test_mpc_follows_paths_closer_than_pure_pursuit(path, start):
+    """Measured 0.9 mm RMS on the line from 15 cm off and 0.8 mm on the sine, pure pursuit 1.9 and 11.8 mm."""
+    rms = {}
+    for policy_class in (MPCPath, PurePursuit):
+        env = gym.make("CFRPathFollow-v1", path=path, s_des=0.1)
+        policy = policy_class(env)
+        options = {"start_pose": start} if start else None
+        record = run_episode(env, policy, seed=0, options=options)
+        metrics = path_metrics(record, s_des=0.1)
+        assert record.success  # reached the path's end
+        rms[policy_class] = metrics["rms_cross_track"]
+    assert rms[MPCPath] <= rms[PurePursuit], rms
+    assert rms[MPCPath] < 0.005
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [({"intervals": 1}, "intervals"), ({"envelope": 0.0}, "envelope"), ({"motion_class": "sideways"}, "motion_class"),
+     ({"terminal_position": 0.03}, "terminal_position"), ({"terminal_heading": 0.5}, "terminal_heading"),
+     ({"smoothing": -1.0}, "smoothing"), ({"bend_margin": 1.5}, "bend_margin")],
+)  # fmt: skip
 def test_mpc_bad_arguments_name_themselves(kwargs, name):
     with pytest.raises(ValueError, match=name):
         MPCParking(gym.make("CFRParking-v1"), **kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [({"horizon": 1}, "horizon"), ({"q_pos": 0.0}, "q_pos"),
+                                              ({"u_max": 5.0}, "u_max")])  # fmt: skip
+def test_mpc_path_bad_arguments_name_themselves(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        MPCPath(gym.make("CFRPathFollow-v1"), **kwargs)

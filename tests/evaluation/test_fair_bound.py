@@ -69,6 +69,12 @@ def test_no_policy_beats_the_bound_of_its_class_on_random_starts():
     assert check_never_beats_its_bound(CHEAP, random_starts(8, 7)) >= 1 - TOLERANCE
 
 
+def test_the_nmpc_never_beats_the_bound_of_its_class_on_random_starts():
+    """The minimum-time NMPC drives at the robot's limits: the policy that could come closest to the bound."""
+    pytest.importorskip("casadi")
+    assert check_never_beats_its_bound(["mpc_parking", "mpc_parking_reversing"], random_starts(3, 7)) >= 1 - TOLERANCE
+
+
 @pytest.mark.slow
 def test_no_policy_beats_the_bound_of_its_class_on_100_random_starts():
     names = [*CHEAP, "aicardi", "mpc_parking", "mpc_parking_reversing"]
