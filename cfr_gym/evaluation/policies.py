@@ -354,8 +354,16 @@ def _folder_spec(label: str, folder: Path) -> PolicySpec:
     return PolicySpec(label, "folder", str(folder), (task.name,))
 
 
+#: the classical parking peers the main command runs beside the thesis laws when OMPL (the ``bench`` extra,
+#: which the bounds need anyway) is installed: the plan-then-track entries of each motion class
+DEFAULT_PEERS = ("dubins_track", "reeds_shepp_track")
+
+
 def default_policy_names() -> list[str]:
-    """The thesis controllers, the shipped agents and the do-nothing floor."""
+    """The thesis controllers, the plan-then-track peers (:data:`DEFAULT_PEERS`, when OMPL is installed),
+    the shipped agents and the do-nothing floor."""
     names = [name for task in TASKS.values() for name in task.thesis_policies]
+    if importlib.util.find_spec("ompl") is not None:
+        names += list(DEFAULT_PEERS)
     names += [n for n, s in available_policies().items() if s.kind == "shipped"]
     return [*names, "zero"]

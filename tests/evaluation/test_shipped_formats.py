@@ -144,3 +144,18 @@ def test_the_onnx_policy_drives_the_env():
         (action,) = session.run(["action"], {"observation": obs[None].astype(np.float32)})
         obs, *_ = env.step(action[0])
     assert np.all(np.isfinite(obs))
+
+
+def test_the_default_benchmark_runs_the_plan_then_track_peers_where_ompl_is_installed(monkeypatch):
+    import importlib.util
+
+    from cfr_gym.evaluation import policies
+
+    real_find_spec = importlib.util.find_spec
+    if real_find_spec("ompl") is not None:
+        names = policies.default_policy_names()
+        assert {"dubins_track", "reeds_shepp_track"} <= set(names)
+        assert names.index("reeds_shepp_track") < names.index("ppo_parking")  # the laws and peers, then the agents
+    without_ompl = lambda name, *rest: None if name == "ompl" else real_find_spec(name, *rest)  # noqa: E731
+    monkeypatch.setattr(importlib.util, "find_spec", without_ompl)
+    assert not {"dubins_track", "reeds_shepp_track"} & set(policies.default_policy_names())
