@@ -3,6 +3,7 @@ backend, streamed to ``episodes.jsonl``, a lost worker's episode run again, Ctrl
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import time
@@ -54,11 +55,13 @@ def test_the_quick_suite_gives_the_same_results_json_episodes_on_ray_as_on_the_p
     assert main([*argv, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
     local = json.loads((tmp_path / "local" / "results.json").read_text())
     on_ray = json.loads((tmp_path / "ray" / "results.json").read_text())
-    # 2 parking scenarios x (indiveri, signed_polar_parking, zero, and 3 seeds each of ppo_parking and
-    # ppo_parking_forward) + 2 path scenarios x (signed_polar, zero, and 3 seeds of ppo_path); the other
-    # tasks' quick scenarios (their own policies and zero) are compared below all the same
+    # 2 parking scenarios x (indiveri, signed_polar_parking, zero, dubins_track and reeds_shepp_track where OMPL
+    # is installed, and 3 seeds each of ppo_parking and ppo_parking_forward) + 2 path scenarios x (signed_polar,
+    # zero, and 3 seeds of ppo_path); the other tasks' quick scenarios (their own policies and zero) are compared
+    # below all the same
+    peers = 2 if importlib.util.find_spec("ompl") is not None else 0
     ran = [e["task"] for e in local["episodes"]]
-    assert (ran.count("parking"), ran.count("path")) == (2 * (3 + 3 + 3), 2 * (2 + 3))
+    assert (ran.count("parking"), ran.count("path")) == (2 * (3 + peers + 3 + 3), 2 * (2 + 3))
     assert len(ran) == len((tmp_path / "local" / "episodes.jsonl").read_text().splitlines())
     assert without_timing(on_ray["episodes"]) == without_timing(local["episodes"])  # every metric, bit for bit
     assert on_ray["aggregates"] == local["aggregates"] and on_ray["complete"] is True
