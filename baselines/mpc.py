@@ -31,9 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, positive
-from cfr_gym.model.kinematics import deflection_from_curvature
-
-MOTION_CLASSES = ("forward", "reversing")
+from cfr_gym.model.kinematics import curvature_from_deflection, deflection_from_curvature
+from cfr_gym.paths.bounded_curvature import check_motion_class
 
 
 def _casadi() -> Any:
@@ -110,6 +109,13 @@ def _state_bounds(
 def _fix_start(lbx: FloatArray, ubx: FloatArray, z0: FloatArray) -> None:
     """Pin the first node to ``z0``; the measured start may lie a little outside the state bounds."""
     lbx[:5] = ubx[:5] = z0
+
+
+def _measured_motion(policy: Any, obs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The observed speed [m/s] and the deflection [rad] of the observed curvature (18), every row: an
+    episode's first commands, from which the rate limits start."""
+    speed = policy.read(obs, "speed")
+    return speed, deflection_from_curvature(policy.read(obs, "curvature"), policy.limits.length)
 
 
 def _effort(V: Any, limits: Any) -> Any:
@@ -256,11 +262,9 @@ class MPCParking(BasePolicy):
         from cfr_gym.paths.minimum_time import RobotLimits
 
         super().__init__(env)
-        if motion_class not in MOTION_CLASSES:
-            raise ValueError(f"motion_class must be one of {MOTION_CLASSES}, got {motion_class!r}")
         if isinstance(intervals, bool) or not isinstance(intervals, int) or not 4 <= intervals <= 200:
             raise ValueError(f"intervals must be an integer in [4, 200], got {intervals!r}")
-        self.motion_class = motion_class
+        self.motion_class = check_motion_class(motion_class)
         self.intervals = intervals
         self.envelope = fraction("envelope", envelope)
         if not 0.0 < terminal_position <= 0.014:
@@ -300,8 +304,7 @@ class MPCParking(BasePolicy):
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         x, y, phi = self.goal_frame_pose(obs)
-        speed = self.read(obs, "speed")
-        psi = deflection_from_curvature(self.read(obs, "curvature"), self.limits.length)
+        speed, psi = _measured_motion(self, obs)
         for i in np.flatnonzero(mask):
             self._command[i] = (speed[i], psi[i])
             self.solvers[i].plan_from_shortest_path(np.array([x[i], y[i], phi[i], 0.0, 0.0]))
@@ -327,7 +330,7 @@ class MPCParking(BasePolicy):
             self._command[i] = (u[i], psi[i])
         if self.motion_class == "forward":  # IPOPT keeps bounds to its tolerance (-1e-8 m/s): the class never backs up
             u = np.maximum(u, 0.0)
-        c = 2.0 * psi / (self.limits.length * np.cos(psi))  # (16)
+        c = curvature_from_deflection(psi, self.limits.length)  # (16)
         return u, np.clip(c, -self.c_max, self.c_max)
 
 
@@ -340,9 +343,10 @@ class MPCPath(BasePolicy):
     preview points (straight lines between them would cut a 0.5 m circle's chords by up to 10 mm).
     The model and limits are :class:`MPCParking`'s (deflection psi as a state, its rate at most
     1.5 rad/s, the speed's at most ``accel``, u >= 0). Cost:
-    ``sum_k q_pos |p_k - r_k|^2 + q_speed (u_k - s_des)^2 + r_rate (normalised rates)^2``, the last
-    node's position weighted by ``terminal``. IPOPT, warm-started primal and dual from the last
-    solution moved on one step; ``solve_seconds`` records each solve's wall time.
+    ``sum_k q_pos |p_k - r_k|^2 + q_heading (phi_k - phi_r,k)^2 + q_speed (u_k - s_des)^2
+    + r_rate (normalised rates)^2``, the last node's position weighted by ``terminal``. IPOPT,
+    warm-started primal and dual from the last solution moved on one step; ``solve_seconds`` records
+    each solve's wall time.
     """
 
     def __init__(
@@ -397,8 +401,7 @@ class MPCPath(BasePolicy):
         self._ubx = np.concatenate([np.tile(z_high, self.horizon + 1), np.tile(v_high, self.horizon)])
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
-        speed = self.read(obs, "speed")
-        psi = deflection_from_curvature(self.read(obs, "curvature"), self.limits.length)
+        speed, psi = _measured_motion(self, obs)
         for i in np.flatnonzero(mask):
             self._command[i] = (speed[i], psi[i])
             self.nlps[i].guess = np.zeros(0)
@@ -446,7 +449,7 @@ class MPCPath(BasePolicy):
             self.unconverged_solves += not converged
             u[i], psi[i] = nlp.guess[5 + 3], nlp.guess[5 + 4]
             self._command[i] = (u[i], psi[i])
-        c = 2.0 * psi / (self.limits.length * np.cos(psi))  # (16)
+        c = curvature_from_deflection(psi, self.limits.length)  # (16)
         return u, np.clip(c, -self.c_max, self.c_max)
 
     def _shifted(self, guess: FloatArray) -> FloatArray:
