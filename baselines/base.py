@@ -195,6 +195,13 @@ def positive(name: str, value: float) -> float:
     return float(value)
 
 
+def non_negative(name: str, value: float) -> float:
+    """``value`` as a float; a negative or non-finite one raises ``ValueError`` naming it."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
 def fraction(name: str, value: float) -> float:
     """``value`` as a float in (0, 1]; anything else raises ``ValueError`` naming it."""
     value = positive(name, value)

@@ -3,16 +3,22 @@
 At the start of an episode the policy plans, from the observed start pose to the goal, the
 shortest path of turning radius ``1 / (curvature_margin * c_max)`` (OMPL's Dubins state space for
 the forward class, Reeds-Shepp for the reversing class; :mod:`cfr_gym.paths.bounded_curvature`). The
-path splits at its cusps into pieces of one direction. Each piece is tracked with the
-signed-polar path-following law of the thesis, (46)-(76), with its reference point moving at up
-to ``u_max``; a reverse piece is tracked by the same law applied to the robot turned about
+path splits at its cusps into pieces of one direction. Each piece is followed by Samson's
+path-following law on the Frenet errors (or the thesis's signed-polar law (66)-(76), ``law=
+"signed_polar"``); a reverse piece is followed by the same law applied to the robot turned about
 (heading + pi), since with ``u -> -u`` and ``c -> -c`` the equivalent-curvature model (16)-(18)
-is the same car driving forward. At the end of a piece the signed-polar parking law (78)
-brings O onto the piece's end pose: to within ``cusp_tolerance`` at a cusp (then the next piece
-begins) and to a stop within ``epsilon`` at the goal.
+is the same car driving forward. Towards a piece's end the speed falls to a stop at its end pose
+(``u <= min(sqrt(2 deceleration s_left), k_end s_left)``); at a cusp the next piece begins, at the
+goal the policy stops, or plans again from where it stands if it is off its own goal test.
 
-``curvature_margin < 1`` plans on slightly wider arcs than the robot can drive, leaving the
-tracking law curvature to correct errors without saturating at c_max.
+``curvature_margin < 1`` plans on wider arcs than the robot can drive, leaving the following law
+curvature to correct errors without saturating at c_max. Three habits keep the loaded wheels
+inside grip (docs/benchmark.md, "The plan-then-track peers"): a speed profile that slows on the
+arcs (``traction_envelope``), a curvature command held until it changes by ``curvature_hold``
+(every change of the command kicks the wheel loops), and, at each piece's start, bending the frame
+at rest to the piece's curvature (``pre_bend``), so that a short piece after a cusp is not over
+before the frame has bent to it. :class:`DubinsTrack` and :class:`ReedsSheppTrack` are the
+registered peers at the settings chosen on the standard suite.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, positive
+from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, non_negative, positive
 from cfr_gym.baselines.signed_polar import _heading_rate, signed_polar
 from cfr_gym.model.angles import wrap_angle as wrap
 from cfr_gym.paths.bounded_curvature import check_motion_class
@@ -46,6 +52,7 @@ class Piece:
     phi: FloatArray  # unwrapped [rad]
     curvature: FloatArray  # [1/m]
     end: float  # [m] arc length of the piece's end pose (a run-out may follow it)
+    speed: FloatArray | None = None  # [m/s] the grip-keeping speed profile along s (None: no profile)
 
     @property
     def length(self) -> float:
@@ -57,6 +64,12 @@ class Piece:
         b = int(np.searchsorted(self.s, s_hint + window)) + 1
         near = np.hypot(self.x[a:b] - x, self.y[a:b] - y)
         return float(self.s[a + int(np.argmin(near))]) if near.size else float(self.s[-1])
+
+    def speed_at(self, s: float) -> float:
+        """[m/s] the speed profile at arc length ``s`` (inf where the piece has none)."""
+        if self.speed is None:
+            return math.inf
+        return float(np.interp(min(max(s, 0.0), self.length), self.s, self.speed))
 
     def at(self, s: float) -> tuple[float, float, float, float]:
         """(x, y, phi, curvature) at arc length ``s`` [m] (clipped to the piece)."""
@@ -85,6 +98,13 @@ def split_pieces(poses: FloatArray, direction: FloatArray) -> list[Piece]:
         if s[-1] < 1e-6:
             continue
         turn = np.diff(phi) / np.maximum(step, 1e-9)
+        # a sample left over at a cusp or a junction can be a fraction of the spacing long, where
+        # the heading's rounding makes the difference quotient meaningless (20 1/m on a 2.3 1/m arc
+        # was seen): such a step takes its longer neighbour's curvature
+        short = step < 0.5 * float(np.median(step))
+        if np.any(~short):
+            longer = np.flatnonzero(~short)
+            turn = turn[longer[np.clip(np.searchsorted(longer, np.arange(turn.size)), 0, longer.size - 1)]]
         curvature = np.concatenate([turn, turn[-1:]])
         pieces.append(Piece(sign, s, seg[:, 0].copy(), seg[:, 1].copy(), phi, curvature, float(s[-1])))
     return pieces
@@ -105,6 +125,29 @@ def with_runout(piece: Piece, runout: float, spacing: float = 0.01) -> Piece:
     )
 
 
+def grip_speed_profile(piece: Piece, u_max: float, psi_max: float, length: float, envelope: float,
+                       acceleration: float) -> FloatArray:  # fmt: skip
+    """[m/s] a speed along ``piece`` that keeps its arcs inside the traction envelope.
+
+    On the path's curvature ``c(s)`` the frame holds ``psi(c)`` (18); the profile keeps
+    ``|u psi| <= envelope u_max psi_max`` (the envelope of :mod:`cfr_gym.paths.minimum_time`: full speed
+    in a full bend asks the loaded wheels about mu N), and changes speed at most ``acceleration``
+    [m/s^2] along the path, braking before each arc and speeding up after it (``v dv/ds <= a``,
+    a backward then a forward pass).
+    """
+    from cfr_gym.model.kinematics import deflection_from_curvature
+
+    psi = np.abs(deflection_from_curvature(piece.curvature, length))
+    turning = envelope * u_max * psi_max
+    speed = np.minimum(u_max, turning / np.maximum(psi, 1e-9))
+    gaps = np.diff(piece.s)
+    for k in range(speed.size - 2, -1, -1):
+        speed[k] = min(speed[k], math.sqrt(speed[k + 1] ** 2 + 2.0 * acceleration * gaps[k]))
+    for k in range(1, speed.size):
+        speed[k] = min(speed[k], math.sqrt(speed[k - 1] ** 2 + 2.0 * acceleration * gaps[k - 1]))
+    return speed
+
+
 class PlanTrackParking(BasePolicy):
     """Plan the shortest bounded-curvature path at the start, then track it (see the module docstring).
 
@@ -120,6 +163,22 @@ class PlanTrackParking(BasePolicy):
         epsilon: [m] the following law's guard (75).
         cusp_tolerance: [m] distance to a cusp at which the next piece begins.
         stop_radius: [m] distance to the goal within which the robot stops.
+        law: "frenet" (Samson's law on the Frenet errors, the default) or "signed_polar" ((66)-(76)).
+        k_d, k_h: [1/m^2], [1/m] the Frenet law's gains on the lateral and the heading error.
+        preview: [s] how far ahead the Frenet law reads the path's curvature (the frame bends at a finite rate).
+        goal_position, goal_heading: [m], [rad] the policy's own goal test at the path's end; off it,
+            it plans again from where it stands, at most ``max_replans`` times.
+        runway: [m] a straight the plan ends on, onto the goal.
+        traction_envelope: ``e`` in (0, 1], or None for none: the speed along the plan keeps
+            ``|u psi| <= e u_max psi_max`` on its arcs and changes at most ``deceleration`` along the
+            path (:func:`grip_speed_profile`).
+        curvature_hold: [1/m] a new curvature command closer than this to the last one is not sent:
+            the last one is held. The set-point generator bends the frame at its full rate towards
+            every new command, and each small change kicks the wheel loops (docs/benchmark.md).
+        pre_bend: at the start of each piece (and of each plan), stand and bend the frame to the
+            piece's first curvature before driving it.
+        bend_tolerance: the pre-bend ends when the measured curvature is within
+            ``bend_tolerance * c_max`` of the piece's.
     """
 
     def __init__(
@@ -145,6 +204,10 @@ class PlanTrackParking(BasePolicy):
         goal_heading: float = math.radians(5.0),
         max_replans: int = 2,
         runway: float = 0.0,
+        traction_envelope: float | None = None,
+        curvature_hold: float = 0.0,
+        pre_bend: bool = False,
+        bend_tolerance: float = 0.1,
     ) -> None:
         super().__init__(env)
         self.motion_class = check_motion_class(motion_class)
@@ -174,6 +237,13 @@ class PlanTrackParking(BasePolicy):
         self.preview = float(preview)
         if not (0.0 <= self.preview < 5.0):
             raise ValueError(f"preview must lie in [0, 5) s, got {preview!r}")
+        self.traction_envelope = None if traction_envelope is None else fraction("traction_envelope", traction_envelope)
+        self.curvature_hold = non_negative("curvature_hold", curvature_hold)  # [1/m]
+        self.held_c = np.zeros(0)
+        self.pre_bend = bool(pre_bend)
+        self.bend_tolerance = fraction("bend_tolerance", bend_tolerance)
+        self.bending = np.zeros(0, dtype=bool)
+        self.measured_c = np.zeros(0)
         self.plans: list[list[Piece]] = []
         self.piece = np.zeros(0, dtype=int)
         self.s_ref = np.zeros(0)
@@ -198,6 +268,9 @@ class PlanTrackParking(BasePolicy):
         self.stopped = np.zeros(n, dtype=bool)
         self.planned_length = np.zeros(n)
         self.replans = np.zeros(n, dtype=int)
+        self.held_c = np.full(n, np.nan)
+        self.bending = np.zeros(n, dtype=bool)
+        self.measured_c = np.zeros(n)
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         x, y, phi = self.goal_frame_pose(obs)
@@ -225,19 +298,36 @@ class PlanTrackParking(BasePolicy):
             poses = np.vstack([poses, runway])
             direction = np.concatenate([direction[:-1], [sign], np.full(steps.size, sign)])
         self.plans[i] = [with_runout(p, self.lead + 0.05) for p in split_pieces(poses, direction)]
+        for piece in self.plans[i]:
+            # the plan never turns tighter than its radius; a sampled quotient above it is rounding
+            np.clip(piece.curvature, -1.0 / self.plan_radius, 1.0 / self.plan_radius, out=piece.curvature)
+        if self.traction_envelope is not None:
+            frame = self.facts.robot.frame
+            for piece in self.plans[i]:
+                piece.speed = grip_speed_profile(
+                    piece, self.u_max, frame.psi_max, frame.length, self.traction_envelope, self.deceleration
+                )
         self.last_plan_length = float(path.arc[-1]) + self.runway
         self.piece[i] = 0
         self.s_ref[i] = min(self.lead, self.plans[i][0].length) if self.plans[i] else 0.0
         self.s_proj[i] = 0.0
         self.stopped[i] = not self.plans[i]
+        self.bending[i] = self.pre_bend
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self.goal_frame_pose(obs)
+        self.measured_c = self.read(obs, "curvature")
         u = np.zeros(self.num_envs)
         c = np.zeros(self.num_envs)
         for i in range(self.num_envs):
             if not self.stopped[i]:
                 u[i], c[i] = self._track(i, float(x[i]), float(y[i]), float(phi[i]))
+                # held as the env will see it: clipped to c_max (and counted, as _to_actions would)
+                self.saturated_steps += int(abs(c[i]) > self.c_max)
+                c[i] = min(max(c[i], -self.c_max), self.c_max)
+                if abs(c[i] - self.held_c[i]) < self.curvature_hold:
+                    c[i] = self.held_c[i]
+                self.held_c[i] = c[i]
         return u, c
 
     def _track(self, i: int, x: float, y: float, phi: float) -> tuple[float, float]:
@@ -263,10 +353,20 @@ class PlanTrackParking(BasePolicy):
             self.piece[i] += 1
             self.s_ref[i] = min(self.lead, pieces[self.piece[i]].length)
             self.s_proj[i] = 0.0
+            self.bending[i] = self.pre_bend
             return self._track(i, x, y, phi)
+        if self.bending[i]:
+            # bend the frame at rest to the piece's first curvature before driving it: the frame
+            # bends at a finite rate, and a short piece after a cusp is over before a moving robot
+            # has bent from the last piece's arc to its own
+            target = piece.direction * piece.at(min(self.lead, piece.end))[3]
+            if abs(float(self.measured_c[i]) - target) > self.bend_tolerance * self.c_max:
+                return 0.0, target
+            self.bending[i] = False
         if self.law == "frenet":
             u_v, c_v = self._frenet(piece, x, y, heading, float(self.s_proj[i]))
             cap = min(math.sqrt(2.0 * self.deceleration * remaining), self.k_end * remaining)
+            cap = min(cap, piece.speed_at(float(self.s_proj[i])))
             return piece.direction * min(u_v, cap), piece.direction * c_v
         self.s_ref[i] = min(max(self.s_ref[i], self.s_proj[i] + self.lead), piece.length)
         px, py, pphi, pc = piece.at(float(self.s_ref[i]))
@@ -319,15 +419,22 @@ class PlanTrackParking(BasePolicy):
         return u, (c2 + s_dot * c_path) / safe_u, s_dot
 
 
+GRIP_KEEPING = {"curvature_margin": 0.8, "k_d": 32.0, "k_h": 12.0, "k_end": 4.0, "curvature_hold": 0.3}
+"""The settings the two registered trackers share (docs/benchmark.md, "The plan-then-track peers")."""
+
+
 class DubinsTrack(PlanTrackParking):
-    """:class:`PlanTrackParking` in the forward class: the Dubins path, no cusps."""
+    """:class:`PlanTrackParking` in the forward class: the Dubins path, no cusps, at its grip-keeping settings."""
 
     def __init__(self, env: Any, **kwargs: Any) -> None:
-        super().__init__(env, motion_class="forward", **kwargs)
+        super().__init__(env, motion_class="forward", **{**GRIP_KEEPING, "traction_envelope": 0.8, **kwargs})
 
 
 class ReedsSheppTrack(PlanTrackParking):
-    """:class:`PlanTrackParking` in the reversing class: the Reeds-Shepp path, reversing on its reverse pieces."""
+    """:class:`PlanTrackParking` in the reversing class: the Reeds-Shepp path, reversing on its reverse pieces,
+    bending at rest before each piece, at its grip-keeping settings."""
 
     def __init__(self, env: Any, **kwargs: Any) -> None:
-        super().__init__(env, motion_class="reversing", **kwargs)
+        super().__init__(
+            env, motion_class="reversing", **{**GRIP_KEEPING, "pre_bend": True, "bend_tolerance": 0.2, **kwargs}
+        )

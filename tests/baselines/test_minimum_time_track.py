@@ -15,7 +15,7 @@ from cfr_gym.evaluation import run_episode
 from cfr_gym.paths.bounded_curvature import env_parking_bound
 from cfr_gym.tasks.parking.metrics import parking_metrics
 
-# the starts tests/baselines/test_plan_track_mpc.py uses, where the Dubins tracker loses two on physics v3
+# the starts tests/baselines/test_plan_track_mpc.py uses
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 
 

@@ -13,6 +13,7 @@ import cfr_gym  # noqa: F401
 from cfr_gym.baselines import DubinsTrack, MPCParking, MPCPath, PlanTrackParking, PurePursuit, ReedsSheppTrack
 from cfr_gym.evaluation import run_episode
 from cfr_gym.evaluation.fair import friction_metrics
+from cfr_gym.evaluation.metrics import REVERSAL_DEADBAND
 from cfr_gym.paths.bounded_curvature import env_parking_bound
 from cfr_gym.tasks.parking.metrics import parking_metrics
 from cfr_gym.tasks.path.metrics import path_metrics
@@ -20,31 +21,7 @@ from cfr_gym.tasks.path.metrics import path_metrics
 STARTS = [(-3.0 / math.sqrt(2), -3.0 / math.sqrt(2), 0.0), (2.0, 1.0, 2.5), (0.5, -1.5, -1.0)]
 
 
-def lost_on_v3(start: tuple[float, float, float], reason: str) -> object:
-    """A start the tracker parked on physics v2 and loses on v3: a strict expected failure, with why."""
-    return pytest.param(
-        start, marks=pytest.mark.xfail(strict=True, reason=f"on physics v3 {reason} (docs/benchmark.md)")
-    )
-
-
-DUBINS_STARTS = [
-    STARTS[0],
-    lost_on_v3(
-        STARTS[1],
-        "the tracker's arcs at u_max slide its inner wheels (peak 1.41 mu N, 18 mm of contact slide); odometry, "
-        "which cannot see the slide, believes the goal reached, and the robot stops 2.27 cm from it, past the "
-        "2 cm success test",
-    ),
-    lost_on_v3(
-        STARTS[2],
-        "the tracker's c_max arcs at u_max, with its curvature command chattering, ask the loaded inner wheels up "
-        "to 1.67 mu N: the robot spins out (2.1 m of sliding, 1.5 m from the goal after 60 s); a tracker that "
-        "keeps within grip is left to the classical peers' rework",
-    ),
-]
-
-
-@pytest.mark.parametrize("start", DUBINS_STARTS)
+@pytest.mark.parametrize("start", STARTS)
 def test_dubins_track_parks_forward_only_close_to_the_bound(start):
     env = gym.make("CFRParking-v1")
     policy = DubinsTrack(env)
@@ -52,7 +29,11 @@ def test_dubins_track_parks_forward_only_close_to_the_bound(start):
     bound = env_parking_bound(env, start, (0, 0, 0), "forward")
     assert record.success
     assert record.actions[:, 0].min() >= 0.0  # forward class: never a negative speed
-    assert parking_metrics(record)["reversals"] == 0
+    # nor does the robot back up while it drives; standing at the goal with a straight-frame command,
+    # the frame unbending at rest may roll O back at about 1 cm/s (seen from (0.5, -1.5, -1.0))
+    last_drive = int(np.flatnonzero(record.actions[:, 0] > 0.0)[-1])
+    speed_while_driving = record.info["speed"][1 : last_drive + 2]  # row 0 is the reset's
+    assert speed_while_driving.min() > -REVERSAL_DEADBAND
     assert bound.time <= record.duration <= 1.5 * bound.time
 
 
@@ -70,8 +51,7 @@ def test_reeds_shepp_track_parks_and_reverses_only_where_the_plan_has_cusps(star
 
 
 def test_plan_track_runs_in_the_forward_only_env():
-    """The tracker runs in the forward-only env as in the default one (a start it parks in both;
-    the (2, 1, 2.5) start it no longer parks on physics v3 is the expected failure above)."""
+    """The tracker runs in the forward-only env as in the default one."""
     env = gym.make("CFRParking-v1", forward_only=True)
     record = run_episode(env, DubinsTrack(env), seed=0, options={"start_pose": list(STARTS[0])})
     assert record.success
@@ -84,6 +64,11 @@ def test_plan_track_runs_in_the_forward_only_env():
         ({"curvature_margin": 1.5}, "curvature_margin"),
         ({"law": "magic"}, "law"),
         ({"k1": 1.0, "k2": 1.0}, "88"),
+        ({"traction_envelope": 0.0}, "traction_envelope"),
+        ({"traction_envelope": 1.2}, "traction_envelope"),
+        ({"curvature_hold": -0.1}, "curvature_hold"),
+        ({"curvature_hold": float("nan")}, "curvature_hold"),
+        ({"bend_tolerance": 0.0}, "bend_tolerance"),
     ],
 )
 def test_plan_track_bad_arguments_name_themselves(kwargs, name):

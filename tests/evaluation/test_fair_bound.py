@@ -100,25 +100,19 @@ def plan_track_ratios(name: str) -> np.ndarray:
     return np.array(ratios)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured on physics v3: 25 of 50 standard starts (50 %) within 30 % of the Dubins bound, 25 of 50 "
-    "park (v2: 47 and 49); its c_max arcs at u_max with a chattering curvature command make the loaded inner "
-    "wheels slide, and odometry cannot see the slide (docs/benchmark.md)",
-)
 def test_dubins_track_comes_within_30_percent_of_the_bound_on_90_percent_of_standard_starts():
+    """Measured: 49 of 50 (median 1.16x). Before its arcs kept grip and its curvature command stopped
+    chattering, 25 of 50 parked on physics v3, sliding in its c_max arcs (docs/benchmark.md)."""
     ratios = plan_track_ratios("dubins_track")
     assert ratios.size == 50
     assert np.all(ratios >= 1.0)
     assert np.mean(ratios <= 1.3) >= 0.9, np.sort(ratios)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: 18 of 50 standard starts (36 %) within 30 % of the Reeds-Shepp bound, 25 of 50 park; "
-    "the stops at cusps and the frame's finite bending rate on the short arcs near the goal cost it "
-    "(docs/benchmark.md)",
-)
 def test_reeds_shepp_track_comes_within_30_percent_of_the_bound_on_90_percent_of_standard_starts():
+    """Measured: 47 of 50 (median 1.18x). Before it bent its frame at rest after each cusp, 18 of 50
+    (the short pieces after a cusp ended before the moving frame had bent to them)."""
     ratios = plan_track_ratios("reeds_shepp_track")
+    assert ratios.size == 50
+    assert np.all(ratios >= 1.0)
     assert np.mean(ratios <= 1.3) >= 0.9, np.sort(ratios)
