@@ -216,16 +216,15 @@ def _deadband(x: float, width: float) -> float:
 @nb.njit(inline="always", cache=True)
 def _strip_tension(
     defl: tuple[float, float, float, float, float, float, float],
-    dtheta: FloatArray,
-    sx: FloatArray,
-    sy: FloatArray,
-    braked: NDArray[np.bool_],
-    wp: FloatArray,
+    dtheta: tuple[float, float, float, float],
+    sx: tuple[float, float, float, float],
+    sy: tuple[float, float, float, float],
+    braked: tuple[bool, bool, bool, bool],
+    roll_compliance: tuple[float, float, float, float],
+    slide_compliance: float,
     r: float,
     a: float,
-    qm: float,
     length: float,
-    dt: float,
     inv_dt: float,
     grip: float,
 ) -> tuple[float, float, float, float, float, float]:
@@ -237,13 +236,15 @@ def _strip_tension(
     along the chord (``-T t``) and the rear one forward; in an axle's own frame the chord lies at
     ``-delta``, so each of its wheels takes ``-/+ T cos(delta) / 2`` along and ``+/- T sin(delta) / 2``
     across. Each contact's velocity along its wheel answers a force on it with a compliance over
-    the tick: ``r_w^2`` times the loaded plant's speed per unit torque while it rolls, ``dt / m_q``
-    (the quarter mass alone) while it slides, none while its brake holds it (four held wheels: no
-    motion, no tension).
+    the tick: ``roll_compliance`` (``r_w^2`` times the loaded plant's speed per unit torque) while
+    it rolls, ``slide_compliance`` (``dt / m_q``, the quarter mass alone) while it slides, none
+    while its brake holds it (four held wheels: no motion, no tension).
 
     ``dtheta`` are the wheel turns this tick without ``T`` [rad], ``sx, sy`` the contacts' slip
     velocities [m/s]; ``d'`` is the chord's rate from the deflection rates those turns give;
-    ``grip`` [N] caps ``|T|`` (four times ``mu N``).
+    ``grip`` [N] caps ``|T|`` (four times ``mu N``). The per-wheel inputs are tuples of scalars,
+    not arrays: each array passed into this inlined function cost an (atomic) reference-count
+    increment and decrement per tick, about a tenth of the kernel's time.
     """
     df, sdf, cdf, dr, sdr, cdr, d = defl
     v0 = r * dtheta[0] * inv_dt + sx[0]
@@ -267,11 +268,11 @@ def _strip_tension(
     for w in range(4):
         sliding = sx[w] != 0.0 or sy[w] != 0.0
         if sliding:
-            c = dt / qm
+            c = slide_compliance
         elif braked[w]:
             c = 0.0
         else:
-            c = r * r * wp[w, layout.P_SPEED_FROM_LOAD]
+            c = roll_compliance[w]
         compliance += c * (cdf * cdf if w < 2 else cdr * cdr)
     if compliance == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -321,6 +322,13 @@ def _advance_robot(
     for w in range(4):
         for k in range(layout.WHEEL_PARAM_SIZE):
             wp[w, k] = p[layout.WHEEL_PARAMS + w * layout.WHEEL_PARAM_SIZE + k]
+    # the strip tension's compliances (see _strip_tension): a rolling contact's, a sliding one's
+    roll_compliance = (
+        r * r * wp[0, layout.P_SPEED_FROM_LOAD], r * r * wp[1, layout.P_SPEED_FROM_LOAD],
+        r * r * wp[2, layout.P_SPEED_FROM_LOAD], r * r * wp[3, layout.P_SPEED_FROM_LOAD],
+    )  # fmt: skip
+    slide_compliance = dt / qm
+    grip = 4.0 * limit
     braked = np.zeros(4, dtype=np.bool_)
     # the per-wheel working arrays are rows of one allocation: an allocation each cost a tenth or
     # more of the kernel's time at 50 ticks a call
@@ -510,7 +518,14 @@ def _advance_robot(
             # that constraint) pulls the axle midpoints together along the chord just enough that
             # the motion this tick ends without an along-chord mismatch (physics v3; v2 dropped the
             # mismatch with no force)
-            tension = _strip_tension(defl, dtheta_roll, sx, sy, braked, wp, r, a, qm, length, dt, inv_dt, 4.0 * limit)
+            tension = _strip_tension(
+                defl,
+                (dtheta_roll[0], dtheta_roll[1], dtheta_roll[2], dtheta_roll[3]),
+                (sx[0], sx[1], sx[2], sx[3]),
+                (sy[0], sy[1], sy[2], sy[3]),
+                (braked[0], braked[1], braked[2], braked[3]),
+                roll_compliance, slide_compliance, r, a, length, inv_dt, grip,
+            )  # fmt: skip
             for w in range(4):
                 along_t = tension[w]
                 load[w] += along_t
