@@ -125,6 +125,10 @@ def with_runout(piece: Piece, runout: float, spacing: float = 0.01) -> Piece:
     )
 
 
+PRE_BEND_SECONDS = 1.0
+"""[s] the longest a pre-bend waits at rest (a full bend reversal takes 0.8 s at 1.5 rad/s)."""
+
+
 def grip_speed_profile(piece: Piece, u_max: float, psi_max: float, length: float, envelope: float,
                        acceleration: float) -> FloatArray:  # fmt: skip
     """[m/s] a speed along ``piece`` that keeps its arcs inside the traction envelope.
@@ -176,7 +180,7 @@ class PlanTrackParking(BasePolicy):
             the last one is held. The set-point generator bends the frame at its full rate towards
             every new command, and each small change kicks the wheel loops (docs/benchmark.md).
         pre_bend: at the start of each piece (and of each plan), stand and bend the frame to the
-            piece's first curvature before driving it.
+            piece's first curvature before driving it (for at most ``PRE_BEND_SECONDS``).
         bend_tolerance: the pre-bend ends when the measured curvature is within
             ``bend_tolerance * c_max`` of the piece's.
     """
@@ -243,6 +247,7 @@ class PlanTrackParking(BasePolicy):
         self.pre_bend = bool(pre_bend)
         self.bend_tolerance = fraction("bend_tolerance", bend_tolerance)
         self.bending = np.zeros(0, dtype=bool)
+        self.bend_steps = np.zeros(0, dtype=int)
         self.measured_c = np.zeros(0)
         self.plans: list[list[Piece]] = []
         self.piece = np.zeros(0, dtype=int)
@@ -270,6 +275,7 @@ class PlanTrackParking(BasePolicy):
         self.replans = np.zeros(n, dtype=int)
         self.held_c = np.full(n, np.nan)
         self.bending = np.zeros(n, dtype=bool)
+        self.bend_steps = np.zeros(n, dtype=int)
         self.measured_c = np.zeros(n)
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
@@ -313,6 +319,7 @@ class PlanTrackParking(BasePolicy):
         self.s_proj[i] = 0.0
         self.stopped[i] = not self.plans[i]
         self.bending[i] = self.pre_bend
+        self.bend_steps[i] = 0
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self.goal_frame_pose(obs)
@@ -354,15 +361,20 @@ class PlanTrackParking(BasePolicy):
             self.s_ref[i] = min(self.lead, pieces[self.piece[i]].length)
             self.s_proj[i] = 0.0
             self.bending[i] = self.pre_bend
+            self.bend_steps[i] = 0
             return self._track(i, x, y, phi)
         if self.bending[i]:
             # bend the frame at rest to the piece's first curvature before driving it: the frame
             # bends at a finite rate, and a short piece after a cusp is over before a moving robot
-            # has bent from the last piece's arc to its own
+            # has bent from the last piece's arc to its own. The wait is bounded: the curvature
+            # observed is odometry's, quantised, and a bend it never sees must not stall the robot
             target = piece.direction * piece.at(min(self.lead, piece.end))[3]
-            if abs(float(self.measured_c[i]) - target) > self.bend_tolerance * self.c_max:
+            off = abs(float(self.measured_c[i]) - target) > self.bend_tolerance * self.c_max
+            if off and self.bend_steps[i] * self.dt < PRE_BEND_SECONDS:
+                self.bend_steps[i] += 1
                 return 0.0, target
             self.bending[i] = False
+            self.bend_steps[i] = 0
         if self.law == "frenet":
             u_v, c_v = self._frenet(piece, x, y, heading, float(self.s_proj[i]))
             cap = min(math.sqrt(2.0 * self.deceleration * remaining), self.k_end * remaining)

@@ -97,3 +97,22 @@ def test_the_registered_trackers_keep_their_wheels_inside_grip_on_most_of_the_ep
         record = run_episode(env, policy_class(env), seed=0, options={"start_pose": list(start)})
         assert record.success
         assert friction_metrics(record)["time_above_friction"] <= 0.15 * record.duration
+
+
+def test_the_pre_bend_waits_at_most_its_bound_for_a_bend_it_never_sees():
+    """A tolerance no measurement meets stands for a bend the frame never reaches: the pre-bend
+    waits PRE_BEND_SECONDS at rest, then the robot drives."""
+    from cfr_gym.baselines.plan_track import PRE_BEND_SECONDS
+
+    env = gym.make("CFRParking-v1")
+    policy = ReedsSheppTrack(env, bend_tolerance=1e-9)
+    obs, info = env.reset(seed=0, options={"start_pose": list(STARTS[0])})
+    policy.reset(info)
+    standing = 0
+    action, _ = policy.predict(obs)
+    while action[0] == 0.0 and standing < 60:
+        obs, *_ = env.step(action)
+        standing += 1
+        action, _ = policy.predict(obs)
+    assert action[0] != 0.0
+    assert standing * env.unwrapped.step_seconds == pytest.approx(PRE_BEND_SECONDS)
