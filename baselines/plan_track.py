@@ -244,6 +244,8 @@ class PlanTrackParking(BasePolicy):
         self.traction_envelope = None if traction_envelope is None else fraction("traction_envelope", traction_envelope)
         self.curvature_hold = non_negative("curvature_hold", curvature_hold)  # [1/m]
         self.held_c = np.zeros(0)
+        if not isinstance(pre_bend, bool | np.bool_):
+            raise ValueError(f"pre_bend must be True or False, got {pre_bend!r}")
         self.pre_bend = bool(pre_bend)
         self.bend_tolerance = fraction("bend_tolerance", bend_tolerance)
         self.bending = np.zeros(0, dtype=bool)

@@ -69,6 +69,9 @@ def test_plan_track_runs_in_the_forward_only_env():
         ({"curvature_hold": -0.1}, "curvature_hold"),
         ({"curvature_hold": float("nan")}, "curvature_hold"),
         ({"bend_tolerance": 0.0}, "bend_tolerance"),
+        ({"pre_bend": "yes"}, "pre_bend"),
+        ({"curvature_hold": True}, "curvature_hold"),
+        ({"traction_envelope": "0.8"}, "traction_envelope"),
     ],
 )
 def test_plan_track_bad_arguments_name_themselves(kwargs, name):
