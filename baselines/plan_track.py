@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from cfr_gym.baselines.base import BasePolicy, FloatArray, fraction, non_negative, positive
 from cfr_gym.baselines.signed_polar import _heading_rate, signed_polar
 from cfr_gym.model.angles import wrap_angle as wrap
+from cfr_gym.model.kinematics import deflection_from_curvature
 from cfr_gym.paths.bounded_curvature import check_motion_class
 
 
@@ -82,8 +83,10 @@ class Piece:
         )
 
 
-def split_pieces(poses: FloatArray, direction: FloatArray) -> list[Piece]:
-    """The sampled path (``bounds.sample_path``) cut at its cusps into :class:`Piece` s."""
+def split_pieces(poses: FloatArray, direction: FloatArray, max_curvature: float = math.inf) -> list[Piece]:
+    """The sampled path (``bounds.sample_path``) cut at its cusps into :class:`Piece` s, their curvatures
+    [1/m] no larger than ``max_curvature`` (the plan's own, ``1 / radius``: a sampled quotient above it is
+    rounding)."""
     cuts = np.flatnonzero(np.diff(direction) != 0) + 1
     bounds = [0, *cuts.tolist(), poses.shape[0] - 1]
     pieces = []
@@ -105,7 +108,7 @@ def split_pieces(poses: FloatArray, direction: FloatArray) -> list[Piece]:
         if np.any(~short):
             longer = np.flatnonzero(~short)
             turn = turn[longer[np.clip(np.searchsorted(longer, np.arange(turn.size)), 0, longer.size - 1)]]
-        curvature = np.concatenate([turn, turn[-1:]])
+        curvature = np.clip(np.concatenate([turn, turn[-1:]]), -max_curvature, max_curvature)
         pieces.append(Piece(sign, s, seg[:, 0].copy(), seg[:, 1].copy(), phi, curvature, float(s[-1])))
     return pieces
 
@@ -139,8 +142,6 @@ def grip_speed_profile(piece: Piece, u_max: float, psi_max: float, length: float
     [m/s^2] along the path, braking before each arc and speeding up after it (``v dv/ds <= a``,
     a backward then a forward pass).
     """
-    from cfr_gym.model.kinematics import deflection_from_curvature
-
     psi = np.abs(deflection_from_curvature(piece.curvature, length))
     turning = envelope * u_max * psi_max
     speed = np.minimum(u_max, turning / np.maximum(psi, 1e-9))
@@ -250,7 +251,6 @@ class PlanTrackParking(BasePolicy):
         self.bend_tolerance = fraction("bend_tolerance", bend_tolerance)
         self.bending = np.zeros(0, dtype=bool)
         self.bend_steps = np.zeros(0, dtype=int)
-        self.measured_c = np.zeros(0)
         self.plans: list[list[Piece]] = []
         self.piece = np.zeros(0, dtype=int)
         self.s_ref = np.zeros(0)
@@ -278,7 +278,6 @@ class PlanTrackParking(BasePolicy):
         self.held_c = np.full(n, np.nan)
         self.bending = np.zeros(n, dtype=bool)
         self.bend_steps = np.zeros(n, dtype=int)
-        self.measured_c = np.zeros(n)
 
     def _start(self, obs: FloatArray, mask: NDArray[np.bool_]) -> None:
         x, y, phi = self.goal_frame_pose(obs)
@@ -305,10 +304,8 @@ class PlanTrackParking(BasePolicy):
             runway = np.column_stack([steps, np.zeros_like(steps), np.zeros_like(steps)])
             poses = np.vstack([poses, runway])
             direction = np.concatenate([direction[:-1], [sign], np.full(steps.size, sign)])
-        self.plans[i] = [with_runout(p, self.lead + 0.05) for p in split_pieces(poses, direction)]
-        for piece in self.plans[i]:
-            # the plan never turns tighter than its radius; a sampled quotient above it is rounding
-            np.clip(piece.curvature, -1.0 / self.plan_radius, 1.0 / self.plan_radius, out=piece.curvature)
+        pieces = split_pieces(poses, direction, 1.0 / self.plan_radius)
+        self.plans[i] = [with_runout(p, self.lead + 0.05) for p in pieces]
         if self.traction_envelope is not None:
             frame = self.facts.robot.frame
             for piece in self.plans[i]:
@@ -316,30 +313,34 @@ class PlanTrackParking(BasePolicy):
                     piece, self.u_max, frame.psi_max, frame.length, self.traction_envelope, self.deceleration
                 )
         self.last_plan_length = float(path.arc[-1]) + self.runway
-        self.piece[i] = 0
-        self.s_ref[i] = min(self.lead, self.plans[i][0].length) if self.plans[i] else 0.0
-        self.s_proj[i] = 0.0
         self.stopped[i] = not self.plans[i]
+        self._enter_piece(i, 0)
+
+    def _enter_piece(self, i: int, k: int) -> None:
+        """Env ``i`` starts piece ``k`` of its plan: its reference ``lead`` ahead, bending first if ``pre_bend``."""
+        self.piece[i] = k
+        self.s_ref[i] = min(self.lead, self.plans[i][k].length) if self.plans[i] else 0.0
+        self.s_proj[i] = 0.0
         self.bending[i] = self.pre_bend
         self.bend_steps[i] = 0
 
     def _act(self, obs: FloatArray, fresh: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
         x, y, phi = self.goal_frame_pose(obs)
-        self.measured_c = self.read(obs, "curvature")
+        seen_c = self.read(obs, "curvature")
         u = np.zeros(self.num_envs)
         c = np.zeros(self.num_envs)
         for i in range(self.num_envs):
             if not self.stopped[i]:
-                u[i], c[i] = self._track(i, float(x[i]), float(y[i]), float(phi[i]))
-                # held as the env will see it: clipped to c_max (and counted, as _to_actions would)
-                self.saturated_steps += int(abs(c[i]) > self.c_max)
-                c[i] = min(max(c[i], -self.c_max), self.c_max)
-                if abs(c[i] - self.held_c[i]) < self.curvature_hold:
-                    c[i] = self.held_c[i]
-                self.held_c[i] = c[i]
+                u[i], c[i] = self._track(i, float(x[i]), float(y[i]), float(phi[i]), float(seen_c[i]))
+                sent = min(max(c[i], -self.c_max), self.c_max)  # the hold compares what the env will see
+                if abs(sent - self.held_c[i]) < self.curvature_hold:
+                    c[i] = sent = self.held_c[i]
+                self.held_c[i] = sent
         return u, c
 
-    def _track(self, i: int, x: float, y: float, phi: float) -> tuple[float, float]:
+    def _track(self, i: int, x: float, y: float, phi: float, seen_c: float) -> tuple[float, float]:
+        """(u [m/s], c [1/m]) for env ``i`` at (x, y, phi) in the goal frame; ``seen_c`` [1/m] is the
+        observed curvature."""
         pieces = self.plans[i]
         piece = pieces[self.piece[i]]
         last = self.piece[i] == len(pieces) - 1
@@ -358,29 +359,30 @@ class PlanTrackParking(BasePolicy):
                     return 0.0, 0.0
                 self.replans[i] += 1
                 self._plan(i, x, y, phi)
-                return self._track(i, x, y, phi)
-            self.piece[i] += 1
-            self.s_ref[i] = min(self.lead, pieces[self.piece[i]].length)
-            self.s_proj[i] = 0.0
-            self.bending[i] = self.pre_bend
-            self.bend_steps[i] = 0
-            return self._track(i, x, y, phi)
+                return self._track(i, x, y, phi, seen_c)
+            self._enter_piece(i, int(self.piece[i]) + 1)
+            return self._track(i, x, y, phi, seen_c)
         if self.bending[i]:
             # bend the frame at rest to the piece's first curvature before driving it: the frame
             # bends at a finite rate, and a short piece after a cusp is over before a moving robot
             # has bent from the last piece's arc to its own. The wait is bounded: the curvature
             # observed is odometry's, quantised, and a bend it never sees must not stall the robot
             target = piece.direction * piece.at(min(self.lead, piece.end))[3]
-            off = abs(float(self.measured_c[i]) - target) > self.bend_tolerance * self.c_max
+            off = abs(seen_c - target) > self.bend_tolerance * self.c_max
             if off and self.bend_steps[i] * self.dt < PRE_BEND_SECONDS:
                 self.bend_steps[i] += 1
                 return 0.0, target
             self.bending[i] = False
             self.bend_steps[i] = 0
+        # stop at the piece's end: at most the speed from which `deceleration` stops within the
+        # remaining arc, and at most k_end times it (an exponential final approach); and the profile
+        cap = min(
+            math.sqrt(2.0 * self.deceleration * remaining),
+            self.k_end * remaining,
+            piece.speed_at(float(self.s_proj[i])),
+        )
         if self.law == "frenet":
             u_v, c_v = self._frenet(piece, x, y, heading, float(self.s_proj[i]))
-            cap = min(math.sqrt(2.0 * self.deceleration * remaining), self.k_end * remaining)
-            cap = min(cap, piece.speed_at(float(self.s_proj[i])))
             return piece.direction * min(u_v, cap), piece.direction * c_v
         self.s_ref[i] = min(max(self.s_ref[i], self.s_proj[i] + self.lead), piece.length)
         px, py, pphi, pc = piece.at(float(self.s_ref[i]))
@@ -391,14 +393,8 @@ class PlanTrackParking(BasePolicy):
             for v in signed_polar(np.array([ch * dx + sh * dy]), np.array([-sh * dx + ch * dy]), wrap(heading - pphi))
         )
         u_v, c_v, s_dot = self._follow(e, theta, alpha, pc)
-        # stop at the piece's end: at most the speed from which `deceleration` stops within the
-        # remaining arc, and at most k_end times it (an exponential final approach)
-        cap = min(math.sqrt(2.0 * self.deceleration * remaining), self.k_end * remaining)
-        if u_v > cap:
-            c_v *= 1.0  # the same curvature: the path geometry does not change with speed
-            u_v = cap
         self.s_ref[i] = min(self.s_ref[i] + s_dot * self.dt, piece.length)
-        return piece.direction * u_v, piece.direction * c_v
+        return piece.direction * min(u_v, cap), piece.direction * c_v  # the same curvature at any speed
 
     def _frenet(self, piece: Piece, x: float, y: float, heading: float, s: float) -> tuple[float, float]:
         """(u, c) of Samson's path-following law on the Frenet errors at the projection ``s`` [m].
